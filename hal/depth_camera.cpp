@@ -1,4 +1,5 @@
 #include "palvol/hal/depth_camera.hpp"
+#include <cstdio>
 
 namespace palvol {
 
@@ -30,6 +31,22 @@ FrameView FrameBuffer::view() const {
   if (!intensity.empty()) v.intensity = {intensity.data(), width, height, width};
   v.timestamp_ns = timestamp_ns;
   return v;
+}
+
+}  // namespace palvol
+
+#include "palvol/hal/device_locator.hpp"
+
+#include <cstring>
+
+namespace palvol {
+
+FixedNodeLocator::FixedNodeLocator(const char* node) { std::snprintf(node_, sizeof node_, "%s", node); }
+
+bool FixedNodeLocator::find(std::span<char> node) {
+  if (node.empty()) return false;
+  std::snprintf(node.data(), node.size(), "%s", node_);
+  return std::strlen(node_) < node.size();
 }
 
 }  // namespace palvol

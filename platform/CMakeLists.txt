@@ -3,6 +3,7 @@ add_library(palvol_platform
   src/config_reader.cpp
   src/crc32.cpp
   src/sd_notify.cpp
+  src/log.cpp
 )
 target_include_directories(palvol_platform PUBLIC include)
 target_link_libraries(palvol_platform PRIVATE palvol_warnings PkgConfig::TOMLPP)

@@ -3,6 +3,7 @@
 // frame into a buffer sized at start-up, waits at most its timeout, never allocates or throws.
 #pragma once
 
+#include "palvol/hal/device_locator.hpp"
 #include "palvol/pipeline/types.hpp"
 #include "palvol/platform/error.hpp"
 
@@ -41,6 +42,8 @@ class DepthCamera {
   virtual void stop() = 0;
   // The next frame, copied into `out` (from make_frame_buffer(model())), waiting at most `timeout`.
   [[nodiscard]] virtual CameraStatus grab(FrameBuffer& out, std::chrono::milliseconds timeout) = 0;
+  // Frames, timeouts, disconnects, reconnects, resets since start (a snapshot; any thread).
+  [[nodiscard]] virtual CameraHealth health() const { return {}; }
 };
 
 }  // namespace palvol
