@@ -8,3 +8,7 @@ add_library(palvol_pipeline
 target_include_directories(palvol_pipeline PUBLIC include)
 target_link_libraries(palvol_pipeline PUBLIC Eigen3::Eigen palvol_platform PRIVATE palvol_warnings)
 add_subdirectory(calibration)  # the PCL part only in host builds (docs/building.md)
+# The per-pixel and per-cell loops are written for the vectoriser (docs/performance.md): -O3
+# turns it on with its full cost model whatever the build type says (-O2 only vectorises the
+# trivially cheap loops).
+set_source_files_properties(src/pipeline.cpp src/volume_methods.cpp src/imgproc.cpp PROPERTIES COMPILE_OPTIONS "-O3")

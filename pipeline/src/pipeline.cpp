@@ -107,6 +107,9 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
     cw.bottom_y.assign(static_cast<std::size_t>(k.width), 0.0f);
     cw.bottom_dz.assign(static_cast<std::size_t>(k.width), 0.0f);
     cw.run.assign(static_cast<std::size_t>(k.width), 0);
+    cw.row_x.resize(static_cast<std::size_t>(k.width));
+    cw.row_y.resize(static_cast<std::size_t>(k.width));
+    cw.row_z.resize(static_cast<std::size_t>(k.width));
     cw.xn.resize(static_cast<std::size_t>(k.width));
     cw.yn.resize(static_cast<std::size_t>(k.height));
     total_pixels += n;
@@ -124,6 +127,7 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
   cl.pix.resize(total_pixels);
   cl.flags.resize(total_pixels);
   cl.vox.resize(total_pixels);
+  ws.load_idx.resize(total_pixels);
 
   VoxelGrid& vg = ws.voxels;
   vg.cell = c.cluster_tolerance_m;
@@ -204,6 +208,7 @@ Result<> Pipeline::set_geometry(const ArchGeometry& g) {
     cw.R = T.linear().cast<float>();
     cw.t = T.translation().cast<float>();
     cw.looks_down = cw.R(2, 2) < -0.9f;
+    cw.fy = static_cast<float>(m.intrinsics.fy);
     for (int u = 0; u < m.intrinsics.width; ++u)
       cw.xn[static_cast<std::size_t>(u)] = static_cast<float>((u - m.intrinsics.cx) / m.intrinsics.fx);
     for (int v = 0; v < m.intrinsics.height; ++v)
@@ -226,97 +231,143 @@ namespace {
 
 // Steps 1-2 for one camera (§4, §3.1): depth -> floor-frame points with the camera's calibrated
 // pose; floor points and points outside the working volume are dropped. The ray of pixel (u, v)
-// is R·[xn(u), yn(v), 1], built from a per-row base plus a per-column step, so each pixel costs
-// a handful of multiply-adds. Also collects, per image column, the bottom edge of the lowest
-// vertical surface in the pallet band (for the deck estimate) and the pallet-candidate flags.
-void deproject_camera(const PipelineConfig& cfg, int ci, const CameraModel& model, CameraWork& cw,
-                      const FrameView& f, Cloud& cl, CameraStats& st) {
+// is R·[xn(u), yn(v), 1], built from a per-row base plus a per-column step. Each row is done in
+// two passes: the points, branch-free so the compiler vectorises it (4 pixels per instruction on
+// SSE2 and NEON), then the classification, which branches but touches no geometry. Also collects,
+// per image column, the bottom edge of the lowest vertical surface in the pallet band (for the
+// deck estimate) and the pallet-candidate flags.
+template <bool kTof, bool kColor, bool kIntensity>
+void deproject_rows(const PipelineConfig& cfg, int ci, CameraWork& cw, const FrameView& f, Cloud& cl,
+                    CameraStats& st) {
   const Eigen::Vector3f c0 = cw.R.col(0), c1 = cw.R.col(1), c2 = cw.R.col(2);
-  const float fy = static_cast<float>(model.intrinsics.fy);
+  const float c0x = c0.x(), c0y = c0.y(), c0z = c0.z();
+  const float tx = cw.t.x(), ty = cw.t.y(), tz = cw.t.z();
   const Box3& wv = cfg.working_volume;
-  const float ground = cfg.ground_tolerance_m;
+  const float x0 = wv.min.x(), x1 = wv.max.x(), y0 = wv.min.y(), y1 = wv.max.y(), z1 = wv.max.z();
+  // Above the ground tolerance and inside the working volume's floor is one test: the higher of
+  // the two bounds.
+  const float ground = cfg.ground_tolerance_m, z0 = std::max(ground, wv.min.z());
   const float band_top = cfg.deck_max_m;
-  const bool use_color = cfg.color_filter && model.has_color && !f.color.empty();
-  const bool use_intensity = cfg.intensity_filter && model.has_intensity && !f.intensity.empty();
   const int dark = cfg.color_max_value;
   const auto min_intensity = static_cast<std::uint16_t>(std::clamp(cfg.intensity_min, 0, 65535));
-  std::fill(cw.bottom_edge.begin(), cw.bottom_edge.end(), kNaN);
-  std::fill(cw.run.begin(), cw.run.end(), std::uint8_t{0});
-  std::size_t n = cl.size;
-  const bool tof = model.technology == Technology::TimeOfFlight && cfg.flying_pixel_jump_m > 0;
   const int jump = static_cast<int>(cfg.flying_pixel_jump_m * 1000.0f);
+  const int w = cw.width, h = cw.height;
   // Mixed pixel: the depth sits strictly between two opposite neighbours that differ by a jump.
   auto between = [jump](int a, int d, int b) {
     return a != 0 && b != 0 && std::abs(a - b) > jump && (a > d) == (d > b) && a != d && d != b &&
            std::abs(a - d) > jump / 4 && std::abs(d - b) > jump / 4;
   };
-  for (int v = 0; v < cw.height; ++v) {
+  const float* __restrict xn = cw.xn.data();
+  float* __restrict X = cw.row_x.data();
+  float* __restrict Y = cw.row_y.data();
+  float* __restrict Z = cw.row_z.data();
+  float* __restrict edge = cw.bottom_edge.data();
+  std::uint8_t* __restrict run = cw.run.data();
+  std::size_t n = cl.size;
+  int valid = 0, grounded = 0, outside = 0;
+  for (int v = 0; v < h; ++v) {
     const Eigen::Vector3f base = c1 * cw.yn[static_cast<std::size_t>(v)] + c2;
-    const std::uint16_t* drow = f.depth.row(v);
-    PixelLabel* lrow = cw.labels.data() + static_cast<std::size_t>(v) * cw.width;
-    for (int u = 0; u < cw.width; ++u) {
+    const float bx = base.x(), by = base.y(), bz = base.z();
+    const std::uint16_t* __restrict drow = f.depth.row(v);
+    for (int u = 0; u < w; ++u) {
+      const float z = static_cast<float>(drow[u]) * 0.001f;
+      X[u] = (bx + c0x * xn[u]) * z + tx;
+      Y[u] = (by + c0y * xn[u]) * z + ty;
+      Z[u] = (bz + c0z * xn[u]) * z + tz;
+    }
+    PixelLabel* __restrict lrow = cw.labels.data() + static_cast<std::size_t>(v) * w;
+    const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
+    for (int u = 0; u < w; ++u) {
       const std::uint16_t d = drow[u];
       if (d == 0) {
         lrow[u] = PixelLabel::NoData;
         continue;
       }
-      ++st.valid;
-      bool mixed = false;
-      if (tof && u > 0 && v > 0 && u + 1 < cw.width && v + 1 < cw.height) {
-        const std::uint16_t* up = f.depth.row(v - 1);
-        const std::uint16_t* dn = f.depth.row(v + 1);
-        mixed = between(drow[u - 1], d, drow[u + 1]) || between(up[u], d, dn[u]) || between(up[u - 1], d, dn[u + 1]) ||
-                between(up[u + 1], d, dn[u - 1]);
-      }
-      const float z = static_cast<float>(d) * 0.001f;
-      const Eigen::Vector3f ray = base + c0 * cw.xn[static_cast<std::size_t>(u)];
-      const Eigen::Vector3f p = ray * z + cw.t;
-      std::uint8_t& run = cw.run[static_cast<std::size_t>(u)];
-      if (p.z() < ground) {
+      ++valid;
+      const float pz = Z[u];
+      if (pz < ground) {
         lrow[u] = PixelLabel::Ground;
-        ++st.ground;
-        run = 0;
+        ++grounded;
+        run[u] = 0;
         continue;
       }
-      if (p.z() < band_top) {
+      if (pz < band_top) {
         // Down the column the heights fall along the pallet's side face; the last pixel of a run
         // of kEdgeRunPixels or more before the floor is the pallet's bottom edge.
-        if (run < 255) ++run;
-        float& edge = cw.bottom_edge[static_cast<std::size_t>(u)];
-        if (run >= kEdgeRunPixels && !(edge <= p.z())) {
-          edge = p.z();
-          cw.bottom_x[static_cast<std::size_t>(u)] = p.x();
-          cw.bottom_y[static_cast<std::size_t>(u)] = p.y();
+        if (run[u] < 255) ++run[u];
+        if (run[u] >= kEdgeRunPixels && !(edge[u] <= pz)) {
+          edge[u] = pz;
+          cw.bottom_x[static_cast<std::size_t>(u)] = X[u];
+          cw.bottom_y[static_cast<std::size_t>(u)] = Y[u];
           // On a vertical face one row spans range / (fy · cos(depression)) of height.
-          cw.bottom_dz[static_cast<std::size_t>(u)] =
-              z * ray.squaredNorm() / (fy * std::sqrt(ray.x() * ray.x() + ray.y() * ray.y()) + 1e-6f);
+          const Eigen::Vector3f ray = base + c0 * xn[u];
+          const float fy = cw.fy;
+          cw.bottom_dz[static_cast<std::size_t>(u)] = static_cast<float>(d) * 0.001f * ray.squaredNorm() /
+                                                      (fy * std::sqrt(ray.x() * ray.x() + ray.y() * ray.y()) + 1e-6f);
         }
       } else {
-        run = 0;
+        run[u] = 0;
       }
-      if (!wv.contains(p.x(), p.y(), p.z())) {
+      const float px = X[u], py = Y[u];
+      if (!(px >= x0 && px < x1 && py >= y0 && py < y1 && pz >= z0 && pz < z1)) {
         lrow[u] = PixelLabel::Outside;
-        ++st.outside;
+        ++outside;
         continue;
       }
-      std::uint8_t flags = mixed ? kMixed : 0;
-      if (use_color) {
+      std::uint8_t flags = 0;
+      if constexpr (kTof) {
+        if (u > 0 && v > 0 && u + 1 < w && v + 1 < h) {
+          const std::uint16_t* up = f.depth.row(v - 1);
+          const std::uint16_t* dn = f.depth.row(v + 1);
+          if (between(drow[u - 1], d, drow[u + 1]) || between(up[u], d, dn[u]) || between(up[u - 1], d, dn[u + 1]) ||
+              between(up[u + 1], d, dn[u - 1]))
+            flags = kMixed;
+        }
+      }
+      if constexpr (kColor) {
         const Rgb8 c = f.color.at(u, v);
         if (std::max({c.r, c.g, c.b}) <= dark) flags |= kPalletCandidate;  // §3.2 colour filter
       }
-      if (use_intensity && f.intensity.at(u, v) < min_intensity) flags |= kPalletCandidate;  // §3.2 intensity filter
+      if constexpr (kIntensity) {
+        if (f.intensity.at(u, v) < min_intensity) flags |= kPalletCandidate;  // §3.2 intensity filter
+      }
       lrow[u] = PixelLabel::Load;  // provisional
-      cl.x[n] = p.x();
-      cl.y[n] = p.y();
-      cl.z[n] = p.z();
+      cl.x[n] = px;
+      cl.y[n] = py;
+      cl.z[n] = pz;
       cl.cam[n] = static_cast<std::uint8_t>(ci);
-      cl.pix[n] = static_cast<std::uint32_t>(v * cw.width + u);
+      cl.pix[n] = row_pix + static_cast<std::uint32_t>(u);
       cl.flags[n] = flags;
-      cl.vox[n] = -1;
       ++n;
     }
   }
+  st.valid += valid;
+  st.ground += grounded;
+  st.outside += outside;
   cl.size = n;
+}
+
+void deproject_camera(const PipelineConfig& cfg, int ci, const CameraModel& model, CameraWork& cw,
+                      const FrameView& f, Cloud& cl, CameraStats& st) {
+  std::fill(cw.bottom_edge.begin(), cw.bottom_edge.end(), kNaN);
+  std::fill(cw.run.begin(), cw.run.end(), std::uint8_t{0});
+  cw.begin = cl.size;
+  const bool color = cfg.color_filter && model.has_color && !f.color.empty();
+  const bool intensity = cfg.intensity_filter && model.has_intensity && !f.intensity.empty();
+  const bool tof = model.technology == Technology::TimeOfFlight && cfg.flying_pixel_jump_m > 0;
+  // One instantiation per combination, so the per-pixel loop tests none of them.
+  const int which = (tof ? 4 : 0) | (color ? 2 : 0) | (intensity ? 1 : 0);
+  switch (which) {
+    case 0: deproject_rows<false, false, false>(cfg, ci, cw, f, cl, st); break;
+    case 1: deproject_rows<false, false, true>(cfg, ci, cw, f, cl, st); break;
+    case 2: deproject_rows<false, true, false>(cfg, ci, cw, f, cl, st); break;
+    case 3: deproject_rows<false, true, true>(cfg, ci, cw, f, cl, st); break;
+    case 4: deproject_rows<true, false, false>(cfg, ci, cw, f, cl, st); break;
+    case 5: deproject_rows<true, false, true>(cfg, ci, cw, f, cl, st); break;
+    case 6: deproject_rows<true, true, false>(cfg, ci, cw, f, cl, st); break;
+    default: deproject_rows<true, true, true>(cfg, ci, cw, f, cl, st); break;
+  }
+  cw.end = cl.size;
 }
 
 // Deck height (ours): the pallet's bottom edge seen by the side cameras, plus the pallet's
@@ -402,7 +453,7 @@ bool estimate_deck(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::W
 // dilation+erosion so the reflection's hole fills (step 2); kept pixels inside the closed
 // pallet region (step 3) that are near the image centre and at the pallet's height (step 4) are
 // the reflection.
-void reflection_filter(const PipelineConfig& cfg, int ci, CameraWork& cw, Pipeline::Workspace& ws, Cloud& cl,
+void reflection_filter(const PipelineConfig& cfg, CameraWork& cw, Pipeline::Workspace& ws, Cloud& cl,
                        CameraStats& st) {
   const int w = cw.width, h = cw.height;
   const std::size_t n = static_cast<std::size_t>(w) * h;
@@ -410,8 +461,8 @@ void reflection_filter(const PipelineConfig& cfg, int ci, CameraWork& cw, Pipeli
   std::fill(low, low + n, std::uint8_t{0});
   double pallet_sum = 0;
   int pallet_n = 0;
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if (cl.cam[i] != ci || !(cl.flags[i] & kPalletCandidate)) continue;
+  for (std::size_t i = cw.begin; i < cw.end; ++i) {
+    if (!(cl.flags[i] & kPalletCandidate)) continue;
     low[cl.pix[i]] = 1;
     pallet_sum += cl.z[i];
     ++pallet_n;
@@ -421,8 +472,8 @@ void reflection_filter(const PipelineConfig& cfg, int ci, CameraWork& cw, Pipeli
   imgproc::close({low, w, h, w}, {ws.refl_closed.data(), w, h, w}, cfg.reflection_closing_px, {ws.refl_scratch.data(), w, h, w});
   const float cx = 0.5f * static_cast<float>(w - 1), cy = 0.5f * static_cast<float>(h - 1);
   const float r2 = cfg.reflection_centre_fraction * cfg.reflection_centre_fraction * (cx * cx + cy * cy);
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if (cl.cam[i] != ci || (cl.flags[i] & (kPalletCandidate | kRemoved))) continue;
+  for (std::size_t i = cw.begin; i < cw.end; ++i) {
+    if (cl.flags[i] & (kPalletCandidate | kRemoved)) continue;
     const std::uint32_t p = cl.pix[i];
     if (!ws.refl_closed[p]) continue;
     const float du = static_cast<float>(p % static_cast<std::uint32_t>(w)) - cx;
@@ -574,6 +625,7 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   std::fill(ws.hm_mask.begin(), ws.hm_mask.end(), std::uint8_t{0});
   Cloud& cl = ws.cloud;
   cl.size = 0;
+  ws.load_begin.fill(0);
   if (static_cast<int>(frames.size()) != geometry_.camera_count) {
     out.reasons |= kFrameMismatch;
     return;
@@ -609,67 +661,100 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   }
   out.deck_height_m = deck;
   const float cut = deck + config_.deck_margin_m;
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    const CameraModel& m = geometry_.cameras[cl.cam[i]];
+  // Per camera over its own points, so what depends on the camera is decided once.
+  for (int ci = 0; ci < geometry_.camera_count; ++ci) {
+    const CameraModel& m = geometry_.cameras[static_cast<std::size_t>(ci)];
+    CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
+    const FrameView& f = frames[static_cast<std::size_t>(ci)];
     const bool plain = !m.has_color && !m.has_intensity;  // §3.2: the camera with neither gets the height filter
-    // A structured-light camera's deck points scatter by its depth noise: widen the cut by three
-    // of Nguyen's σz at the point's depth (the pallet's noise must not become load).
-    float widen = 0;
-    if (m.technology == Technology::StructuredLight) {
-      const CameraWork& cw = ws.cams[cl.cam[i]];
-      const float depth = (Eigen::Vector3f(cl.x[i], cl.y[i], cl.z[i]) - cw.t).dot(cw.R.col(2));
-      widen = 3.0f * (0.0012f + 0.0019f * (depth - 0.4f) * (depth - 0.4f));
-    } else if (m.has_intensity && !frames[cl.cam[i]].intensity.empty()) {
+    const bool tof = m.technology == Technology::TimeOfFlight;
+    if (!plain && !config_.deck_filter && tof) continue;  // nothing to decide before Algorithm 1
+    const bool height_filter = plain || config_.deck_filter;
+    // Colour/intensity candidates are removed here except on the ToF camera, whose dark pixels
+    // Algorithm 1 needs first.
+    const std::uint8_t drop_candidates = tof ? 0 : kPalletCandidate;
+    float* __restrict z = cl.z.data();
+    std::uint8_t* __restrict flags = cl.flags.data();
+    if (!tof) {
+      // A structured-light camera's deck points scatter by its depth noise: widen the cut by three
+      // of Nguyen's σz at the point's depth (the pallet's noise must not become load).
+      const Eigen::Vector3f r2 = cw.R.col(2);
+      const float ox = cw.t.x(), oy = cw.t.y(), oz = cw.t.z();
+      const float* __restrict x = cl.x.data();
+      const float* __restrict y = cl.y.data();
+      for (std::size_t i = cw.begin; i < cw.end; ++i) {
+        const float depth = (x[i] - ox) * r2.x() + (y[i] - oy) * r2.y() + (z[i] - oz) * r2.z();
+        const float widen = 3.0f * (0.0012f + 0.0019f * (depth - 0.4f) * (depth - 0.4f));
+        const bool below = height_filter && z[i] < cut + widen;
+        if (below || (flags[i] & drop_candidates)) flags[i] |= kRemoved;
+      }
+    } else {
       // A ToF camera's noise follows its amplitude, which it reports per pixel.
-      const FrameView& f = frames[cl.cam[i]];
-      const std::uint32_t w = static_cast<std::uint32_t>(f.intensity.width);
-      const float a = std::max<float>(1.0f, f.intensity.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
-      widen = std::min(0.3f, 3.0f * config_.tof_noise_ref_m * config_.tof_noise_ref_amplitude / a);
+      const bool amplitude = m.has_intensity && !f.intensity.empty();
+      const auto w = static_cast<std::uint32_t>(cw.width);
+      for (std::size_t i = cw.begin; i < cw.end; ++i) {
+        float widen = 0;
+        if (amplitude) {
+          const float a = std::max<float>(1.0f, f.intensity.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
+          widen = std::min(0.3f, 3.0f * config_.tof_noise_ref_m * config_.tof_noise_ref_amplitude / a);
+        }
+        if (height_filter && z[i] < cut + widen) flags[i] |= kRemoved;
+      }
     }
-    const bool below = cl.z[i] < cut + widen && (plain || config_.deck_filter);
-    // Colour/intensity candidates are removed here except on the ToF camera, whose dark
-    // pixels Algorithm 1 needs first.
-    const bool candidate = (cl.flags[i] & kPalletCandidate) != 0;
-    if (below || (candidate && m.technology != Technology::TimeOfFlight)) cl.flags[i] |= kRemoved;
   }
   auto t2 = Clock::now();
   out.times.pallet_ms = std::chrono::duration<float, std::milli>(t2 - t1).count();
 
-  // Step 4: the reflection filter on each ToF camera, then its dark pixels go too.
-  for (int i = 0; i < geometry_.camera_count; ++i) {
-    const CameraModel& m = geometry_.cameras[static_cast<std::size_t>(i)];
-    if (m.technology != Technology::TimeOfFlight) continue;
-    if (config_.reflection_filter && m.has_intensity)
-      reflection_filter(config_, i, ws.cams[static_cast<std::size_t>(i)], ws, cl, out.cameras[static_cast<std::size_t>(i)]);
-  }
-  for (std::size_t i = 0; i < cl.size; ++i)
-    if (cl.flags[i] & kPalletCandidate) cl.flags[i] |= kRemoved;
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if (!(cl.flags[i] & kRemoved)) continue;
-    PixelLabel& l = ws.cams[cl.cam[i]].labels[cl.pix[i]];
-    if (l != PixelLabel::Reflection) {
-      l = PixelLabel::Pallet;
-      ++out.cameras[cl.cam[i]].pallet;
+  // Step 4: the reflection filter on each ToF camera, then its dark pixels go too. What is
+  // removed by now is the pallet, unless Algorithm 1 called it a reflection.
+  for (int ci = 0; ci < geometry_.camera_count; ++ci) {
+    const CameraModel& m = geometry_.cameras[static_cast<std::size_t>(ci)];
+    CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
+    auto& st = out.cameras[static_cast<std::size_t>(ci)];
+    if (m.technology == Technology::TimeOfFlight) {
+      if (config_.reflection_filter && m.has_intensity) reflection_filter(config_, cw, ws, cl, st);
+      for (std::size_t i = cw.begin; i < cw.end; ++i)
+        if (cl.flags[i] & kPalletCandidate) cl.flags[i] |= kRemoved;
     }
+    int pallet = 0;
+    for (std::size_t i = cw.begin; i < cw.end; ++i) {
+      if (!(cl.flags[i] & kRemoved)) continue;
+      PixelLabel& l = cw.labels[cl.pix[i]];
+      if (l != PixelLabel::Reflection) {
+        l = PixelLabel::Pallet;
+        ++pallet;
+      }
+    }
+    st.pallet += pallet;
   }
   auto t3 = Clock::now();
   out.times.reflection_ms = std::chrono::duration<float, std::milli>(t3 - t2).count();
 
   // Step 5.
   out.load_points = cluster(config_, ws, out);
+  // The load's points, listed once per camera (cameras' points are contiguous in the cloud):
+  // the volume methods read only these, a third of the cloud or less.
   float min_dist = std::numeric_limits<float>::infinity();
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if (cl.flags[i] & kRemoved) continue;
-    auto& st = out.cameras[cl.cam[i]];
-    if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])]) {
-      cl.flags[i] |= kLoad;
-      min_dist = std::min(min_dist, cl.z[i]);
-      ++st.load;
-    } else {
-      ws.cams[cl.cam[i]].labels[cl.pix[i]] = PixelLabel::Clutter;
-      ++st.clutter;
+  std::size_t loads = 0;
+  for (int ci = 0; ci < geometry_.camera_count; ++ci) {
+    CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
+    auto& st = out.cameras[static_cast<std::size_t>(ci)];
+    ws.load_begin[static_cast<std::size_t>(ci)] = loads;
+    for (std::size_t i = cw.begin; i < cw.end; ++i) {
+      if (cl.flags[i] & kRemoved) continue;
+      if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])]) {
+        cl.flags[i] |= kLoad;
+        min_dist = std::min(min_dist, cl.z[i]);
+        ws.load_idx[loads++] = static_cast<std::uint32_t>(i);
+      } else {
+        cw.labels[cl.pix[i]] = PixelLabel::Clutter;
+        ++st.clutter;
+      }
     }
+    st.load = static_cast<int>(loads - ws.load_begin[static_cast<std::size_t>(ci)]);
   }
+  // Entries past the last camera repeat the total, so load_all(kMaxCameras) is every load point.
+  for (std::size_t k = static_cast<std::size_t>(geometry_.camera_count); k < ws.load_begin.size(); ++k) ws.load_begin[k] = loads;
   auto t4 = Clock::now();
   out.times.cluster_ms = std::chrono::duration<float, std::milli>(t4 - t3).count();
 

@@ -28,7 +28,11 @@ float top_camera_height(const ArchGeometry& g, const Pipeline::Workspace& ws, fl
 }  // namespace
 
 Dimensions footprint_dimensions(imgproc::ConstMask mask, const Grid2& grid, Pipeline::Workspace& ws) {
-  const imgproc::RotatedRect r = imgproc::mask_min_area_rect(mask, grid.origin, grid.cell, ws.rect_points, ws.rect_hull);
+  return footprint_dimensions(mask, grid.origin, grid.cell, ws);
+}
+
+Dimensions footprint_dimensions(imgproc::ConstMask mask, Eigen::Vector2f origin, float cell, Pipeline::Workspace& ws) {
+  const imgproc::RotatedRect r = imgproc::mask_min_area_rect(mask, origin, cell, ws.rect_points, ws.rect_hull);
   Dimensions d;
   d.length_m = r.length;
   d.width_m = r.width;
@@ -47,8 +51,7 @@ void voxel_method(const PipelineConfig& cfg, Pipeline::Workspace& ws, float min_
   const Cloud& cl = ws.cloud;
   const float cs = cfg.voxel_cell_m, inv = 1.0f / cs;
   std::fill(ws.vcol_top.begin(), ws.vcol_top.end(), std::int16_t{-1});
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if (!(cl.flags[i] & kLoad)) continue;
+  for (const std::uint32_t i : ws.load_all(kMaxCameras)) {
     const std::size_t c = static_cast<std::size_t>(g.iy(cl.y[i])) * g.nx + g.ix(cl.x[i]);
     const auto layer = static_cast<std::int16_t>(std::clamp(static_cast<int>((cl.z[i] - cfg.working_volume.min.z()) * inv), 0, 32000));
     std::int16_t& top = ws.vcol_top[c];
@@ -90,12 +93,20 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   const float cam_z = top_camera_height(geo, ws, fx);
   if (fx <= 0) return;  // needs a zenithal camera
   const Cloud& cl = ws.cloud;
+  // The zenithal cameras' load points.
+  std::size_t top_begin = 0, top_end = 0;
+  for (int i = 0; i < geo.camera_count; ++i)
+    if (ws.cams[static_cast<std::size_t>(i)].looks_down) {
+      top_begin = ws.load_begin[static_cast<std::size_t>(i)];
+      top_end = ws.load_begin[static_cast<std::size_t>(i) + 1];
+      break;
+    }
+  const std::span<const std::uint32_t> top_points(ws.load_idx.data() + top_begin, top_end - top_begin);
   const float z0 = cfg.working_volume.min.z(), bin = cfg.planes_bin_m;
   auto& hist = ws.plane_hist;
   std::fill(hist.begin(), hist.end(), 0);
   const int nb = static_cast<int>(hist.size());
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if (!(cl.flags[i] & kLoad) || !ws.cams[cl.cam[i]].looks_down) continue;
+  for (const std::uint32_t i : top_points) {
     const int b = std::clamp(static_cast<int>((cl.z[i] - z0) / bin), 0, nb - 1);
     ++hist[static_cast<std::size_t>(b)];
   }
@@ -156,8 +167,7 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   const float tol = cfg.planes_tolerance_m;
   for (int p = 0; p < planes; ++p) {
     const float rph = heights[static_cast<std::size_t>(p)];
-    for (std::size_t i = 0; i < cl.size; ++i) {
-      if (!(cl.flags[i] & kLoad) || !ws.cams[cl.cam[i]].looks_down) continue;
+    for (const std::uint32_t i : top_points) {
       if (std::abs(cl.z[i] - rph) > tol) continue;
       raw.at(g.ix(cl.x[i]), g.iy(cl.y[i])) = 1;
     }
@@ -210,8 +220,8 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
   const std::size_t quarter = ws.face_points.size() / 4;
   std::size_t count[4] = {0, 0, 0, 0};
   double range_sum[4] = {0, 0, 0, 0};
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if ((cl.flags[i] & (kLoad | kMixed)) != kLoad) continue;
+  for (const std::uint32_t i : ws.load_all(geo.camera_count)) {
+    if (cl.flags[i] & kMixed) continue;
     const Eigen::Vector2f q = Eigen::Vector2f(cl.x[i], cl.y[i]) - d.center;
     for (int s = 0; s < 4; ++s) {
       if (camera_of[s] != cl.cam[i] || count[s] >= quarter) continue;
@@ -275,7 +285,6 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
                       MethodResult& out, std::uint32_t& reasons) {
   const Grid2& g = ws.hmap;
   const Cloud& cl = ws.cloud;
-  const std::size_t n = g.size();
   // Per cell, the centroid of the points in the top band (within kBand of the cell's highest
   // point), from every camera: the top surface as the side cameras see it obliquely and the top
   // camera head-on, without the side faces' lower points. Kept online: a point more than kBand
@@ -291,8 +300,7 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   Eigen::Vector2f centre = 0.5f * (ws.pallet_min + ws.pallet_max);
   if (!ws.pallet_found) {
     double sx = 0, sy = 0, k = 0;
-    for (std::size_t i = 0; i < cl.size; ++i)
-      if (cl.flags[i] & kLoad) sx += cl.x[i], sy += cl.y[i], ++k;
+    for (const std::uint32_t i : ws.load_all(geo.camera_count)) sx += cl.x[i], sy += cl.y[i], ++k;
     centre = k > 0 ? Eigen::Vector2f(static_cast<float>(sx / k), static_cast<float>(sy / k)) : Eigen::Vector2f::Zero();
   }
   std::array<Eigen::Vector2f, kMaxCameras> toward{};
@@ -301,11 +309,16 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
     toward[static_cast<std::size_t>(i)] =
         cw.looks_down ? Eigen::Vector2f(Eigen::Vector2f::Zero()) : Eigen::Vector2f(Eigen::Vector2f(cw.t.x(), cw.t.y()) - centre);
   }
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if ((cl.flags[i] & (kLoad | kMixed)) != kLoad) continue;
+  // The cells the load touches, so the grid work below runs on its box, not on the whole
+  // working volume's footprint (a pallet covers a third of it).
+  int bx0 = g.nx, bx1 = -1, by0 = g.ny, by1 = -1;
+  for (const std::uint32_t i : ws.load_all(geo.camera_count)) {
+    if (cl.flags[i] & kMixed) continue;
     const Eigen::Vector2f& t = toward[cl.cam[i]];
     if ((cl.x[i] - centre.x()) * t.x() + (cl.y[i] - centre.y()) * t.y() < 0) continue;
-    const std::size_t c = static_cast<std::size_t>(g.iy(cl.y[i])) * g.nx + g.ix(cl.x[i]);
+    const int cx = g.ix(cl.x[i]), cy = g.iy(cl.y[i]);
+    bx0 = std::min(bx0, cx), bx1 = std::max(bx1, cx), by0 = std::min(by0, cy), by1 = std::max(by1, cy);
+    const std::size_t c = static_cast<std::size_t>(cy) * g.nx + cx;
     const float z = cl.z[i];
     ws.hm_side_n[c] += ws.cams[cl.cam[i]].looks_down;
     float& mx = ws.hm_side_max[c];
@@ -319,14 +332,32 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
       ++ws.hm_top_n[c];
     }
   }
-  imgproc::Mask mask = mask_of(ws.hm_mask, g), scratch = mask_of(ws.hm_scratch, g);
-  imgproc::Mask observed = mask_of(ws.hm_observed, g);
+  if (bx1 < 0) return;
+  // Footprint closing below: radius from the top camera's sample spacing at the deck.
+  float fx = 0;
+  const float cam_z = top_camera_height(geo, ws, fx);
+  const float spacing = fx > 0 ? (cam_z - deck) / fx : 2 * g.cell;
+  // Dilating by half the sample spacing joins neighbouring samples; a gap narrower than one
+  // spacing cannot be resolved by the camera anyway.
+  const int radius = std::max(1, static_cast<int>(std::ceil(spacing / (2.0f * g.cell))));
+  // The box, grown beyond the reach of every morphology step (a closing grows the mask by its
+  // radius before it shrinks it), so its rim stays background: morphology, hole filling and
+  // region growing on the box give what they give on the whole grid.
+  const int pad = 2 * radius + 8;
+  const int rx0 = std::max(0, bx0 - pad), rx1 = std::min(g.nx, bx1 + pad + 1);
+  const int ry0 = std::max(0, by0 - pad), ry1 = std::min(g.ny, by1 + pad + 1);
+  const int rw = rx1 - rx0, rh = ry1 - ry0;
+  const std::size_t roi0 = static_cast<std::size_t>(ry0) * g.nx + rx0;
+  auto sub = [&](std::vector<std::uint8_t>& v) { return imgproc::Mask{v.data() + roi0, rw, rh, g.nx}; };
+  imgproc::Mask mask = sub(ws.hm_mask), scratch = sub(ws.hm_scratch);
+  imgproc::Mask observed = sub(ws.hm_observed);
+  const Eigen::Vector2f roi_origin = g.origin + Eigen::Vector2f(static_cast<float>(rx0), static_cast<float>(ry0)) * g.cell;
   std::size_t any = 0;
   // A cell is seen when the top camera has a point in it, or when it holds at least two points in
   // its top band and at least half as many as its busiest 4-neighbour: the noise fringe just
   // outside a side face holds a few per cent of the face's points, not half.
-  for (int y = 0; y < g.ny; ++y)
-    for (int x = 0; x < g.nx; ++x) {
+  for (int y = ry0; y < ry1; ++y)
+    for (int x = rx0; x < rx1; ++x) {
       const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
       const std::int32_t cnt = ws.hm_top_n[c];
       bool seen = ws.hm_side_n[c] > 0 && cnt > 0;
@@ -339,7 +370,7 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
         seen = 2 * cnt >= busiest;
       }
       // observed: 1 = side cameras' evidence (dense), 2 = top camera only (sparse samples).
-      observed.data[c] = seen ? (ws.hm_side_n[c] > 0 && cnt < 2 ? 2 : 1) : 0;
+      ws.hm_observed[c] = seen ? (ws.hm_side_n[c] > 0 && cnt < 2 ? 2 : 1) : 0;
       ws.hm_height[c] = seen ? ws.hm_top_sum[c] / static_cast<float>(cnt) : kNaN;
       any += seen;
     }
@@ -348,20 +379,20 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   // sparsest), the side cameras' dense cells closed by one cell only (a wider closing would fuse
   // their noise fringe into a strip), the union opened to drop specks narrower than 3 cells, holes
   // filled (an occluded cell inside the load is load: §5's no-inner-holes assumption).
-  float fx = 0;
-  const float cam_z = top_camera_height(geo, ws, fx);
-  const float spacing = fx > 0 ? (cam_z - deck) / fx : 2 * g.cell;
-  // Dilating by half the sample spacing joins neighbouring samples; a gap narrower than one
-  // spacing cannot be resolved by the camera anyway.
-  const int radius = std::max(1, static_cast<int>(std::ceil(spacing / (2.0f * g.cell))));
-  imgproc::Mask cover = mask_of(ws.hm_top_cover, g);
-  for (std::size_t c = 0; c < n; ++c) {
-    cover.data[c] = ws.hm_side_n[c] > 0 && observed.data[c] != 0;  // a top-camera sample
-    observed.data[c] = observed.data[c] == 1;
-  }
+  imgproc::Mask cover = sub(ws.hm_top_cover);
+  for (int y = ry0; y < ry1; ++y)
+    for (int x = rx0; x < rx1; ++x) {
+      const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
+      ws.hm_top_cover[c] = ws.hm_side_n[c] > 0 && ws.hm_observed[c] != 0;  // a top-camera sample
+      ws.hm_observed[c] = ws.hm_observed[c] == 1;
+    }
   imgproc::close(cover, cover, radius, scratch);
   imgproc::close(observed, mask, 1, scratch);
-  for (std::size_t c = 0; c < n; ++c) mask.data[c] = mask.data[c] | cover.data[c];
+  for (int y = 0; y < rh; ++y) {
+    std::uint8_t* __restrict m = mask.row(y);
+    const std::uint8_t* __restrict t = cover.row(y);
+    for (int x = 0; x < rw; ++x) m[x] = m[x] | t[x];
+  }
   imgproc::erode(mask, mask, 1, scratch);
   imgproc::dilate(mask, mask, 1, scratch);
   imgproc::fill_holes(mask, ws.hm_queue);
@@ -372,11 +403,13 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   // leaves the list once it has a height.
   std::int32_t* todo = ws.hm_queue.data();
   std::size_t pending = 0;
-  for (std::size_t c = 0; c < n; ++c) {
-    if (!mask.data[c]) continue;
-    ++footprint;
-    if (!(ws.hm_height[c] == ws.hm_height[c])) todo[pending++] = static_cast<std::int32_t>(c);
-  }
+  for (int y = ry0; y < ry1; ++y)
+    for (int x = rx0; x < rx1; ++x) {
+      const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
+      if (!ws.hm_mask[c]) continue;
+      ++footprint;
+      if (!(ws.hm_height[c] == ws.hm_height[c])) todo[pending++] = static_cast<std::int32_t>(c);
+    }
   for (int sweep = 0; sweep < 16 && pending > 0; ++sweep) {
     bool changed = false;
     std::size_t kept = 0;
@@ -405,11 +438,13 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   }
   // Surfaces: 4-connected cells whose heights differ by less than the step. Region growing with
   // the queue; each region's median height replaces its cells' values.
-  std::fill(ws.hm_labels.begin(), ws.hm_labels.end(), 0);
+  // Outside the box the mask is empty, so no label there is ever read.
+  for (int y = ry0; y < ry1; ++y)
+    std::fill_n(ws.hm_labels.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + rx0), rw, 0);
   int regions = 0;
   float top = deck;
-  for (std::size_t seed = 0; seed < n; ++seed) {
-    if (!mask.data[seed] || ws.hm_labels[seed] || !(ws.hm_height[seed] == ws.hm_height[seed])) continue;
+  for (std::size_t seed = roi0; seed < static_cast<std::size_t>(ry1 - 1) * g.nx + rx1; ++seed) {
+    if (!ws.hm_mask[seed] || ws.hm_labels[seed] || !(ws.hm_height[seed] == ws.hm_height[seed])) continue;
     const int label = ++regions;
     std::size_t head = 0, tail = 0, count = 0;
     ws.hm_queue[tail++] = static_cast<std::int32_t>(seed);
@@ -422,7 +457,7 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
       for (int k = 0; k < 4; ++k) {
         if (nxs[k] < 0 || nys[k] < 0 || nxs[k] >= g.nx || nys[k] >= g.ny) continue;
         const std::size_t o = static_cast<std::size_t>(nys[k]) * g.nx + nxs[k];
-        if (!mask.data[o] || ws.hm_labels[o]) continue;
+        if (!ws.hm_mask[o] || ws.hm_labels[o]) continue;
         const float h = ws.hm_height[o];
         if (!(h == h) || std::abs(h - ws.hm_height[c]) >= cfg.heightmap_step_m) continue;
         ws.hm_labels[o] = label;
@@ -450,11 +485,14 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
       }
     }
   }
-  for (std::size_t c = 0; c < n; ++c)
-    if (!mask.data[c]) ws.hm_height[c] = kNaN;
+  for (int y = ry0; y < ry1; ++y)
+    for (int x = rx0; x < rx1; ++x) {
+      const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
+      if (!ws.hm_mask[c]) ws.hm_height[c] = kNaN;
+    }
   if (footprint > 0 && unseen_top * 10 > footprint) reasons |= kFootprintPartlyUnseen;
   out.computed = true;
-  out.dims = footprint_dimensions(mask, g, ws);
+  out.dims = footprint_dimensions(mask, roi_origin, g.cell, ws);
   // The rectangle encloses whole cells; the load's edge lies anywhere in the outermost ones, half
   // a cell in on average per side.
   out.dims.length_m = std::max(0.0f, out.dims.length_m - g.cell);
@@ -472,10 +510,10 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
                           (2 * half_cell), 0.0f, 1.0f);
   };
   double volume = 0;
-  for (int y = 0; y < g.ny; ++y)
-    for (int x = 0; x < g.nx; ++x) {
+  for (int y = ry0; y < ry1; ++y)
+    for (int x = rx0; x < rx1; ++x) {
       const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
-      if (!mask.data[c]) continue;
+      if (!ws.hm_mask[c]) continue;
       const Eigen::Vector2f q = g.origin + Eigen::Vector2f((static_cast<float>(x) + 0.5f) * g.cell, (static_cast<float>(y) + 0.5f) * g.cell) - d.center;
       const float w = overlap(q.dot(a), hl) * overlap(q.dot(b), hw);
       volume += static_cast<double>(w) * g.cell * g.cell * std::max(0.0f, ws.hm_height[c] - deck);

@@ -3,6 +3,8 @@
 
 #include "palvol/pipeline/pipeline.hpp"
 
+#include <array>
+#include <span>
 #include <vector>
 
 namespace palvol {
@@ -18,6 +20,9 @@ struct CameraWork {
   std::vector<float> bottom_x, bottom_y;  // where that lowest point is (the pallet's extent)
   std::vector<float> bottom_dz;  // height one image row spans there (for the edge correction)
   std::vector<std::uint8_t> run;   // per image column: length of the current run
+  std::vector<float> row_x, row_y, row_z;  // one row's points (deprojection's first pass)
+  float fy = 0;
+  std::size_t begin = 0, end = 0;  // this camera's points in the cloud: [begin, end)
 };
 
 // The points that survive ground removal and the working volume, structure of arrays.
@@ -64,6 +69,17 @@ struct Pipeline::Workspace {
   std::array<CameraWork, kMaxCameras> cams;
   Cloud cloud;
   VoxelGrid voxels;
+  // Indices of the load's points (kLoad), camera by camera: camera i's are
+  // load_idx[load_begin[i] .. load_begin[i + 1]).
+  std::vector<std::uint32_t> load_idx;
+  std::array<std::size_t, kMaxCameras + 1> load_begin{};
+  [[nodiscard]] std::span<const std::uint32_t> load_of(int camera) const {
+    return {load_idx.data() + load_begin[static_cast<std::size_t>(camera)],
+            load_begin[static_cast<std::size_t>(camera) + 1] - load_begin[static_cast<std::size_t>(camera)]};
+  }
+  [[nodiscard]] std::span<const std::uint32_t> load_all(int cameras) const {
+    return {load_idx.data(), load_begin[static_cast<std::size_t>(cameras)]};
+  }
   std::vector<float> deck_samples;
   // The pallet's footprint from its side faces (axis-aligned, floor frame); empty if not found.
   Eigen::Vector2f pallet_min = Eigen::Vector2f::Zero(), pallet_max = Eigen::Vector2f::Zero();
@@ -107,5 +123,7 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline
 
 // Footprint dimensions of a mask on a grid: minimum-area rectangle, length >= width.
 Dimensions footprint_dimensions(imgproc::ConstMask mask, const Grid2& grid, Pipeline::Workspace& ws);
+// ... of a mask covering part of a grid: `origin` is its first cell's corner.
+Dimensions footprint_dimensions(imgproc::ConstMask mask, Eigen::Vector2f origin, float cell, Pipeline::Workspace& ws);
 
 }  // namespace palvol
