@@ -347,11 +347,30 @@ void deproject_rows(const PipelineConfig& cfg, int ci, CameraWork& cw, const Fra
   cl.size = n;
 }
 
+// Step 3 on a structured-light camera's points: below the deck cut, widened by three of Nguyen's
+// σz at the point's depth (the pallet's noise must not become load), or a colour/intensity
+// candidate -> removed. Branch-free over plain arrays, so it vectorises.
+[[gnu::noinline]] void cut_deck_structured_light(const float* __restrict x, const float* __restrict y,
+                                                 const float* __restrict z, std::uint8_t* __restrict flags, std::size_t n,
+                                                 const Eigen::Vector3f& origin, const Eigen::Vector3f& axis, float cut,
+                                                 bool height_filter, std::uint8_t drop_candidates) {
+  const float ox = origin.x(), oy = origin.y(), oz = origin.z(), ax = axis.x(), ay = axis.y(), az = axis.z();
+  const std::uint8_t filter = height_filter ? 1 : 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float depth = (x[i] - ox) * ax + (y[i] - oy) * ay + (z[i] - oz) * az;
+    const float widen = 3.0f * (0.0012f + 0.0019f * (depth - 0.4f) * (depth - 0.4f));
+    const std::uint8_t below = filter & static_cast<std::uint8_t>(z[i] < cut + widen);
+    const std::uint8_t candidate = static_cast<std::uint8_t>((flags[i] & drop_candidates) != 0);
+    flags[i] = static_cast<std::uint8_t>(flags[i] | ((below | candidate) * kRemoved));
+  }
+}
+
 void deproject_camera(const PipelineConfig& cfg, int ci, const CameraModel& model, CameraWork& cw,
                       const FrameView& f, Cloud& cl, CameraStats& st) {
   std::fill(cw.bottom_edge.begin(), cw.bottom_edge.end(), kNaN);
   std::fill(cw.run.begin(), cw.run.end(), std::uint8_t{0});
   cw.begin = cl.size;
+  cw.mixed = model.technology == Technology::TimeOfFlight && cfg.flying_pixel_jump_m > 0;
   const bool color = cfg.color_filter && model.has_color && !f.color.empty();
   const bool intensity = cfg.intensity_filter && model.has_intensity && !f.intensity.empty();
   const bool tof = model.technology == Technology::TimeOfFlight && cfg.flying_pixel_jump_m > 0;
@@ -485,6 +504,29 @@ void reflection_filter(const PipelineConfig& cfg, CameraWork& cw, Pipeline::Work
   }
 }
 
+// Step 5's first pass over the cloud, branch-free so it vectorises: each point's voxel (linear
+// index; every point is inside the working volume, which the grid covers) with the over-pallet
+// bit, or -1 for points that make no voxel (removed or mixed).
+constexpr int kOverPalletBit = 30;
+constexpr std::int32_t kVoxelIndexMask = (1 << kOverPalletBit) - 1;
+[[gnu::noinline]] void voxel_indices(const float* __restrict x, const float* __restrict y, const float* __restrict z,
+                                     const std::uint8_t* __restrict flags, std::int32_t* __restrict out, std::size_t n,
+                                     const VoxelGrid& vg, Eigen::Vector2f pmin, Eigen::Vector2f pmax) {
+  const float inv = 1.0f / vg.cell, ox = vg.origin.x(), oy = vg.origin.y(), oz = vg.origin.z();
+  const int mx = vg.nx - 1, my = vg.ny - 1, mz = vg.nz - 1, nx = vg.nx, nxy = vg.nx * vg.ny;
+  const float ax = pmin.x(), ay = pmin.y(), bx = pmax.x(), by = pmax.y();
+  for (std::size_t i = 0; i < n; ++i) {
+    // Rounding can put a point on the volume's far face one cell out: clamp.
+    const int ix = std::clamp(static_cast<int>((x[i] - ox) * inv), 0, mx);
+    const int iy = std::clamp(static_cast<int>((y[i] - oy) * inv), 0, my);
+    const int iz = std::clamp(static_cast<int>((z[i] - oz) * inv), 0, mz);
+    const std::int32_t over = (x[i] >= ax) & (x[i] <= bx) & (y[i] >= ay) & (y[i] <= by);
+    const std::int32_t lin = iz * nxy + iy * nx + ix;
+    const std::int32_t skip = (flags[i] & (kRemoved | kMixed)) != 0;
+    out[i] = (lin | over << kOverPalletBit) | -skip;
+  }
+}
+
 // §3.2 Euclidean cluster extraction. Points are binned into voxels of the cluster tolerance and
 // occupied voxels are joined with their 26 neighbours by union-find: Euclidean clustering of the
 // voxel-filtered cloud with tolerance √3·cell, in time linear in the points.
@@ -498,14 +540,14 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
   const bool by_pallet = ws.pallet_found && !cfg.load_is_largest_cluster;
   // Mixed (flying) ToF pixels make no voxels of their own, so they cannot bridge a gap between
   // the load and the truck; afterwards they join the voxel they fall in, if it exists.
+  voxel_indices(cl.x.data(), cl.y.data(), cl.z.data(), cl.flags.data(), cl.vox.data(), cl.size, vg, pmin, pmax);
   for (std::size_t i = 0; i < cl.size; ++i) {
-    if (cl.flags[i] & (kRemoved | kMixed)) continue;
-    const int ix = std::clamp(static_cast<int>((cl.x[i] - vg.origin.x()) * inv), 0, vg.nx - 1);
-    const int iy = std::clamp(static_cast<int>((cl.y[i] - vg.origin.y()) * inv), 0, vg.ny - 1);
-    const int iz = std::clamp(static_cast<int>((cl.z[i] - vg.origin.z()) * inv), 0, vg.nz - 1);
-    const std::size_t lin = (static_cast<std::size_t>(iz) * vg.ny + iy) * vg.nx + ix;
+    const std::int32_t code = cl.vox[i];
+    if (code < 0) continue;
+    const std::size_t lin = static_cast<std::size_t>(code & kVoxelIndexMask);
     std::int32_t& s = vg.slot[lin];
     if (s < 0) {
+      const int iz = static_cast<int>(lin / (static_cast<std::size_t>(vg.nx) * vg.ny));
       s = static_cast<std::int32_t>(vg.count);
       vg.occupied[vg.count] = static_cast<std::int32_t>(lin);
       vg.parent[vg.count] = s;
@@ -515,8 +557,7 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
       ++vg.count;
     }
     ++vg.points[static_cast<std::size_t>(s)];
-    vg.over_pallet[static_cast<std::size_t>(s)] +=
-        cl.x[i] >= pmin.x() && cl.x[i] <= pmax.x() && cl.y[i] >= pmin.y() && cl.y[i] <= pmax.y();
+    vg.over_pallet[static_cast<std::size_t>(s)] += code >> kOverPalletBit;
     cl.vox[i] = s;
   }
   auto find = [&](std::int32_t a) {
@@ -593,12 +634,16 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
   }
   for (std::size_t k = 0; k < vg.count; ++k)
     if (vg.parent[k] == static_cast<std::int32_t>(k) && vg.is_load[k]) load_points += vg.points[k];
-  for (std::size_t i = 0; i < cl.size; ++i) {
-    if ((cl.flags[i] & (kRemoved | kMixed)) != kMixed) continue;
-    const int ix = std::clamp(static_cast<int>((cl.x[i] - vg.origin.x()) * inv), 0, vg.nx - 1);
-    const int iy = std::clamp(static_cast<int>((cl.y[i] - vg.origin.y()) * inv), 0, vg.ny - 1);
-    const int iz = std::clamp(static_cast<int>((cl.z[i] - vg.origin.z()) * inv), 0, vg.nz - 1);
-    cl.vox[i] = vg.slot[(static_cast<std::size_t>(iz) * vg.ny + iy) * vg.nx + ix];
+  // Only a ToF camera's points can be mixed.
+  for (const CameraWork& cw : ws.cams) {
+    if (!cw.mixed) continue;
+    for (std::size_t i = cw.begin; i < cw.end; ++i) {
+      if ((cl.flags[i] & (kRemoved | kMixed)) != kMixed) continue;
+      const int ix = std::clamp(static_cast<int>((cl.x[i] - vg.origin.x()) * inv), 0, vg.nx - 1);
+      const int iy = std::clamp(static_cast<int>((cl.y[i] - vg.origin.y()) * inv), 0, vg.ny - 1);
+      const int iz = std::clamp(static_cast<int>((cl.z[i] - vg.origin.z()) * inv), 0, vg.nz - 1);
+      cl.vox[i] = vg.slot[(static_cast<std::size_t>(iz) * vg.ny + iy) * vg.nx + ix];
+    }
   }
   // Leave the grid empty for the next measurement: clear only what was set.
   for (std::size_t k = 0; k < vg.count; ++k) vg.slot[static_cast<std::size_t>(vg.occupied[k])] = -1;
@@ -678,16 +723,8 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
     if (!tof) {
       // A structured-light camera's deck points scatter by its depth noise: widen the cut by three
       // of Nguyen's σz at the point's depth (the pallet's noise must not become load).
-      const Eigen::Vector3f r2 = cw.R.col(2);
-      const float ox = cw.t.x(), oy = cw.t.y(), oz = cw.t.z();
-      const float* __restrict x = cl.x.data();
-      const float* __restrict y = cl.y.data();
-      for (std::size_t i = cw.begin; i < cw.end; ++i) {
-        const float depth = (x[i] - ox) * r2.x() + (y[i] - oy) * r2.y() + (z[i] - oz) * r2.z();
-        const float widen = 3.0f * (0.0012f + 0.0019f * (depth - 0.4f) * (depth - 0.4f));
-        const bool below = height_filter && z[i] < cut + widen;
-        if (below || (flags[i] & drop_candidates)) flags[i] |= kRemoved;
-      }
+      cut_deck_structured_light(cl.x.data() + cw.begin, cl.y.data() + cw.begin, z + cw.begin, flags + cw.begin,
+                                cw.end - cw.begin, cw.t, cw.R.col(2), cut, height_filter, drop_candidates);
     } else {
       // A ToF camera's noise follows its amplitude, which it reports per pixel.
       const bool amplitude = m.has_intensity && !f.intensity.empty();
@@ -716,16 +753,6 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
       for (std::size_t i = cw.begin; i < cw.end; ++i)
         if (cl.flags[i] & kPalletCandidate) cl.flags[i] |= kRemoved;
     }
-    int pallet = 0;
-    for (std::size_t i = cw.begin; i < cw.end; ++i) {
-      if (!(cl.flags[i] & kRemoved)) continue;
-      PixelLabel& l = cw.labels[cl.pix[i]];
-      if (l != PixelLabel::Reflection) {
-        l = PixelLabel::Pallet;
-        ++pallet;
-      }
-    }
-    st.pallet += pallet;
   }
   auto t3 = Clock::now();
   out.times.reflection_ms = std::chrono::duration<float, std::milli>(t3 - t2).count();
@@ -740,8 +767,17 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
     CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
     auto& st = out.cameras[static_cast<std::size_t>(ci)];
     ws.load_begin[static_cast<std::size_t>(ci)] = loads;
+    int pallet = 0;
     for (std::size_t i = cw.begin; i < cw.end; ++i) {
-      if (cl.flags[i] & kRemoved) continue;
+      if (cl.flags[i] & kRemoved) {
+        // Removed by step 3 or 4: the pallet, unless Algorithm 1 called it a reflection.
+        PixelLabel& l = cw.labels[cl.pix[i]];
+        if (l != PixelLabel::Reflection) {
+          l = PixelLabel::Pallet;
+          ++pallet;
+        }
+        continue;
+      }
       if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])]) {
         cl.flags[i] |= kLoad;
         min_dist = std::min(min_dist, cl.z[i]);
@@ -752,6 +788,7 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
       }
     }
     st.load = static_cast<int>(loads - ws.load_begin[static_cast<std::size_t>(ci)]);
+    st.pallet += pallet;
   }
   // Entries past the last camera repeat the total, so load_all(kMaxCameras) is every load point.
   for (std::size_t k = static_cast<std::size_t>(geometry_.camera_count); k < ws.load_begin.size(); ++k) ws.load_begin[k] = loads;

@@ -220,11 +220,13 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
   const std::size_t quarter = ws.face_points.size() / 4;
   std::size_t count[4] = {0, 0, 0, 0};
   double range_sum[4] = {0, 0, 0, 0};
-  for (const std::uint32_t i : ws.load_all(geo.camera_count)) {
-    if (cl.flags[i] & kMixed) continue;
-    const Eigen::Vector2f q = Eigen::Vector2f(cl.x[i], cl.y[i]) - d.center;
-    for (int s = 0; s < 4; ++s) {
-      if (camera_of[s] != cl.cam[i] || count[s] >= quarter) continue;
+  // Per side, only the points of the camera that sees it head-on.
+  for (int s = 0; s < 4; ++s) {
+    if (camera_of[s] < 0) continue;
+    for (const std::uint32_t i : ws.load_of(camera_of[s])) {
+      if (cl.flags[i] & kMixed) continue;
+      if (count[s] >= quarter) break;
+      const Eigen::Vector2f q = Eigen::Vector2f(cl.x[i], cl.y[i]) - d.center;
       const Eigen::Vector2f& n = normals[s];
       const float across = q.dot(n);
       if (std::abs(across - half[s]) > kBand) continue;

@@ -23,6 +23,7 @@ struct CameraWork {
   std::vector<float> row_x, row_y, row_z;  // one row's points (deprojection's first pass)
   float fy = 0;
   std::size_t begin = 0, end = 0;  // this camera's points in the cloud: [begin, end)
+  bool mixed = false;              // its points may carry kMixed (a ToF camera with the test on)
 };
 
 // The points that survive ground removal and the working volume, structure of arrays.
