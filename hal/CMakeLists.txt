@@ -26,3 +26,8 @@ target_include_directories(palvol_sim PUBLIC include)
 target_link_libraries(palvol_sim
   PUBLIC palvol_hal palvol_capture palvol_pipeline palvol_platform
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
+
+# V4L2 depth cameras (Z16/Y16 over raw ioctls and mmap'ed buffers); docs/hardware.md.
+add_library(palvol_v4l2 v4l2/v4l2_camera.cpp)
+target_include_directories(palvol_v4l2 PUBLIC include)
+target_link_libraries(palvol_v4l2 PUBLIC palvol_hal palvol_platform PRIVATE palvol_warnings)

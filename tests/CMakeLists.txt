@@ -81,3 +81,14 @@ else()
 endif()
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/check_deb.sh ${PROJECT_BINARY_DIR} ${_deb_arch})
 set_tests_properties(package_deb PROPERTIES TIMEOUT 300 LABELS package)
+
+# V4L2 depth cameras (hal/v4l2) against fake devices at the libc boundary: tests/emul/fake_v4l2.cpp
+# interposes open/ioctl/mmap/poll. Linked into the test it comes before libc in symbol lookup, so
+# the backend's calls reach it, also while gtest_discover_tests lists the tests (LD_PRELOAD of
+# the same library works too). Host only: the build machine runs the emulation, not the box.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_library(palvol_fake_v4l2 SHARED emul/fake_v4l2.cpp)
+  target_include_directories(palvol_fake_v4l2 PUBLIC emul)
+  target_link_libraries(palvol_fake_v4l2 PRIVATE palvol_warnings ${CMAKE_DL_LIBS})
+  palvol_unit_test(test_v4l2_camera SOURCES test_v4l2_camera.cpp LIBS palvol_v4l2 palvol_fake_v4l2)
+endif()
