@@ -84,8 +84,8 @@ set_tests_properties(package_deb PROPERTIES TIMEOUT 300 LABELS package)
 
 # V4L2 depth cameras (hal/v4l2) against fake devices at the libc boundary: tests/emul/fake_v4l2.cpp
 # interposes open/ioctl/mmap/poll. Linked into the test it comes before libc in symbol lookup, so
-# the backend's calls reach it, also while gtest_discover_tests lists the tests (LD_PRELOAD of
-# the same library works too). Host only: the build machine runs the emulation, not the box.
+# the backend's calls reach it, also while gtest_discover_tests lists the tests (it loads under
+# LD_PRELOAD too; no test uses that). Host only: the build machine runs the emulation, not the box.
 if(NOT CMAKE_CROSSCOMPILING)
   add_library(palvol_fake_v4l2 SHARED emul/fake_v4l2.cpp)
   target_include_directories(palvol_fake_v4l2 PUBLIC emul)
