@@ -11,8 +11,9 @@ target_link_libraries(palvol_capture
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json PNG::PNG)
 
 # The simulated arch: scenes, arch layout, renderer with sensor models.
-# The camera interface every backend implements.
-add_library(palvol_hal depth_camera.cpp)
+# The device interfaces every backend implements (cameras, the pallet-present trigger) and the
+# software trigger.
+add_library(palvol_hal depth_camera.cpp trigger.cpp)
 target_include_directories(palvol_hal PUBLIC include)
 target_link_libraries(palvol_hal PUBLIC palvol_pipeline palvol_platform PRIVATE palvol_warnings)
 
@@ -26,3 +27,10 @@ target_include_directories(palvol_sim PUBLIC include)
 target_link_libraries(palvol_sim
   PUBLIC palvol_hal palvol_capture palvol_pipeline palvol_platform
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
+
+# The light barrier on a GPIO line (libgpiod 1.6, the v1 API): debounce, second barrier, camera
+# trigger output (docs/hardware.md). GLOBAL: tests/ links the backend, and with it libgpiod.
+pkg_check_modules(GPIOD REQUIRED IMPORTED_TARGET GLOBAL libgpiod)
+add_library(palvol_gpiod gpiod/gpiod_trigger.cpp)
+target_include_directories(palvol_gpiod PUBLIC include)
+target_link_libraries(palvol_gpiod PUBLIC palvol_hal palvol_platform PRIVATE palvol_warnings PkgConfig::GPIOD)

@@ -41,6 +41,16 @@ palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
 palvol_unit_test(test_sd_notify SOURCES test_sd_notify.cpp LIBS palvol_platform)
 
+# The light barrier against an emulated libgpiod (tests/emul/fake_gpiod.cpp). The fake is linked
+# ahead of the backend's libgpiod, so the backend's gpiod_* calls bind to it (the test checks
+# each one); no LD_PRELOAD, so the test also runs under qemu in the cross build.
+add_library(palvol_fake_gpiod SHARED emul/fake_gpiod.cpp)
+target_include_directories(palvol_fake_gpiod PUBLIC emul)
+target_include_directories(palvol_fake_gpiod PRIVATE ${GPIOD_INCLUDE_DIRS})
+target_link_libraries(palvol_fake_gpiod PRIVATE palvol_warnings)
+palvol_unit_test(test_gpiod_trigger SOURCES test_gpiod_trigger.cpp
+  LIBS palvol_fake_gpiod palvol_gpiod palvol_hal palvol_platform ${CMAKE_DL_LIBS})
+
 # Commissioning (PCL, host only): simulated arches with perturbed poses, refusals, the file.
 if(PALVOL_WITH_PCL)
   palvol_unit_test(test_calibration SOURCES test_calibration.cpp LIBS palvol_cli palvol_calibration palvol_sim palvol_pipeline
