@@ -39,13 +39,14 @@ class Trigger {
   virtual ~Trigger() = default;
   // Opens the device. Start-up only: may allocate; the error names what failed and what exists.
   [[nodiscard]] virtual Result<> start() = 0;
+  // Releases the device. Not concurrently with wait() (the thread that waits stops it).
   virtual void stop() = 0;
   // Readable when wait() may have something (an edge arrived, or a debounce period ran out);
   // -1 when not started. For a caller that multiplexes the trigger with other descriptors.
   [[nodiscard]] virtual int poll_fd() const = 0;
   // The next event, waiting at most `timeout` (0: only what is already there). One thread calls it.
   [[nodiscard]] virtual TriggerWait wait(TriggerEvent& out, std::chrono::milliseconds timeout) = 0;
-  // Whether a pallet is in the barrier now, as far as delivered events tell (any thread).
+  // Whether a pallet is in the barrier: the debounced state as of the last wait() (any thread).
   [[nodiscard]] virtual bool pallet_present() const = 0;
 };
 
