@@ -26,3 +26,10 @@ target_include_directories(palvol_sim PUBLIC include)
 target_link_libraries(palvol_sim
   PUBLIC palvol_hal palvol_capture palvol_pipeline palvol_platform
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
+
+# USB identity of the cameras (serial / port path -> role -> /dev/videoN) and hot-plug reporting.
+# GLOBAL: tests/emul/fake_libusb.cpp compiles against the same libusb.h.
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET GLOBAL libusb-1.0)
+add_library(palvol_usb usb/usb_devices.cpp)
+target_include_directories(palvol_usb PUBLIC include)
+target_link_libraries(palvol_usb PUBLIC palvol_hal palvol_platform PRIVATE PkgConfig::LIBUSB palvol_warnings)

@@ -81,3 +81,25 @@ else()
 endif()
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/check_deb.sh ${PROJECT_BINARY_DIR} ${_deb_arch})
 set_tests_properties(package_deb PROPERTIES TIMEOUT 300 LABELS package)
+
+# USB identity and hot-plug (hal/usb) against tests/emul/fake_libusb.cpp, preloaded in place of
+# libusb, and a sysfs tree each test builds. Host only: the preload of a host library.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_library(palvol_fake_libusb SHARED emul/fake_libusb.cpp)
+  target_include_directories(palvol_fake_libusb SYSTEM PRIVATE $<TARGET_PROPERTY:PkgConfig::LIBUSB,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(palvol_fake_libusb PRIVATE palvol_warnings)
+
+  add_executable(test_usb_devices test_usb_devices.cpp)
+  target_include_directories(test_usb_devices PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_include_directories(test_usb_devices SYSTEM PRIVATE $<TARGET_PROPERTY:PkgConfig::LIBUSB,INTERFACE_INCLUDE_DIRECTORIES>)
+  target_link_libraries(test_usb_devices PRIVATE palvol_usb palvol_platform GTest::gtest_main palvol_warnings ${CMAKE_DL_LIBS})
+  add_dependencies(test_usb_devices palvol_fake_libusb)
+  gtest_discover_tests(test_usb_devices DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
+    PROPERTIES TIMEOUT 60 LABELS unit ENVIRONMENT "LD_PRELOAD=$<TARGET_FILE:palvol_fake_libusb>")
+
+  # `palvol devices` as a user runs it, on the same fake bus (a device file) and a sysfs tree.
+  add_test(NAME usb_devices_cli
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/devices_cli.py $<TARGET_FILE:palvol>
+            $<TARGET_FILE:palvol_fake_libusb>)
+  set_tests_properties(usb_devices_cli PROPERTIES TIMEOUT 60 LABELS integration)
+endif()
