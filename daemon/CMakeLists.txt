@@ -16,19 +16,20 @@ target_link_libraries(palvold_core
 add_executable(palvold palvold/main.cpp)
 target_link_libraries(palvold PRIVATE palvold_core palvol_cli palvol_warnings)
 
-# palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate).
+# palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
 add_library(palvol_cli STATIC
   tools/cli.cpp
   tools/cmd_measure.cpp
   tools/cmd_bench.cpp
   tools/cmd_journal.cpp
+  tools/cmd_devices.cpp
   tools/report.cpp
   tools/cmd_study.cpp tools/study.cpp tools/study_report.cpp
 )
 target_include_directories(palvol_cli PUBLIC tools)
 target_compile_definitions(palvol_cli PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
 target_link_libraries(palvol_cli
-  PUBLIC palvol_calibration_file palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core
+  PUBLIC palvol_calibration_file palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core palvol_usb
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json opencv_core opencv_imgproc)
 # Commissioning needs PCL, which only the host build has (docs/building.md).
 if(PALVOL_WITH_PCL)

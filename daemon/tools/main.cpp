@@ -16,7 +16,8 @@ void usage() {
       "  calibrate ground|extrinsics|auto|check|demo ...  (palvol calibrate for details)\n"
       "  demo [--count N] [--scenes DIR] [--arch FILE]\n"
       "  study precision|interference|sweep ...   (camera precision, accuracy, interference: paper §2)\n"
-      "  journal show FILE | journal export --csv FILE   (palvold's measurement journal)\n",
+      "  journal show FILE | journal export --csv FILE   (palvold's measurement journal)\n"
+      "  devices [--sysfs DIR] [--config FILE] [--all]   (USB cameras: serial, port, video nodes, bound role)\n",
       stderr);
 }
 }  // namespace
@@ -35,6 +36,7 @@ int main(int argc, char** argv) {
   if (cmd == "demo") return cmd_demo(rest);
   if (cmd == "study") return cmd_study(rest);
   if (cmd == "journal") return cmd_journal(rest);
+  if (cmd == "devices") return cmd_devices(rest);
 #if PALVOL_WITH_CALIBRATION
   if (cmd == "calibrate") return cmd_calibrate(rest);
 #else

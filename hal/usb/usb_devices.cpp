@@ -410,7 +410,8 @@ struct HotplugAccess {
 
 Result<std::unique_ptr<HotplugMonitor>> HotplugMonitor::create(std::vector<UsbBinding> bindings, UsbEnvironment env,
                                                               std::chrono::milliseconds period) {
-  PALVOL_CHECK(check_bindings(bindings, {}));
+  // Duplicates are check_bindings()' job, at start-up, with the devices in hand.
+  for (const auto& b : bindings) PALVOL_CHECK(validate(b));
   PALVOL_TRY(ctx, open_context());
   std::unique_ptr<HotplugMonitor> m(new HotplugMonitor(std::move(bindings), std::move(env), period, ctx));
   if (libusb_has_capability(LIBUSB_CAP_HAS_HOTPLUG)) {

@@ -1,0 +1,85 @@
+// palvol devices: the cameras on the USB bus with the identity a binding needs (serial, port path)
+// and their V4L2 nodes; with --config, which role each is bound to and which bound role is missing.
+#include "cli.hpp"
+
+#include "palvol/hal/usb_devices.hpp"
+#include "palvol/platform/config_reader.hpp"
+
+#include <cstdio>
+#include <iostream>
+
+namespace palvol::cli {
+
+int cmd_devices(const std::vector<std::string>& argv) {
+  Args args(argv, {"sysfs", "config"}, {"all"});
+  if (args.error() || !args.positional().empty()) {
+    if (args.error()) std::cerr << "palvol devices: " << args.error()->message << "\n";
+    std::cerr << "usage: palvol devices [--sysfs DIR] [--config FILE] [--all]\n";
+    return 2;
+  }
+  UsbEnvironment env;
+  if (auto s = args.value("sysfs")) env.sysfs_root = *s;
+
+  std::vector<UsbBinding> bindings;
+  if (auto path = args.value("config")) {
+    auto root = ConfigNode::parse_file(*path);
+    if (!root) {
+      std::cerr << "palvol devices: " << root.error().message << "\n";
+      return 2;
+    }
+    auto camera = root->table("camera");
+    if (!camera) {
+      std::cerr << "palvol devices: " << camera.error().message << "\n";
+      return 2;
+    }
+    auto b = read_usb_bindings(*camera);
+    if (!b) {
+      std::cerr << "palvol devices: " << b.error().message << "\n";
+      return 2;
+    }
+    bindings = std::move(*b);
+  }
+
+  auto devices = args.flag("all") ? list_usb_devices(env) : list_usb_cameras(env);
+  if (!devices) {
+    std::cerr << "palvol devices: " << devices.error().message << "\n";
+    return 2;
+  }
+  const auto where = match_bindings(bindings, *devices);
+
+  std::printf("%-9s  %-8s  %-16s  %-40s  %-24s  %s\n", "VID:PID", "PORT", "SERIAL", "MANUFACTURER / PRODUCT", "VIDEO NODES",
+              bindings.empty() ? "" : "ROLE");
+  for (std::size_t i = 0; i < devices->size(); ++i) {
+    const UsbDeviceInfo& d = (*devices)[i];
+    std::string nodes;
+    for (const auto& n : d.video_nodes) nodes += (nodes.empty() ? "" : ",") + n;
+    std::string roles;
+    for (std::size_t j = 0; j < bindings.size(); ++j)
+      if (where[j] == i) roles += (roles.empty() ? "" : ",") + bindings[j].role + (bindings[j].node_index ? "[" + std::to_string(bindings[j].node_index) + "]" : "");
+    const std::string names = (d.manufacturer.empty() ? "-" : d.manufacturer) + " / " + (d.product.empty() ? "-" : d.product);
+    char vidpid[16];
+    std::snprintf(vidpid, sizeof vidpid, "%04x:%04x", d.vendor_id, d.product_id);
+    std::printf("%-9s  %-8s  %-16s  %-40s  %-24s  %s\n", vidpid, d.port_path.c_str(), d.serial.empty() ? "-" : d.serial.c_str(),
+                names.c_str(), nodes.empty() ? "-" : nodes.c_str(), roles.c_str());
+  }
+  bool unreadable = false;
+  for (const auto& d : *devices) unreadable = unreadable || d.strings_from_sysfs;
+  if (unreadable)
+    std::printf("(some devices could not be opened: strings read from sysfs; etc/udev/70-palvol.rules gives access)\n");
+  if (devices->empty()) std::printf("(no cameras found%s)\n", args.flag("all") ? "" : "; --all lists every USB device");
+
+  int missing = 0;
+  for (std::size_t j = 0; j < bindings.size(); ++j)
+    if (!where[j]) {
+      ++missing;
+      std::printf("role %s: %s %s not attached\n", bindings[j].role.c_str(), bindings[j].serial.empty() ? "port" : "serial",
+                  bindings[j].serial.empty() ? bindings[j].port_path.c_str() : bindings[j].serial.c_str());
+    }
+  if (auto ok = check_bindings(bindings, *devices); !ok) {
+    std::cerr << "palvol devices: " << ok.error().message << "\n";
+    return 2;
+  }
+  return missing ? 3 : 0;
+}
+
+}  // namespace palvol::cli
