@@ -39,3 +39,10 @@ pkg_check_modules(GPIOD REQUIRED IMPORTED_TARGET GLOBAL libgpiod)
 add_library(palvol_gpiod gpiod/gpiod_trigger.cpp)
 target_include_directories(palvol_gpiod PUBLIC include)
 target_link_libraries(palvol_gpiod PUBLIC palvol_hal palvol_platform PRIVATE palvol_warnings PkgConfig::GPIOD)
+
+# USB identity of the cameras (serial / port path -> role -> /dev/videoN) and hot-plug reporting.
+# GLOBAL: tests/emul/fake_libusb.cpp compiles against the same libusb.h.
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET GLOBAL libusb-1.0)
+add_library(palvol_usb usb/usb_devices.cpp)
+target_include_directories(palvol_usb PUBLIC include)
+target_link_libraries(palvol_usb PUBLIC palvol_hal palvol_platform PRIVATE PkgConfig::LIBUSB palvol_warnings)
