@@ -9,7 +9,7 @@ add_library(palvold_core STATIC
 )
 target_include_directories(palvold_core PUBLIC palvold)
 target_link_libraries(palvold_core
-  PUBLIC palvol_sim palvol_pipeline palvol_platform PkgConfig::MODBUS
+  PUBLIC palvol_sim palvol_pipeline palvol_platform palvol_usb palvol_gpiod palvol_v4l2 PkgConfig::MODBUS
   PRIVATE palvol_warnings)
 
 # palvold: the appliance (docs/config.md, docs/modbus.md).

@@ -4,6 +4,7 @@ add_library(palvol_platform
   src/crc32.cpp
   src/sd_notify.cpp
   src/log.cpp
+  src/realtime.cpp
 )
 target_include_directories(palvol_platform PUBLIC include)
 target_link_libraries(palvol_platform PRIVATE palvol_warnings PkgConfig::TOMLPP)

@@ -40,7 +40,9 @@ class ScriptedSource final : public FrameSource {
   FaultCode check_result = FaultCode::None;
   FaultCode capture_result = FaultCode::None;
   FaultCode check() override { return check_result; }
-  FaultCode capture(std::span<FrameView> frames) override {
+  std::int64_t last_trigger_ns = -1;
+  FaultCode capture(std::span<FrameView> frames, std::int64_t trigger_ns) override {
+    last_trigger_ns = trigger_ns;
     if (capture_result != FaultCode::None) return capture_result;
     for (std::size_t i = 0; i < frames.size(); ++i) frames[i] = capture_.cameras[i].view();
     return FaultCode::None;
@@ -131,6 +133,20 @@ TEST_F(CycleTest, OnePassGoesThroughEveryState) {
   EXPECT_EQ(cycle->state(), CycleState::Idle);
   EXPECT_EQ(cycle->ack(1), AckResult::AlreadyTaken);
   EXPECT_EQ(cycle->ack(2), AckResult::NotPublished);
+}
+
+// The capture asks for the frames nearest to when the pallet was seen: the light barrier's edge
+// time, or the moment the cycle took the trigger when none was given.
+TEST_F(CycleTest, CaptureAsksForTheTriggerTime) {
+  make_cycle();
+  cycle->trigger(123'456'789);
+  now += 10ms;  // the cycle takes it later; the edge time still counts
+  run();
+  EXPECT_EQ(source->last_trigger_ns, 123'456'789);
+  ASSERT_EQ(cycle->ack(1), AckResult::Taken);
+  cycle->trigger();
+  run();
+  EXPECT_EQ(source->last_trigger_ns, std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count());
 }
 
 TEST_F(CycleTest, QueueThenOverrun) {

@@ -18,15 +18,107 @@ std::filesystem::path resolve(const std::filesystem::path& base, const std::stri
   return path.is_absolute() ? path : base / path;
 }
 
+// [[camera.device]]: each names its role, driver and where the device is.
+Result<> read_devices(const ConfigNode& t, std::vector<DeviceSettings>& out) {
+  if (!t.has("device")) return fail(t.where("device") + "expected [[camera.device]] tables, one per camera of the arch file");
+  PALVOL_TRY(tables, t.tables("device"));
+  // The USB identity keys are read (and checked) by hal/usb, like `palvol devices --config` does.
+  PALVOL_TRY(bindings, read_usb_bindings(t));
+  out.clear();
+  for (std::size_t i = 0; i < tables.size(); ++i) {
+    const ConfigNode& d = tables[i];
+    PALVOL_CHECK(d.reject_unknown({"role", "driver", "usb_serial", "usb_port", "usb_node", "node", "openni_uri", "formats",
+                                   "fps", "buffers", "depth_units_mm"}));
+    DeviceSettings dev;
+    PALVOL_TRY(role, d.string("role"));
+    dev.role = role;
+    for (const DeviceSettings& other : out)
+      if (other.role == role) return fail(d.where("role") + "expected each role once, \"" + role + "\" is bound twice");
+    PALVOL_TRY(driver, d.choice_or("driver", "v4l2", {"v4l2", "openni2"}));
+    dev.driver = driver;
+    PALVOL_TRY(node, d.string_or("node", ""));
+    dev.node = node;
+    PALVOL_TRY(uri, d.string_or("openni_uri", ""));
+    dev.openni_uri = uri;
+    const bool usb = d.has("usb_serial") || d.has("usb_port");
+    if (driver == "v4l2" && usb == !node.empty())
+      return fail(d.where("node") + "expected exactly one of usb_serial, usb_port (a real arch) or node (a bench set-up)");
+    if (driver == "openni2" && !node.empty())
+      return fail(d.where("node") + "expected usb_serial or openni_uri for an openni2 camera, not a video node");
+    if (usb) {
+      auto it = std::find_if(bindings.begin(), bindings.end(), [&](const UsbBinding& b) { return b.role == role; });
+      if (it != bindings.end()) dev.usb = *it;
+    }
+    dev.usb.role = role;
+    if (d.has("formats")) {
+      // ConfigNode reads no string arrays; a comma-separated string keeps to its checked getters.
+      PALVOL_TRY(list, d.string("formats"));
+      dev.formats.clear();
+      std::size_t start = 0;
+      while (start <= list.size()) {
+        std::size_t comma = list.find(',', start);
+        if (comma == std::string::npos) comma = list.size();
+        std::string f = list.substr(start, comma - start);
+        f.erase(0, f.find_first_not_of(' '));
+        f.erase(f.find_last_not_of(' ') + 1);
+        if (f != "Z16" && f != "Y16") return fail(d.where("formats") + "expected Z16 and/or Y16, comma-separated, got \"" + f + "\"");
+        dev.formats.push_back(f);
+        start = comma + 1;
+      }
+    }
+    PALVOL_TRY(fps, d.integer_or("fps", 30, 1, 120));
+    dev.fps = static_cast<int>(fps);
+    PALVOL_TRY(buffers, d.integer_or("buffers", 4, 2, 8));
+    dev.buffers = static_cast<int>(buffers);
+    PALVOL_TRY(units, d.number_or("depth_units_mm", 1.0, 0.01, 100.0));
+    dev.depth_units_mm = units;
+    out.push_back(std::move(dev));
+  }
+  return {};
+}
+
 Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, CameraSettings& c) {
   PALVOL_TRY(t, root.table("camera"));
-  PALVOL_CHECK(t.reject_unknown({"backend", "arch_file", "scenes_dir", "scenes", "pass_interval_s", "seed", "sensor_effects"}));
-  PALVOL_TRY(backend, t.choice("backend", {"sim"}));
+  PALVOL_CHECK(t.reject_unknown({"backend", "arch_file", "scenes_dir", "scenes", "pass_interval_s", "seed", "sensor_effects",
+                                 "device", "replay_dir", "replay_fps", "replay_loop"}));
+  PALVOL_TRY(backend, t.choice("backend", {"sim", "devices", "replay"}));
   c.backend = backend;
   PALVOL_TRY(arch, t.string_or("arch_file", ""));
   c.arch_file = resolve(base, arch);
   if (!c.arch_file.empty() && !std::filesystem::is_regular_file(c.arch_file))
     return fail(t.where("arch_file") + "expected an existing arch file (docs/arch-format.md), got \"" + c.arch_file.string() + "\"");
+  auto only_for = [&](std::initializer_list<std::string_view> keys, std::string_view which) -> Result<> {
+    for (std::string_view k : keys)
+      if (t.has(k)) return fail(t.where(k) + "only for backend = \"" + std::string(which) + "\", this is \"" + backend + "\"");
+    return {};
+  };
+  if (backend == "devices") {
+    if (c.arch_file.empty()) return fail(t.where("arch_file") + "expected the arch file: the cameras' names and intrinsics");
+    PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, "sim"));
+    PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, "replay"));
+    PALVOL_CHECK(read_devices(t, c.devices));
+  }
+  if (backend == "replay") {
+    PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, "sim"));
+    PALVOL_CHECK(only_for({"device"}, "devices"));
+    PALVOL_TRY(dir, t.string("replay_dir"));
+    c.replay_dir = resolve(base, dir);
+    if (!std::filesystem::is_directory(c.replay_dir))
+      return fail(t.where("replay_dir") + "expected a capture directory or a directory of captures, got \"" + c.replay_dir.string() + "\"");
+    PALVOL_TRY(fps, t.number_or("replay_fps", 30.0, 0.1, 120.0));
+    c.replay_fps = fps;
+    PALVOL_TRY(loop, t.boolean_or("replay_loop", true));
+    c.replay_loop = loop;
+  }
+  if (backend != "sim") {
+    PALVOL_TRY(interval, t.number_or("pass_interval_s", 0.0, 0.0, 3600.0));
+    if (interval > 0 && interval < 0.5)
+      return fail(t.where("pass_interval_s") + "expected 0 (trigger only) or a number in [0.5, 3600], got " + std::to_string(interval));
+    c.pass_interval_s = interval;
+    return {};
+  }
+  PALVOL_CHECK(only_for({"device"}, "devices"));
+  PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, "replay"));
   PALVOL_TRY(scenes_dir, t.string("scenes_dir"));
   c.scenes_dir = resolve(base, scenes_dir);
   if (!std::filesystem::is_directory(c.scenes_dir))
@@ -57,6 +149,98 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   c.seed = static_cast<std::uint64_t>(seed);
   PALVOL_TRY(effects, t.boolean_or("sensor_effects", true));
   c.sensor_effects = effects;
+  return {};
+}
+
+Result<> read_capture(const ConfigNode& root, CaptureSettings& c) {
+  auto t = root.optional_table("capture");
+  if (!t) return {};
+  PALVOL_CHECK(t->reject_unknown({"ring_frames", "window_ms", "max_wait_ms", "trigger_delay_ms", "stream_priority", "stream_cpu"}));
+  PALVOL_TRY(ring, t->integer_or("ring_frames", c.ring_frames, 2, 64));
+  c.ring_frames = static_cast<int>(ring);
+  PALVOL_TRY(window, t->number_or("window_ms", c.window_ms, 1.0, 1000.0));
+  c.window_ms = window;
+  PALVOL_TRY(wait, t->number_or("max_wait_ms", c.max_wait_ms, 0.0, 2000.0));
+  c.max_wait_ms = wait;
+  PALVOL_TRY(delay, t->number_or("trigger_delay_ms", c.trigger_delay_ms, 0.0, 10000.0));
+  c.trigger_delay_ms = delay;
+  PALVOL_TRY(prio, t->integer_or("stream_priority", 0, 0, 99));
+  c.stream_priority = static_cast<int>(prio);
+  PALVOL_TRY(cpu, t->integer_or("stream_cpu", -1, -1, 1023));
+  c.stream_cpu = static_cast<int>(cpu);
+  return {};
+}
+
+Result<GpioLineSettings> read_line(const ConfigNode& t, const char* chip_key, const char* line_key, const char* low_key) {
+  GpioLineSettings l;
+  PALVOL_TRY(chip, t.string(chip_key));
+  l.chip = chip;
+  PALVOL_TRY(line, t.integer(line_key, 0, 1023));
+  l.offset = static_cast<unsigned>(line);
+  PALVOL_TRY(low, t.boolean_or(low_key, false));
+  l.active_low = low;
+  return l;
+}
+
+Result<> read_trigger(const ConfigNode& root, TriggerSettings& c) {
+  auto t = root.optional_table("trigger");
+  if (!t) return {};
+  PALVOL_CHECK(t->reject_unknown({"backend", "chip", "line", "active_low", "debounce_ms", "second_chip", "second_line",
+                                  "second_active_low", "barrier_spacing_m", "second_timeout_ms", "output_chip", "output_line",
+                                  "output_active_low", "output_pulse_ms"}));
+  PALVOL_TRY(backend, t->choice_or("backend", "none", {"none", "gpiod"}));
+  c.backend = backend;
+  if (backend == "none") return {};
+  GpiodTriggerSettings& g = c.gpiod;
+  PALVOL_TRY(barrier, read_line(*t, "chip", "line", "active_low"));
+  g.barrier = barrier;
+  PALVOL_TRY(debounce, t->number_or("debounce_ms", 5.0, 0.0, 1000.0));
+  g.debounce = std::chrono::microseconds(static_cast<std::int64_t>(debounce * 1000.0));
+  if (t->has("second_line")) {
+    GpioLineSettings second;
+    PALVOL_TRY(chip, t->string_or("second_chip", g.barrier.chip));
+    second.chip = chip;
+    PALVOL_TRY(line, t->integer("second_line", 0, 1023));
+    second.offset = static_cast<unsigned>(line);
+    PALVOL_TRY(low, t->boolean_or("second_active_low", g.barrier.active_low));
+    second.active_low = low;
+    g.second_barrier = second;
+    PALVOL_TRY(spacing, t->number("barrier_spacing_m", 0.01, 10.0));
+    g.barrier_spacing_m = spacing;
+    PALVOL_TRY(timeout, t->number_or("second_timeout_ms", 2000.0, 10.0, 60000.0));
+    g.second_barrier_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(timeout));
+  } else {
+    for (const char* k : {"second_chip", "second_active_low", "barrier_spacing_m", "second_timeout_ms"})
+      if (t->has(k)) return fail(t->where(k) + "only with second_line (the second barrier)");
+  }
+  if (t->has("output_line")) {
+    GpioLineSettings out;
+    PALVOL_TRY(chip, t->string_or("output_chip", g.barrier.chip));
+    out.chip = chip;
+    PALVOL_TRY(line, t->integer("output_line", 0, 1023));
+    out.offset = static_cast<unsigned>(line);
+    PALVOL_TRY(low, t->boolean_or("output_active_low", false));
+    out.active_low = low;
+    g.camera_output = out;
+    PALVOL_TRY(pulse, t->number_or("output_pulse_ms", 1.0, 0.001, 100.0));
+    g.output_pulse = std::chrono::microseconds(static_cast<std::int64_t>(pulse * 1000.0));
+  } else {
+    for (const char* k : {"output_chip", "output_active_low", "output_pulse_ms"})
+      if (t->has(k)) return fail(t->where(k) + "only with output_line (the camera trigger output)");
+  }
+  return {};
+}
+
+Result<> read_realtime(const ConfigNode& root, RealtimeSettings& c) {
+  auto t = root.optional_table("realtime");
+  if (!t) return {};
+  PALVOL_CHECK(t->reject_unknown({"lock_memory", "priority", "cpu"}));
+  PALVOL_TRY(lock, t->boolean_or("lock_memory", false));
+  c.lock_memory = lock;
+  PALVOL_TRY(prio, t->integer_or("priority", 0, 0, 99));
+  c.priority = static_cast<int>(prio);
+  PALVOL_TRY(cpu, t->integer_or("cpu", -1, -1, 1023));
+  c.cpu = static_cast<int>(cpu);
   return {};
 }
 
@@ -175,12 +359,16 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
 
 Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   PALVOL_TRY(root, ConfigNode::parse_file(path));
-  PALVOL_CHECK(root.reject_unknown({"camera", "calibration", "cycle", "pipeline", "journal", "evidence", "modbus"}));
+  PALVOL_CHECK(root.reject_unknown(
+      {"camera", "capture", "trigger", "realtime", "calibration", "cycle", "pipeline", "journal", "evidence", "modbus"}));
   DaemonConfig c;
   c.source = path;
   std::error_code ec;
   const auto base = std::filesystem::absolute(path, ec).parent_path();
   PALVOL_CHECK(read_camera(root, base, c.camera));
+  PALVOL_CHECK(read_capture(root, c.capture));
+  PALVOL_CHECK(read_trigger(root, c.trigger));
+  PALVOL_CHECK(read_realtime(root, c.realtime));
   PALVOL_TRY(cal, root.table("calibration"));
   PALVOL_CHECK(cal.reject_unknown({"file"}));
   PALVOL_TRY(cal_file, cal.string("file"));

@@ -3,6 +3,8 @@
 // was expected (ConfigNode).
 #pragma once
 
+#include "palvol/hal/gpiod_trigger.hpp"
+#include "palvol/hal/usb_devices.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 #include "palvol/platform/error.hpp"
 
@@ -13,14 +15,55 @@
 
 namespace palvol::daemon {
 
+// One physical camera of a real arch ([[camera.device]], backend = "devices").
+struct DeviceSettings {
+  std::string role;             // the camera of the arch file it is (its name: "left", "top", ...)
+  std::string driver = "v4l2";  // "v4l2" or "openni2"
+  // Where it is: bound by USB serial or port path (hal/usb), or a fixed node for bench set-ups.
+  UsbBinding usb;               // usb.serial / usb.port_path / usb.node_index; role copied
+  std::string node;             // v4l2: fixed /dev/videoN instead of the USB binding
+  std::string openni_uri;       // openni2: device URI; empty with usb.serial = the device of that serial
+  std::vector<std::string> formats{"Z16", "Y16"};  // v4l2: accepted depth formats, in preference order
+  int fps = 30;
+  int buffers = 4;              // v4l2 mmap buffers
+  double depth_units_mm = 1.0;  // v4l2 Y16: millimetres per count
+};
+
 struct CameraSettings {
-  std::string backend = "sim";            // only the simulated arch exists today
-  std::filesystem::path arch_file;        // empty: the built-in paper arch (sim::paper_arch())
+  std::string backend = "sim";            // "sim" (simulated arch), "devices" (real cameras), "replay"
+  std::filesystem::path arch_file;        // sim: empty = the built-in paper arch; devices: required
   std::filesystem::path scenes_dir;       // sim: the pallets that pass
   std::vector<std::string> scenes;        // sim: file names in scenes_dir; empty = every *.json, sorted
   double pass_interval_s = 5.0;           // sim: a pallet every this many seconds; 0 = only on a trigger
   std::uint64_t seed = 1;                 // sim: noise seed of the first pass (then +1 per pass)
   bool sensor_effects = true;             // sim: all sensor effects, or none (noise-free geometry)
+  std::vector<DeviceSettings> devices;    // devices: one per camera of the arch file
+  std::filesystem::path replay_dir;       // replay: a capture directory or a directory of them
+  double replay_fps = 30.0;               // replay: frame sets per second
+  bool replay_loop = true;                // replay: start again after the last capture
+};
+
+// Continuous streaming and the choice of frames for a trigger (docs/hardware.md).
+struct CaptureSettings {
+  int ring_frames = 8;            // frames kept per camera
+  double window_ms = 25;          // a camera's frame must lie within ± this of the trigger time
+  double max_wait_ms = 50;        // wait at most this for frames just after the trigger
+  double trigger_delay_ms = 0;    // the load is under the cameras this long after the barrier's edge
+  int stream_priority = 0;        // SCHED_FIFO priority of the streaming threads; 0 = normal
+  int stream_cpu = -1;            // their CPU; -1 = any
+};
+
+// The pallet-present signal: none (Modbus command / automatic passes only) or a light barrier.
+struct TriggerSettings {
+  std::string backend = "none";   // "none" or "gpiod"
+  GpiodTriggerSettings gpiod;
+};
+
+// Real-time hygiene of the measuring thread (docs/performance.md).
+struct RealtimeSettings {
+  bool lock_memory = false;       // mlockall(MCL_CURRENT | MCL_FUTURE) at start; fails loudly if refused
+  int priority = 0;               // SCHED_FIFO priority of the main thread; 0 = normal
+  int cpu = -1;                   // its CPU; -1 = any
 };
 
 struct CalibrationSettings {
@@ -75,6 +118,9 @@ struct EvidenceSettings {
 struct DaemonConfig {
   std::filesystem::path source;  // the file it was read from
   CameraSettings camera;
+  CaptureSettings capture;
+  TriggerSettings trigger;
+  RealtimeSettings realtime;
   CalibrationSettings calibration;
   CycleSettings cycle;
   PipelineConfig pipeline;

@@ -111,6 +111,7 @@ void Cycle::after_result() {
 CycleEvent Cycle::step(Clock::time_point now) {
   if (options_.pass_interval.count() > 0 && now >= next_pass_) {
     trigger_pending_ = true;
+    trigger_ns_ = 0;
     next_pass_ = now + options_.pass_interval;
   }
   switch (state_) {
@@ -119,6 +120,9 @@ CycleEvent Cycle::step(Clock::time_point now) {
       if (queue_.empty()) state_ = CycleState::Idle;
       if (!trigger_pending_) return CycleEvent::None;
       trigger_pending_ = false;
+      // steady_clock is CLOCK_MONOTONIC, the clock every device timestamp is brought onto.
+      capture_ns_ = trigger_ns_ != 0 ? trigger_ns_
+                                     : std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
       if (queue_.size() >= static_cast<std::size_t>(options_.queue_depth)) {
         // The pallet passes unmeasured: the PLC has not taken the queued results.
         overrun_ = true;
@@ -140,7 +144,7 @@ CycleEvent Cycle::step(Clock::time_point now) {
       state_ = CycleState::Capture;
       return CycleEvent::None;
     case CycleState::Capture: {
-      const FaultCode f = source_.capture(frames_);
+      const FaultCode f = source_.capture(frames_, capture_ns_);
       if (f != FaultCode::None) {
         enter_fault(f, now);
         return CycleEvent::FaultRaised;

@@ -40,8 +40,9 @@ class FrameSource {
   // Is everything needed to measure in place (cameras, calibration)? Cheap; called before every
   // capture and while a fault waits for its cause to go.
   [[nodiscard]] virtual FaultCode check() = 0;
-  // One frame per camera into `frames` (the arch's camera order). Bounded in time.
-  [[nodiscard]] virtual FaultCode capture(std::span<FrameView> frames) = 0;
+  // One frame per camera into `frames` (the arch's camera order): the frame set nearest to
+  // `trigger_ns` (CLOCK_MONOTONIC, when the pallet was seen). Bounded in time.
+  [[nodiscard]] virtual FaultCode capture(std::span<FrameView> frames, std::int64_t trigger_ns) = 0;
   [[nodiscard]] virtual std::uint32_t calibration_id() const = 0;
 };
 
@@ -77,7 +78,12 @@ class Cycle {
   Cycle(Pipeline& pipeline, FrameSource& source, Journal& journal, const CycleOptions& options, JournalState restored,
         Clock::time_point now);
 
-  void trigger() { trigger_pending_ = true; }
+  // A pallet is there (light barrier, Modbus command, automatic pass). `timestamp_ns`: when it was
+  // seen, CLOCK_MONOTONIC; 0 = now (when step() takes the trigger).
+  void trigger(std::int64_t timestamp_ns = 0) {
+    trigger_pending_ = true;
+    trigger_ns_ = timestamp_ns;
+  }
   // Leaves a fault at once if its cause is gone; clears the overrun flag.
   void clear_fault(Clock::time_point now);
   [[nodiscard]] AckResult ack(std::uint32_t sequence);
@@ -112,6 +118,8 @@ class Cycle {
   FaultCode fault_ = FaultCode::None;
   bool calibration_ok_ = false;
   bool trigger_pending_ = false;
+  std::int64_t trigger_ns_ = 0;   // of the pending trigger; 0 = when step() takes it
+  std::int64_t capture_ns_ = 0;   // of the pallet being measured
   bool overrun_ = false;
   std::uint32_t overruns_ = 0;
   std::uint32_t last_sequence_ = 0;

@@ -63,7 +63,7 @@ FaultCode SimFrameSource::check() {
   return FaultCode::None;
 }
 
-FaultCode SimFrameSource::capture(std::span<FrameView> frames) {
+FaultCode SimFrameSource::capture(std::span<FrameView> frames, std::int64_t /*trigger_ns*/) {
   last_ = next_;
   next_ = (next_ + 1) % scenes_.size();
   renderer_.render(scenes_[last_], seed_++, capture_);

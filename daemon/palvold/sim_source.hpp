@@ -18,7 +18,7 @@ class SimFrameSource final : public FrameSource {
   [[nodiscard]] static Result<SimFrameSource> create(const CameraSettings& camera, const CalibrationSettings& calibration);
 
   FaultCode check() override;
-  FaultCode capture(std::span<FrameView> frames) override;
+  FaultCode capture(std::span<FrameView> frames, std::int64_t /*trigger_ns*/) override;
   std::uint32_t calibration_id() const override { return calibration_id_; }
 
   [[nodiscard]] ArchGeometry geometry() const;

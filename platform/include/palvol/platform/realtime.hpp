@@ -1,0 +1,30 @@
+// Real-time hygiene for the daemon (issue 6): memory locked so a page fault never stalls a
+// measurement, and optionally a SCHED_FIFO priority and a CPU for a thread. Start-up only.
+#pragma once
+
+#include "palvol/platform/error.hpp"
+
+#include <pthread.h>
+
+namespace palvol {
+
+// mlockall(MCL_CURRENT | MCL_FUTURE). Fails with the reason and the fix: RLIMIT_MEMLOCK too low
+// (LimitMEMLOCK=infinity in the unit) or no CAP_IPC_LOCK.
+[[nodiscard]] Result<> lock_memory();
+
+struct ThreadPolicy {
+  int fifo_priority = 0;  // 1..99: SCHED_FIFO at that priority; 0 = the normal scheduler
+  int cpu = -1;           // pin to this CPU; -1 = any
+};
+
+// Applies `policy` to `thread`; the error names what was refused (EPERM: no CAP_SYS_NICE or
+// RLIMIT_RTPRIO; EINVAL: no such CPU). `what` names the thread in the message.
+[[nodiscard]] Result<> apply_thread_policy(pthread_t thread, const ThreadPolicy& policy, const char* what);
+
+// Resident and locked memory of this process, KiB (from /proc/self/status); -1 when unknown.
+struct MemoryUse {
+  long rss_kib = -1, peak_rss_kib = -1, locked_kib = -1;
+};
+[[nodiscard]] MemoryUse memory_use();
+
+}  // namespace palvol
