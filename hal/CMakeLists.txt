@@ -26,3 +26,15 @@ target_include_directories(palvol_sim PUBLIC include)
 target_link_libraries(palvol_sim
   PUBLIC palvol_hal palvol_capture palvol_pipeline palvol_platform
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
+
+# Synchronised capture (docs/hardware.md "Synchronised capture"): a frame ring per camera filled
+# by a streaming thread, device clocks mapped onto the monotonic clock, frames matched to a trigger.
+find_package(Threads REQUIRED)
+add_library(palvol_sync
+  sync/frame_ring.cpp
+  sync/clock_mapper.cpp
+  sync/camera_stream.cpp
+  sync/capture_sync.cpp
+)
+target_include_directories(palvol_sync PUBLIC include)
+target_link_libraries(palvol_sync PUBLIC palvol_hal Threads::Threads PRIVATE palvol_warnings)

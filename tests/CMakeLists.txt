@@ -81,3 +81,7 @@ else()
 endif()
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/check_deb.sh ${PROJECT_BINARY_DIR} ${_deb_arch})
 set_tests_properties(package_deb PROPERTIES TIMEOUT 300 LABELS package)
+
+# Synchronised capture: frame ring, clock mapping, streams and trigger matching (no device, runs
+# under qemu too).
+palvol_unit_test(test_frame_sync SOURCES test_frame_sync.cpp LIBS palvol_sync)
