@@ -38,3 +38,8 @@ add_library(palvol_sync
 )
 target_include_directories(palvol_sync PUBLIC include)
 target_link_libraries(palvol_sync PUBLIC palvol_hal Threads::Threads PRIVATE palvol_warnings)
+
+# Recorded captures played back as cameras (docs/hardware.md "Replay").
+add_library(palvol_replay replay/replay.cpp)
+target_include_directories(palvol_replay PUBLIC include)
+target_link_libraries(palvol_replay PUBLIC palvol_hal palvol_capture Threads::Threads PRIVATE palvol_warnings)

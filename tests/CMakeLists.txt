@@ -85,3 +85,5 @@ set_tests_properties(package_deb PROPERTIES TIMEOUT 300 LABELS package)
 # Synchronised capture: frame ring, clock mapping, streams and trigger matching (no device, runs
 # under qemu too).
 palvol_unit_test(test_frame_sync SOURCES test_frame_sync.cpp LIBS palvol_sync)
+# Replay of simulator-written captures through the camera interface.
+palvol_unit_test(test_replay SOURCES test_replay.cpp LIBS palvol_replay palvol_sim)

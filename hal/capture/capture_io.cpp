@@ -619,7 +619,7 @@ std::vector<Rgb8> rgb_pixels(const cv::Mat& bgr) {
   return out;
 }
 
-Result<Capture> read_capture_impl(const fs::path& dir) {
+Result<Capture> read_capture_impl(const fs::path& dir, bool images) {
   const fs::path manifest_path = dir / kManifestName;
   const std::string file = manifest_path.string();
   std::error_code ec;
@@ -644,6 +644,7 @@ Result<Capture> read_capture_impl(const fs::path& dir) {
   if (!manifest) return std::unexpected(manifest.error());
 
   Capture capture = std::move(manifest->capture);
+  if (!images) return capture;
   for (std::size_t i = 0; i < capture.cameras.size(); ++i) {
     CameraCapture& cam = capture.cameras[i];
     const CameraFiles& files = manifest->files[i];
@@ -834,13 +835,23 @@ Result<ArchGeometry> Capture::geometry() const {
 
 Result<Capture> read_capture(const std::filesystem::path& dir) {
   try {
-    return read_capture_impl(dir);
+    return read_capture_impl(dir, true);
   } catch (const std::bad_alloc&) {
     return fail(dir.string() + ": out of memory while reading the capture");
   } catch (const std::exception& e) {
     return fail(dir.string() + ": unexpected error while reading the capture: " + e.what());
   } catch (...) {
     return fail(dir.string() + ": unexpected error while reading the capture");
+  }
+}
+
+Result<Capture> read_capture_manifest(const std::filesystem::path& dir) {
+  try {
+    return read_capture_impl(dir, false);
+  } catch (const std::exception& e) {
+    return fail(dir.string() + ": unexpected error while reading the manifest: " + e.what());
+  } catch (...) {
+    return fail(dir.string() + ": unexpected error while reading the manifest");
   }
 }
 

@@ -52,6 +52,10 @@ struct Capture {
 // Reads and validates a capture directory. Never throws.
 [[nodiscard]] Result<Capture> read_capture(const std::filesystem::path& dir);
 
+// Reads and validates only the manifest (no image is opened): the cameras' models and the
+// timestamps, with empty pixel buffers. For checking many captures quickly (hal/replay).
+[[nodiscard]] Result<Capture> read_capture_manifest(const std::filesystem::path& dir);
+
 // Writes `capture` into `dir` (created if missing): capture.json and <name>.depth.png,
 // <name>.color.png, <name>.intensity.png. Never throws.
 [[nodiscard]] Result<> write_capture(const Capture& capture, const std::filesystem::path& dir);
