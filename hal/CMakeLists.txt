@@ -43,3 +43,36 @@ target_link_libraries(palvol_sync PUBLIC palvol_hal Threads::Threads PRIVATE pal
 add_library(palvol_replay replay/replay.cpp)
 target_include_directories(palvol_replay PUBLIC include)
 target_link_libraries(palvol_replay PUBLIC palvol_hal palvol_capture Threads::Threads PRIVATE palvol_warnings)
+
+# The Asus Xtion Pro / Pro Live through Debian's libopenni2 (docs/hardware.md "OpenNI2 (Asus Xtion)").
+# AUTO builds it when the headers and the library for the target are there; in a cross build that
+# means libopenni2-dev:arm64 (.ci/setup --aarch64 installs it). Found by path, not by pkg-config:
+# Debian's libopenni2.pc lives in /usr/share/pkgconfig, so it would be found for any architecture.
+set(PALVOL_WITH_OPENNI2 AUTO CACHE STRING "Build the OpenNI2 camera backend: ON, OFF or AUTO (when libopenni2 is found)")
+set_property(CACHE PALVOL_WITH_OPENNI2 PROPERTY STRINGS ON OFF AUTO)
+set(PALVOL_HAVE_OPENNI2 OFF)
+if(PALVOL_WITH_OPENNI2)  # AUTO and ON
+  find_path(OPENNI2_INCLUDE_DIR OpenNI.h PATH_SUFFIXES openni2)
+  find_library(OPENNI2_LIBRARY OpenNI2)
+  if(OPENNI2_INCLUDE_DIR AND OPENNI2_LIBRARY)
+    set(PALVOL_HAVE_OPENNI2 ON)
+    message(STATUS "palvol: OpenNI2 backend (palvol_openni2) built with ${OPENNI2_LIBRARY}")
+  elseif(PALVOL_WITH_OPENNI2 STREQUAL "ON")
+    message(FATAL_ERROR "PALVOL_WITH_OPENNI2=ON but libopenni2 was not found for ${CMAKE_SYSTEM_PROCESSOR} "
+      "(headers: ${OPENNI2_INCLUDE_DIR}, library: ${OPENNI2_LIBRARY}); install libopenni2-dev")
+  else()
+    message(STATUS "palvol: OpenNI2 backend left out: libopenni2 not found for ${CMAKE_SYSTEM_PROCESSOR} "
+      "(headers: ${OPENNI2_INCLUDE_DIR}, library: ${OPENNI2_LIBRARY}; install libopenni2-dev)")
+  endif()
+else()
+  message(STATUS "palvol: OpenNI2 backend left out: PALVOL_WITH_OPENNI2=${PALVOL_WITH_OPENNI2}")
+endif()
+set(PALVOL_HAVE_OPENNI2 ${PALVOL_HAVE_OPENNI2} PARENT_SCOPE)
+if(PALVOL_HAVE_OPENNI2)
+  add_library(palvol_openni2_lib UNKNOWN IMPORTED GLOBAL)
+  set_target_properties(palvol_openni2_lib PROPERTIES IMPORTED_LOCATION ${OPENNI2_LIBRARY}
+    INTERFACE_INCLUDE_DIRECTORIES ${OPENNI2_INCLUDE_DIR})
+  add_library(palvol_openni2 openni2/openni2_camera.cpp)
+  target_include_directories(palvol_openni2 PUBLIC include)
+  target_link_libraries(palvol_openni2 PUBLIC palvol_sync PRIVATE palvol_openni2_lib palvol_warnings)
+endif()

@@ -87,3 +87,7 @@ set_tests_properties(package_deb PROPERTIES TIMEOUT 300 LABELS package)
 palvol_unit_test(test_frame_sync SOURCES test_frame_sync.cpp LIBS palvol_sync)
 # Replay of simulator-written captures through the camera interface.
 palvol_unit_test(test_replay SOURCES test_replay.cpp LIBS palvol_replay palvol_sim)
+# OpenNI2 with no device attached: start() fails with OpenNI's reason, the device list is empty.
+if(PALVOL_HAVE_OPENNI2)
+  palvol_unit_test(test_openni2 SOURCES test_openni2.cpp LIBS palvol_openni2 palvol_openni2_lib)
+endif()
