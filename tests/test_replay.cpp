@@ -172,9 +172,17 @@ TEST_P(Replay, TimestampsAreSpacedByTheRateOnTheMonotonicClock) {
   ReplaySettings s = settings();
   s.rate_fps = 20;  // 50 ms
   const std::int64_t period = 50'000'000;
+  auto opened = ReplayArch::open(s);
+  ASSERT_TRUE(opened);
+  Started r;
+  r.arch = std::move(*opened);
+  r.cams = r.arch->cameras();
+  // Slot 0 begins at the first start(), just after `before`: slot k's time lies k periods later.
   const std::int64_t before = monotonic_ns();
-  Started r = start(s);
-  ASSERT_TRUE(r.arch);
+  for (auto& c : r.cams) {
+    ASSERT_TRUE(c->start());
+    r.bufs.push_back(make_frame_buffer(c->model()));
+  }
   std::vector<std::vector<std::int64_t>> ts(3);
   for (int k = 0; k < 6; ++k)
     for (std::size_t c = 0; c < 3; ++c) {
@@ -183,9 +191,9 @@ TEST_P(Replay, TimestampsAreSpacedByTheRateOnTheMonotonicClock) {
       ts[c].push_back(r.bufs[c].timestamp_ns - (*capture(0).cameras[c].timestamp_ns - capture(0).timestamp_ns));
       EXPECT_GE(ts[c].back(), before);
       EXPECT_LE(ts[c].back(), at);  // a slot's frame is delivered once its time has come
-      if (k == 0) expect_frame_of(r.bufs[c], capture(0).cameras[c]);
-      // The capture follows from the slot the timestamp falls in.
-      const auto slot = static_cast<std::size_t>((ts[c].back() - ts[0].front()) / period);
+      // The capture follows from the slot the timestamp falls in (a slow loader may make the
+      // first grab skip slots: the time, not the count of grabs, decides).
+      const auto slot = static_cast<std::size_t>((ts[c].back() - before) / period);
       expect_frame_of(r.bufs[c], capture(slot).cameras[c]);
     }
   int exact = 0;
