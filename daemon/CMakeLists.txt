@@ -6,11 +6,17 @@ add_library(palvold_core STATIC
   palvold/journal.cpp
   palvold/modbus_server.cpp
   palvold/sim_source.cpp
+  palvold/device_source.cpp
 )
 target_include_directories(palvold_core PUBLIC palvold)
 target_link_libraries(palvold_core
-  PUBLIC palvol_sim palvol_pipeline palvol_platform palvol_usb palvol_gpiod palvol_v4l2 PkgConfig::MODBUS
+  PUBLIC palvol_sim palvol_pipeline palvol_platform palvol_usb palvol_gpiod palvol_v4l2 palvol_sync palvol_replay
+         palvol_calibration_file PkgConfig::MODBUS
   PRIVATE palvol_warnings)
+if(TARGET palvol_openni2)
+  target_link_libraries(palvold_core PUBLIC palvol_openni2)
+  target_compile_definitions(palvold_core PRIVATE PALVOL_WITH_OPENNI2_BACKEND=1)
+endif()
 
 # palvold: the appliance (docs/config.md, docs/modbus.md).
 add_executable(palvold palvold/main.cpp)

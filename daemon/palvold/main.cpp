@@ -6,14 +6,18 @@
 #include "cycle.hpp"
 #include "journal.hpp"
 #include "modbus_server.hpp"
+#include "device_source.hpp"
 #include "sim_source.hpp"
 
 #include "cli.hpp"  // write_report: the evidence pictures are palvol measure --report's
 
+#include "palvol/hal/gpiod_trigger.hpp"
 #include "palvol/platform/files.hpp"
+#include "palvol/platform/realtime.hpp"
 #include "palvol/platform/sd_notify.hpp"
 
 #include <signal.h>
+#include <sys/epoll.h>
 #include <sys/resource.h>
 #include <sys/signalfd.h>
 #include <unistd.h>
@@ -22,6 +26,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -49,24 +54,47 @@ CycleOptions cycle_options(const DaemonConfig& c) {
   return o;
 }
 
-PipelineConfig pipeline_config(const DaemonConfig& c, const sim::ArchConfig& arch) {
+PipelineConfig pipeline_config(const DaemonConfig& c, const Box3& working_volume) {
   PipelineConfig p = c.pipeline;
-  p.working_volume = arch.working_volume;  // the arch says where the load can be
+  p.working_volume = working_volume;  // the arch says where the load can be
   return p;
 }
 
-// Everything that a configuration needs, built and checked; --check-config stops here.
+// Everything that a configuration needs, built and checked; --check-config stops here. The
+// frames come from the simulated arch or from real (or replayed) cameras; nothing is opened yet.
 struct Prepared {
   DaemonConfig config;
-  SimFrameSource source;
+  std::unique_ptr<SimFrameSource> sim;
+  std::unique_ptr<DeviceFrameSource> devices;
   Pipeline pipeline;
+  std::string arch_name;
+  [[nodiscard]] FrameSource& source() const {
+    return sim ? static_cast<FrameSource&>(*sim) : static_cast<FrameSource&>(*devices);
+  }
 };
 
 Result<Prepared> prepare(const std::filesystem::path& path) {
   PALVOL_TRY(config, load_config(path));
-  PALVOL_TRY(source, SimFrameSource::create(config.camera, config.calibration));
-  PALVOL_TRY(pipeline, Pipeline::create(source.geometry(), pipeline_config(config, source.arch())));
-  return Prepared{std::move(config), std::move(source), std::move(pipeline)};
+  std::unique_ptr<SimFrameSource> sim;
+  std::unique_ptr<DeviceFrameSource> devices;
+  ArchGeometry geometry;
+  Box3 volume;
+  std::string name;
+  if (config.camera.backend == "sim") {
+    PALVOL_TRY(source, SimFrameSource::create(config.camera, config.calibration));
+    sim = std::make_unique<SimFrameSource>(std::move(source));
+    geometry = sim->geometry();
+    volume = sim->arch().working_volume;
+    name = sim->arch().name;
+  } else {
+    PALVOL_TRY(source, DeviceFrameSource::create(config));
+    devices = std::move(source);
+    geometry = devices->geometry();
+    volume = devices->working_volume();
+    name = config.camera.backend == "replay" ? config.camera.replay_dir.string() : config.camera.arch_file.string();
+  }
+  PALVOL_TRY(pipeline, Pipeline::create(geometry, pipeline_config(config, volume)));
+  return Prepared{std::move(config), std::move(sim), std::move(devices), std::move(pipeline), std::move(name)};
 }
 
 std::uint16_t hi(std::uint32_t v) { return static_cast<std::uint16_t>(v >> 16); }
@@ -108,7 +136,7 @@ class CycleRegisters final : public RegisterHandler {
   }
   std::uint8_t command(std::uint16_t value) override {
     if (value == reg::kCommandTrigger) {
-      cycle_.trigger();
+      cycle_.trigger();  // the software trigger: measured now, like a barrier's edge
       return 0;
     }
     if (value == reg::kCommandClearFault) {
@@ -137,8 +165,16 @@ int open_signalfd() {
   return signalfd(-1, &set, SFD_CLOEXEC | SFD_NONBLOCK);
 }
 
-void log_result(const JournalRecord& r, const SimFrameSource& source, const Measurement& m) {
+void log_result(const JournalRecord& r, const Prepared& p, const Measurement& m) {
   char reasons[256];
+  if (p.devices) {
+    const SyncResult& s = p.devices->last_sync();
+    std::fprintf(stderr, "palvold: result seq=%u volume_cm3=%u L=%u W=%u H=%u valid=%d quality=%s compute_ms=%.1f skew_ms=%.1f\n",
+                 r.sequence, r.volume_cm3, r.length_mm, r.width_mm, r.height_mm, r.valid, quality_text(m.reasons, reasons),
+                 m.times.total_ms, static_cast<double>(s.skew_ns) * 1e-6);
+    return;
+  }
+  const SimFrameSource& source = *p.sim;
   const Truth& t = source.last_scene().truth;
   std::fprintf(stderr,
                "palvold: result seq=%u scene=%s volume_cm3=%u L=%u W=%u H=%u valid=%d quality=%s compute_ms=%.1f "
@@ -150,11 +186,11 @@ void log_result(const JournalRecord& r, const SimFrameSource& source, const Meas
 // The pictures of result `seq` into DIR/seq-NNNNNNNN; only the newest `keep` stay. Runs after the
 // result is published (it is evidence, not part of the result), takes ~0.1-0.3 s of PNG encoding
 // and allocates; a failure is logged and changes nothing else.
-void write_evidence(const EvidenceSettings& ev, std::uint32_t seq, const SimFrameSource& source, const Pipeline& pipeline,
-                    const Measurement& m) {
+void write_evidence(const EvidenceSettings& ev, std::uint32_t seq, const Prepared& p, const Measurement& m) {
   char name[32];
   std::snprintf(name, sizeof name, "seq-%08u", seq);
-  if (auto w = cli::write_report(ev.dir / name, source.last_capture(), pipeline, m); !w) {
+  const Capture capture = p.devices ? p.devices->last_capture() : p.sim->last_capture();
+  if (auto w = cli::write_report(ev.dir / name, capture, p.pipeline, m); !w) {
     std::fprintf(stderr, "palvold: evidence: %s\n", w.error().message.c_str());
     return;
   }
@@ -172,9 +208,10 @@ int run(const std::filesystem::path& config_path) {
     std::fprintf(stderr, "palvold: %s\n", prepared.error().message.c_str());
     return 2;
   }
-  DaemonConfig config = std::move(prepared->config);
-  SimFrameSource source = std::move(prepared->source);
-  Pipeline pipeline = std::move(prepared->pipeline);
+  Prepared& p = *prepared;
+  DaemonConfig& config = p.config;
+  FrameSource& source = p.source();
+  Pipeline& pipeline = p.pipeline;
 
   auto scan = scan_journal(config.journal.path);
   if (!scan) {
@@ -213,12 +250,54 @@ int run(const std::filesystem::path& config_path) {
     std::fprintf(stderr, "palvold: signalfd: %s\n", std::strerror(errno));
     return 1;
   }
+  // The light barrier: its edges trigger the cycle with their own timestamps.
+  std::unique_ptr<Trigger> trigger;
+  if (config.trigger.backend == "gpiod") {
+    trigger = make_gpiod_trigger(config.trigger.gpiod);
+    if (auto r = trigger->start(); !r) {
+      std::fprintf(stderr, "palvold: trigger: %s\n", r.error().message.c_str());
+      return 1;
+    }
+  }
+  // Signals and the barrier in one descriptor, so the Modbus server's select() waits for both.
+  const int wake_fd = epoll_create1(EPOLL_CLOEXEC);
+  for (const int fd : {sigfd, trigger ? trigger->poll_fd() : -1}) {
+    if (fd < 0) continue;
+    epoll_event e{};
+    e.events = EPOLLIN;
+    e.data.fd = fd;
+    if (wake_fd < 0 || epoll_ctl(wake_fd, EPOLL_CTL_ADD, fd, &e) != 0) {
+      std::fprintf(stderr, "palvold: epoll: %s\n", std::strerror(errno));
+      return 1;
+    }
+  }
+  if (p.devices) {
+    if (auto r = p.devices->start(); !r) {
+      std::fprintf(stderr, "palvold: %s\n", r.error().message.c_str());
+      return 1;
+    }
+    std::fprintf(stderr, "palvold: %d cameras streaming, rings of %d frames (%zu KiB)\n", p.devices->camera_count(),
+                 config.capture.ring_frames, p.devices->ring_bytes() / 1024);
+  }
+  // Every buffer exists now: lock it all in memory, then take the real-time policy (issue 6).
+  if (config.realtime.lock_memory) {
+    if (auto r = lock_memory(); !r) {
+      std::fprintf(stderr, "palvold: realtime.lock_memory: %s\n", r.error().message.c_str());
+      return 1;
+    }
+  }
+  if (auto r = apply_thread_policy(pthread_self(), {config.realtime.priority, config.realtime.cpu}, "realtime"); !r) {
+    std::fprintf(stderr, "palvold: %s\n", r.error().message.c_str());
+    return 1;
+  }
+  const MemoryUse mem = memory_use();
+  std::fprintf(stderr, "palvold: memory: %ld KiB resident, %ld KiB locked\n", mem.rss_kib, mem.locked_kib);
   signal(SIGPIPE, SIG_IGN);  // a client gone mid-reply is an error return, not a dead daemon
   signal(SIGXFSZ, SIG_IGN);  // a file-size limit makes the journal write fail (fault 4), not kill us
 
   const SystemdNotifier notifier = SystemdNotifier::from_environment();
   const auto watchdog_every = notifier.watchdog_period() / 2;
-  std::fprintf(stderr, "palvold: running: arch \"%s\", %s%s%s, cycle %s\n", source.arch().name.c_str(),
+  std::fprintf(stderr, "palvold: running: arch \"%s\", %s%s%s, cycle %s\n", p.arch_name.c_str(),
                config.modbus.tcp.enabled ? ("modbus tcp " + config.modbus.tcp.bind + ":" + std::to_string(server->tcp_port())).c_str() : "",
                config.modbus.tcp.enabled && config.modbus.rtu.enabled ? ", " : "",
                config.modbus.rtu.enabled ? ("modbus rtu " + config.modbus.rtu.device).c_str() : "", state_name(cycle.state()));
@@ -235,7 +314,13 @@ int run(const std::filesystem::path& config_path) {
     auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(next_heartbeat - now);
     wait = std::clamp(wait, std::chrono::milliseconds(0), std::chrono::milliseconds(50));
     if (cycle.busy()) wait = std::chrono::milliseconds(0);
-    if (server->serve(wait, sigfd)) {
+    if (server->serve(wait, wake_fd)) {
+      TriggerEvent ev{};
+      while (trigger && trigger->wait(ev, std::chrono::milliseconds(0)) == TriggerWait::Event) {
+        if (ev.kind == TriggerEvent::Kind::PalletPresent) cycle.trigger(ev.timestamp_ns);
+        if (ev.speed_mps == ev.speed_mps)
+          std::fprintf(stderr, "palvold: barrier: %s at %.2f m/s\n", trigger_kind_name(ev.kind), static_cast<double>(ev.speed_mps));
+      }
       signalfd_siginfo si{};
       while (::read(sigfd, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
         if (si.ssi_signo == SIGHUP) {
@@ -246,7 +331,7 @@ int run(const std::filesystem::path& config_path) {
           if (!fresh) {
             std::fprintf(stderr, "palvold: SIGHUP: %s; keeping the running configuration\n", fresh.error().message.c_str());
           } else {
-            config.cycle = fresh->config.cycle;
+            config.cycle = fresh->config.cycle;  // `config` is the running one (p.config)
             config.camera.pass_interval_s = fresh->config.camera.pass_interval_s;
             cycle.set_options(cycle_options(config));
             std::fprintf(stderr,
@@ -281,15 +366,24 @@ int run(const std::filesystem::path& config_path) {
       // after, so they never delay it.
       ++results;
       max_compute_ms = std::max(max_compute_ms, cycle.last_compute_ms());
-      log_result(cycle.last_result(), source, cycle.last_measurement());
-      if (!config.evidence.dir.empty())
-        write_evidence(config.evidence, cycle.last_result().sequence, source, pipeline, cycle.last_measurement());
+      log_result(cycle.last_result(), p, cycle.last_measurement());
+      if (!config.evidence.dir.empty()) write_evidence(config.evidence, cycle.last_result().sequence, p, cycle.last_measurement());
     }
     switch (event) {
       case CycleEvent::Published:
         break;
       case CycleEvent::FaultRaised:
-        std::fprintf(stderr, "palvold: fault %u (%s)\n", static_cast<unsigned>(cycle.fault()), fault_name(cycle.fault()));
+        std::fprintf(stderr, "palvold: fault %u (%s)%s%s\n", static_cast<unsigned>(cycle.fault()), fault_name(cycle.fault()),
+                     p.devices && cycle.fault() == FaultCode::CaptureIncomplete ? ": no frame near the trigger from " : "",
+                     p.devices && cycle.fault() == FaultCode::CaptureIncomplete ? p.devices->last_missing() : "");
+        if (p.devices && cycle.fault() == FaultCode::CameraMissing)
+          for (int i = 0; i < p.devices->camera_count(); ++i) {
+            const CameraStream& s = p.devices->stream(i);
+            const auto c = s.counters();
+            std::fprintf(stderr, "palvold:   camera %s: %s, %llu frames, %llu timeouts, %llu disconnects\n",
+                         s.model().name.c_str(), camera_status_name(s.status()), static_cast<unsigned long long>(c.frames),
+                         static_cast<unsigned long long>(c.timeouts), static_cast<unsigned long long>(c.disconnects));
+          }
         notifier.notify("STATUS=fault");
         break;
       case CycleEvent::Recovered:
@@ -312,6 +406,9 @@ int run(const std::filesystem::path& config_path) {
                static_cast<unsigned long long>(st.requests), static_cast<unsigned long long>(st.exceptions),
                static_cast<unsigned long long>(st.dropped_requests), static_cast<unsigned long long>(st.clients_accepted),
                ru.ru_maxrss);
+  if (p.devices) p.devices->stop();
+  if (trigger) trigger->stop();
+  ::close(wake_fd);
   ::close(sigfd);
   return 0;
 }
@@ -336,8 +433,8 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "palvold: %s\n", p.error().message.c_str());
       return 2;
     }
-    std::printf("palvold: %s: configuration OK (arch \"%s\", %d cameras, journal %s)\n", argv[2], p->source.arch().name.c_str(),
-                p->source.geometry().camera_count, p->config.journal.path.c_str());
+    std::printf("palvold: %s: configuration OK (arch \"%s\", %d cameras, journal %s)\n", argv[2], p->arch_name.c_str(),
+                p->pipeline.geometry().camera_count, p->config.journal.path.c_str());
     return 0;
   }
   if (opt == "--config") return run(argv[2]);

@@ -1,0 +1,199 @@
+#include "device_source.hpp"
+
+#include "palvol/calibration/calibration.hpp"
+#include "palvol/hal/replay/replay.hpp"
+#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/usb_devices.hpp"
+#include "palvol/hal/v4l2_camera.hpp"
+#if PALVOL_WITH_OPENNI2_BACKEND
+#include "palvol/hal/openni2/openni2_camera.hpp"
+#endif
+#include "palvol/platform/clock.hpp"
+#include "palvol/platform/crc32.hpp"
+#include "palvol/platform/files.hpp"
+#include "palvol/platform/log.hpp"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+
+namespace palvol::daemon {
+
+namespace {
+
+// A calibration file written by `palvol calibrate` (JSON) overrides the poses and the floor; an
+// arch file (TOML, the simulated arch's) is its own calibration.
+Result<> apply_calibration(const std::filesystem::path& file, ArchGeometry& g) {
+  if (file.extension() != ".json") return {};
+  PALVOL_TRY(cal, calib::read_calibration(file));
+  return calib::apply(cal, std::span(g.cameras.data(), static_cast<std::size_t>(g.camera_count)), g.ground);
+}
+
+}  // namespace
+
+DeviceFrameSource::~DeviceFrameSource() { stop(); }
+
+Result<std::unique_ptr<DeviceFrameSource>> DeviceFrameSource::create(const DaemonConfig& config) {
+  std::unique_ptr<DeviceFrameSource> s(new DeviceFrameSource());
+  const CameraSettings& c = config.camera;
+  s->capture_ = config.capture;
+  s->calibration_file_ = config.calibration.file;
+  if (c.backend == "replay") {
+    replay::ReplaySettings rs;
+    rs.path = c.replay_dir;
+    rs.rate_fps = c.replay_fps;
+    rs.loop = c.replay_loop;
+    PALVOL_TRY(arch, replay::ReplayArch::open(rs));
+    s->geometry_ = arch->geometry();
+    s->cameras_ = arch->cameras();
+    s->replay_ = std::move(arch);
+    // The recording says where its cameras were; the arch file (optional here) where the load may be.
+    s->working_volume_ = PipelineConfig{}.working_volume;
+    if (!c.arch_file.empty()) {
+      PALVOL_TRY(a, sim::load_arch(c.arch_file));
+      s->working_volume_ = a.working_volume;
+    }
+  } else if (c.backend == "devices") {
+    PALVOL_TRY(arch, sim::load_arch(c.arch_file));
+    PALVOL_TRY(g, arch.geometry());
+    s->geometry_ = g;
+    s->working_volume_ = arch.working_volume;
+    const std::string where = config.source.string() + ": camera.device: ";
+    for (const DeviceSettings& d : c.devices)
+      if (std::none_of(arch.cameras.begin(), arch.cameras.end(), [&](const auto& cam) { return cam.model.name == d.role; }))
+        return fail(where + "role \"" + d.role + "\": expected a camera of " + c.arch_file.string());
+    for (const auto& cam : arch.cameras) {
+      auto it = std::find_if(c.devices.begin(), c.devices.end(), [&](const DeviceSettings& d) { return d.role == cam.model.name; });
+      if (it == c.devices.end())
+        return fail(where + "expected a [[camera.device]] with role = \"" + cam.model.name + "\" (a camera of " +
+                    c.arch_file.string() + ")");
+      if (it->driver == "v4l2") {
+        std::unique_ptr<DeviceLocator> locator;
+        if (!it->node.empty()) {
+          locator = std::make_unique<FixedNodeLocator>(it->node.c_str());
+        } else {
+          PALVOL_TRY(usb, UsbLocator::create(it->usb));
+          locator = std::move(usb);
+        }
+        V4l2CameraSettings vs;
+        vs.model = cam.model;
+        vs.formats = it->formats;
+        vs.fps = it->fps;
+        vs.buffers = it->buffers;
+        vs.depth_units_mm = it->depth_units_mm;
+        s->cameras_.push_back(make_v4l2_camera(vs, *locator));
+        s->locators_.push_back(std::move(locator));
+      } else {
+#if PALVOL_WITH_OPENNI2_BACKEND
+        openni2::OpenNi2Settings os;
+        os.model = cam.model;
+        os.uri = it->openni_uri;
+        os.serial = it->usb.serial;
+        os.fps = it->fps;
+        s->cameras_.push_back(openni2::make_openni2_camera(os));
+#else
+        return fail(where + "role \"" + it->role +
+                    "\": driver \"openni2\" is not in this build (built without libopenni2; docs/hardware.md)");
+#endif
+      }
+    }
+  } else {
+    return fail(config.source.string() + ": camera.backend: expected \"devices\" or \"replay\" for real frames, got \"" +
+                c.backend + "\"");
+  }
+  PALVOL_CHECK(apply_calibration(s->calibration_file_, s->geometry_));
+  CameraStreamSettings ss;
+  ss.ring_slots = static_cast<std::size_t>(config.capture.ring_frames);
+  ss.sched_fifo_priority = config.capture.stream_priority;
+  ss.cpu = config.capture.stream_cpu;
+  for (auto& cam : s->cameras_) {
+    s->streams_.push_back(std::make_unique<CameraStream>(*cam, ss));
+    s->stream_ptrs_.push_back(s->streams_.back().get());
+    s->frames_.push_back(make_frame_buffer(cam->model()));
+  }
+  CaptureSyncSettings sync;
+  sync.max_wait = std::chrono::milliseconds(static_cast<std::int64_t>(config.capture.max_wait_ms));
+  s->sync_ = std::make_unique<CaptureSync>(std::span<CameraStream* const>(s->stream_ptrs_), sync);
+  return s;
+}
+
+Result<> DeviceFrameSource::start() {
+  for (std::size_t i = 0; i < streams_.size(); ++i) {
+    if (auto r = streams_[i]->start(); !r) {
+      for (std::size_t k = 0; k < i; ++k) streams_[k]->stop();
+      return fail("camera " + cameras_[i]->model().name + ": " + r.error().message);
+    }
+  }
+  started_ = true;
+  return {};
+}
+
+void DeviceFrameSource::stop() {
+  if (!started_) return;
+  for (auto& s : streams_) s->stop();
+  started_ = false;
+}
+
+FaultCode DeviceFrameSource::check() {
+  struct stat st {};
+  if (::stat(calibration_file_.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return FaultCode::CalibrationMissing;
+  const long mtime = st.st_mtim.tv_sec * 1'000'000'000L + st.st_mtim.tv_nsec;
+  if (mtime != calibration_mtime_ns_) {
+    // A new or changed calibration file: its identity (CRC-32) goes into every record from now on.
+    // Reading it allocates, but only when the file changes, never in a steady cycle. New poses
+    // take effect at the next start (docs/config.md).
+    auto text = read_text_file(calibration_file_);
+    if (!text) return FaultCode::CalibrationMissing;
+    const std::uint32_t id = crc32(std::as_bytes(std::span(text->data(), text->size())));
+    if (calibration_mtime_ns_ >= 0 && id != calibration_id_)
+      log(LogLevel::Warning, "palvold: %s changed; its poses apply at the next start, its identity from now on",
+          calibration_file_.c_str());
+    calibration_id_ = id;
+    calibration_mtime_ns_ = mtime;
+  }
+  // A camera whose newest frame is older than a second is not streaming (unplugged, stalled).
+  const std::int64_t now = monotonic_ns();
+  for (const auto& s : streams_) {
+    const auto c = s->counters();
+    if (s->status() == CameraStatus::Disconnected || c.frames == 0 || now - c.last_timestamp_ns > 1'000'000'000)
+      return FaultCode::CameraMissing;
+  }
+  return FaultCode::None;
+}
+
+FaultCode DeviceFrameSource::capture(std::span<FrameView> frames, std::int64_t trigger_ns) {
+  if (frames.size() != frames_.size()) return FaultCode::CaptureIncomplete;
+  const std::int64_t at = trigger_ns + static_cast<std::int64_t>(capture_.trigger_delay_ms * 1e6);
+  last_sync_ = sync_->select(at, static_cast<std::int64_t>(capture_.window_ms * 1e6), frames_);
+  if (!last_sync_.complete) {
+    sync_->missing_names(last_sync_.missing_mask, missing_);
+    return FaultCode::CaptureIncomplete;
+  }
+  missing_[0] = '\0';
+  for (std::size_t i = 0; i < frames.size(); ++i) frames[i] = frames_[i].view();
+  return FaultCode::None;
+}
+
+Capture DeviceFrameSource::last_capture() const {
+  Capture c;
+  c.timestamp_ns = last_sync_.chosen_ns[0];
+  c.ground_plane = geometry_.ground;
+  for (std::size_t i = 0; i < frames_.size(); ++i) {
+    CameraCapture cc;
+    cc.model = geometry_.cameras[i];
+    cc.depth = frames_[i].depth;
+    cc.color = frames_[i].color;
+    cc.intensity = frames_[i].intensity;
+    cc.timestamp_ns = frames_[i].timestamp_ns;
+    c.cameras.push_back(std::move(cc));
+  }
+  return c;
+}
+
+std::size_t DeviceFrameSource::ring_bytes() const {
+  std::size_t n = 0;
+  for (const auto& s : streams_) n += s->ring().bytes();
+  return n;
+}
+
+}  // namespace palvol::daemon

@@ -1,0 +1,75 @@
+// Real cameras (or a replayed recording) as the daemon's frame source (docs/hardware.md,
+// docs/config.md [camera] backend = "devices" / "replay"). Every camera streams continuously into
+// its ring on its own thread; a trigger takes, per camera, the frame nearest to the trigger time.
+#pragma once
+
+#include "config.hpp"
+#include "cycle.hpp"
+
+#include "palvol/hal/capture.hpp"
+#include "palvol/hal/depth_camera.hpp"
+#include "palvol/hal/device_locator.hpp"
+#include "palvol/hal/sync/camera_stream.hpp"
+#include "palvol/hal/sync/capture_sync.hpp"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace palvol::replay {
+class ReplayArch;
+}
+
+namespace palvol::daemon {
+
+class DeviceFrameSource final : public FrameSource {
+ public:
+  // Builds every camera the configuration names (nothing is opened yet): the arch file's cameras
+  // bound to their devices, or the recording's. Errors name the field and what was expected.
+  [[nodiscard]] static Result<std::unique_ptr<DeviceFrameSource>> create(const DaemonConfig& config);
+  ~DeviceFrameSource() override;
+
+  // Opens the devices and starts streaming. A camera that is absent at start is an error here
+  // (`palvol devices` shows what is attached); one that goes away later is a fault that clears
+  // when it comes back.
+  [[nodiscard]] Result<> start();
+  void stop();
+
+  FaultCode check() override;
+  FaultCode capture(std::span<FrameView> frames, std::int64_t trigger_ns) override;
+  std::uint32_t calibration_id() const override { return calibration_id_; }
+
+  [[nodiscard]] const ArchGeometry& geometry() const { return geometry_; }
+  [[nodiscard]] const Box3& working_volume() const { return working_volume_; }
+  [[nodiscard]] int camera_count() const { return geometry_.camera_count; }
+  [[nodiscard]] const CameraStream& stream(int i) const { return *streams_[static_cast<std::size_t>(i)]; }
+  // Of the last capture: what the cameras' frames were chosen against, and who was missing.
+  [[nodiscard]] const SyncResult& last_sync() const { return last_sync_; }
+  [[nodiscard]] const char* last_missing() const { return missing_; }
+  // The last frame set as a capture (evidence pictures; allocates, after publishing only).
+  [[nodiscard]] Capture last_capture() const;
+  // Bytes the rings hold (all cameras).
+  [[nodiscard]] std::size_t ring_bytes() const;
+
+ private:
+  DeviceFrameSource() = default;
+
+  CaptureSettings capture_;
+  std::filesystem::path calibration_file_;
+  std::uint32_t calibration_id_ = 0;
+  long calibration_mtime_ns_ = -1;
+  ArchGeometry geometry_;
+  Box3 working_volume_;
+  std::unique_ptr<replay::ReplayArch> replay_;
+  std::vector<std::unique_ptr<DeviceLocator>> locators_;
+  std::vector<std::unique_ptr<DepthCamera>> cameras_;
+  std::vector<std::unique_ptr<CameraStream>> streams_;
+  std::vector<CameraStream*> stream_ptrs_;
+  std::unique_ptr<CaptureSync> sync_;
+  std::vector<FrameBuffer> frames_;  // the chosen frame set, sized at create()
+  SyncResult last_sync_;
+  char missing_[128]{};
+  bool started_ = false;
+};
+
+}  // namespace palvol::daemon
