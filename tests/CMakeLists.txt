@@ -134,3 +134,12 @@ palvol_unit_test(test_replay SOURCES test_replay.cpp LIBS palvol_replay palvol_s
 if(PALVOL_HAVE_OPENNI2)
   palvol_unit_test(test_openni2 SOURCES test_openni2.cpp LIBS palvol_openni2 palvol_openni2_lib)
 endif()
+
+# The daemon's hardware path in one process: configuration -> V4L2 backend over the fake devices ->
+# streams and rings -> trigger-time selection, the light barrier over the emulated libgpiod, the
+# cycle and the pipeline (tests/integration/test_hardware_path.cpp). The fakes come first in the
+# link so the backends' calls bind to them. Host only, like the V4L2 emulation.
+if(NOT CMAKE_CROSSCOMPILING)
+  palvol_unit_test(test_hardware_path SOURCES integration/test_hardware_path.cpp
+    LIBS palvol_fake_gpiod palvol_fake_v4l2 palvold_core palvol_sim LABEL integration)
+endif()

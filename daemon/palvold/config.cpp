@@ -22,8 +22,6 @@ std::filesystem::path resolve(const std::filesystem::path& base, const std::stri
 Result<> read_devices(const ConfigNode& t, std::vector<DeviceSettings>& out) {
   if (!t.has("device")) return fail(t.where("device") + "expected [[camera.device]] tables, one per camera of the arch file");
   PALVOL_TRY(tables, t.tables("device"));
-  // The USB identity keys are read (and checked) by hal/usb, like `palvol devices --config` does.
-  PALVOL_TRY(bindings, read_usb_bindings(t));
   out.clear();
   for (std::size_t i = 0; i < tables.size(); ++i) {
     const ConfigNode& d = tables[i];
@@ -45,11 +43,19 @@ Result<> read_devices(const ConfigNode& t, std::vector<DeviceSettings>& out) {
       return fail(d.where("node") + "expected exactly one of usb_serial, usb_port (a real arch) or node (a bench set-up)");
     if (driver == "openni2" && !node.empty())
       return fail(d.where("node") + "expected usb_serial or openni_uri for an openni2 camera, not a video node");
-    if (usb) {
-      auto it = std::find_if(bindings.begin(), bindings.end(), [&](const UsbBinding& b) { return b.role == role; });
-      if (it != bindings.end()) dev.usb = *it;
-    }
     dev.usb.role = role;
+    if (usb) {
+      PALVOL_TRY(serial, d.string_or("usb_serial", ""));
+      PALVOL_TRY(port, d.string_or("usb_port", ""));
+      PALVOL_TRY(index, d.integer_or("usb_node", 0, 0, 63));
+      dev.usb.serial = serial;
+      dev.usb.port_path = port;
+      dev.usb.node_index = static_cast<int>(index);
+      // hal/usb's rules, the ones `palvol devices --config` applies.
+      if (auto v = validate(dev.usb); !v) return fail(d.where(serial.empty() ? "usb_port" : "usb_serial") + v.error().message);
+    } else if (d.has("usb_node")) {
+      return fail(d.where("usb_node") + "only with usb_serial or usb_port");
+    }
     if (d.has("formats")) {
       // ConfigNode reads no string arrays; a comma-separated string keeps to its checked getters.
       PALVOL_TRY(list, d.string("formats"));

@@ -77,6 +77,14 @@ Result<std::unique_ptr<DeviceFrameSource>> DeviceFrameSource::create(const Daemo
         }
         V4l2CameraSettings vs;
         vs.model = cam.model;
+        // The V4L2 backend delivers depth only: the pipeline must not wait for colour or
+        // amplitude it will never get (an all-zero colour image would read as a black pallet).
+        vs.model.has_color = vs.model.has_intensity = false;
+        const auto k = static_cast<std::size_t>(&cam - arch.cameras.data());
+        if (cam.model.has_color || cam.model.has_intensity)
+          log(LogLevel::Info, "palvold: camera %s: V4L2 gives depth only; its colour/intensity filters are off",
+              cam.model.name.c_str());
+        s->geometry_.cameras[k].has_color = s->geometry_.cameras[k].has_intensity = false;
         vs.formats = it->formats;
         vs.fps = it->fps;
         vs.buffers = it->buffers;
@@ -87,6 +95,8 @@ Result<std::unique_ptr<DeviceFrameSource>> DeviceFrameSource::create(const Daemo
 #if PALVOL_WITH_OPENNI2_BACKEND
         openni2::OpenNi2Settings os;
         os.model = cam.model;
+        os.model.has_intensity = false;  // OpenNI2 gives depth and, on the Pro Live, colour
+        s->geometry_.cameras[static_cast<std::size_t>(&cam - arch.cameras.data())].has_intensity = false;
         os.uri = it->openni_uri;
         os.serial = it->usb.serial;
         os.fps = it->fps;
