@@ -3,7 +3,7 @@
 clients that no one here wrote (Debian's pymodbus, mbpoll, socat) and by raw sockets.
 
 usage: palvold_test.py SCENARIO BUILD_DIR SOURCE_DIR
-scenarios: tcp, restart, config, sighup, rtu
+scenarios: tcp, restart, config, sighup, rtu, replay
 Every wait is bounded; a scenario fails on the first wrong answer.
 """
 import json
@@ -520,10 +520,80 @@ def scenario_rtu():
         socat.wait(timeout=5)
 
 
+def scenario_replay():
+    """A recorded arch played back through the real-camera path: three cameras streaming into their
+    rings, a Modbus trigger takes the frame set nearest to it; memory locked."""
+    rec = os.path.join(WORK, "recorded", "seq-0001")
+    out = subprocess.run([PALVOL, "simulate", "--scene", os.path.join(SRC, "etc", "scenes", SCENE), "--seed", "5",
+                          "--out", rec], capture_output=True, text=True, timeout=60)
+    check(out.returncode == 0, "palvol simulate wrote a capture to replay")
+    truth = json.load(open(os.path.join(rec, "capture.json")))["truth"]
+    cal = os.path.join(WORK, "calibration.toml")
+    shutil.copy(os.path.join(SRC, "etc", "arch", "paper.toml"), cal)
+    cfg = os.path.join(WORK, "replay.toml")
+    open(cfg, "w").write(f"""[camera]
+backend = "replay"
+replay_dir = "{os.path.dirname(rec)}"
+replay_fps = 30
+arch_file = "{SRC}/etc/arch/paper.toml"
+
+[capture]
+ring_frames = 4
+window_ms = 25
+max_wait_ms = 60
+
+[realtime]
+lock_memory = true
+
+[calibration]
+file = "{cal}"
+
+[cycle]
+methods = "heightmap"
+
+[journal]
+path = "{os.path.join(WORK, 'journal-replay.bin')}"
+
+[modbus.tcp]
+bind = "127.0.0.1"
+port = 0
+port_file = "{os.path.join(WORK, 'port')}"
+""")
+    d = Daemon(cfg)
+    try:
+        m = d.wait_log(r"3 cameras streaming, rings of 4 frames \((\d+) KiB\)", 5)
+        check(int(m.group(1)) > 4 * 2200, "rings hold 4 frame sets per camera (%s KiB)" % m.group(1))
+        m = d.wait_log(r"memory: (\d+) KiB resident, (\d+) KiB locked", 5)
+        rss, locked = int(m.group(1)), int(m.group(2))
+        check(locked > 0 and locked >= rss // 2, "memory locked: %d KiB of %d KiB resident" % (locked, rss))
+        c = client(d.port)
+        wait_regs(c, lambda r: r[STATUS] & READY and not r[STATUS] & FAULT_BIT, 5, "ready with cameras streaming")
+        for seq in (1, 2, 3):
+            trigger(c)
+            regs = wait_regs(c, lambda r: r[STATUS] & AVAILABLE and u32(r, SEQ) == seq, 5, "result %d" % seq)
+            vol = u32(regs, VOLUME)
+            check(abs(vol - truth["volume_m3"] * 1e6) / (truth["volume_m3"] * 1e6) < 0.05 and abs(regs[HEIGHT] - truth["height_mm"]) < 15,
+                  "replayed pass %d: %d cm3, H %d mm vs truth %.0f cm3, %.0f mm" % (seq, vol, regs[HEIGHT], truth["volume_m3"] * 1e6, truth["height_mm"]))
+            ack(c, seq)
+        # Replay keeps the recording's stamps: each set's skew is the recorded one.
+        stamps = [cam["timestamp_ns"] for cam in json.load(open(os.path.join(rec, "capture.json")))["cameras"]]
+        recorded = (max(stamps) - min(stamps)) / 1e6
+        skews = [float(x) for x in re.findall(r"skew_ms=([0-9.]+)", d.text())]
+        check(len(skews) == 3 and all(abs(s - recorded) < 0.05 for s in skews),
+              "each result's three frames are one recorded set (skew %s ms, recorded %.1f ms)" % (skews, recorded))
+        c.close()
+        check(d.stop() == 0, "SIGTERM: streams stopped, exit 0")
+        m = re.search(r"peak RSS (\d+) KiB", d.text())
+        print("  figure: palvold peak RSS with three cameras streaming (replay, memory locked): %s KiB" % m.group(1))
+    finally:
+        if d.proc.poll() is None:
+            d.stop()
+
+
 try:
     t0 = time.monotonic()
     {"tcp": scenario_tcp, "restart": scenario_restart, "config": scenario_config, "sighup": scenario_sighup,
-     "rtu": scenario_rtu}[SCENARIO]()
+     "rtu": scenario_rtu, "replay": scenario_replay}[SCENARIO]()
     print("palvold %s: ok (%.1f s)" % (SCENARIO, time.monotonic() - t0))
 finally:
     if os.path.exists(os.path.join(WORK, "palvold.log")) and os.environ.get("PALVOLD_TEST_LOG"):
