@@ -20,7 +20,9 @@ endif()
 
 # palvold: the appliance (docs/config.md, docs/modbus.md).
 add_executable(palvold palvold/main.cpp)
-target_link_libraries(palvold PRIVATE palvold_core palvol_cli palvol_warnings)
+# No palvol_cli: the box draws no pictures (its evidence is the frames; docs/config.md), so palvold
+# loads no OpenCV.
+target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
 
 # palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
 add_library(palvol_cli STATIC

@@ -9,7 +9,7 @@
 #include "device_source.hpp"
 #include "sim_source.hpp"
 
-#include "cli.hpp"  // write_report: the evidence pictures are palvol measure --report's
+#include "palvol/hal/capture.hpp"
 
 #include "palvol/hal/gpiod_trigger.hpp"
 #include "palvol/platform/files.hpp"
@@ -183,14 +183,32 @@ void log_result(const JournalRecord& r, const Prepared& p, const Measurement& m)
                quality_text(m.reasons, reasons), m.times.total_ms, t.volume_m3 * 1e6, t.length_mm, t.width_mm, t.height_mm);
 }
 
-// The pictures of result `seq` into DIR/seq-NNNNNNNN; only the newest `keep` stay. Runs after the
-// result is published (it is evidence, not part of the result), takes ~0.1-0.3 s of PNG encoding
-// and allocates; a failure is logged and changes nothing else.
-void write_evidence(const EvidenceSettings& ev, std::uint32_t seq, const Prepared& p, const Measurement& m) {
+// The evidence of result `seq` in DIR/seq-NNNNNNNN: the frames it was measured from, as a capture
+// (docs/capture-format.md), and the result as published, in result.json. `palvol measure DIR`
+// measures it again and `palvol measure --report` draws its pictures on any workstation; the box
+// keeps no drawing code (and no OpenCV). Only the newest `keep` stay. Runs after the result is
+// published (it is evidence, not part of the result), allocates and takes ~0.1-0.3 s of PNG
+// encoding; a failure is logged and changes nothing else.
+void write_evidence(const EvidenceSettings& ev, const JournalRecord& r, const Prepared& p, const Measurement& m) {
   char name[32];
-  std::snprintf(name, sizeof name, "seq-%08u", seq);
+  std::snprintf(name, sizeof name, "seq-%08u", r.sequence);
   const Capture capture = p.devices ? p.devices->last_capture() : p.sim->last_capture();
-  if (auto w = cli::write_report(ev.dir / name, capture, p.pipeline, m); !w) {
+  const std::filesystem::path dir = ev.dir / name;
+  if (auto w = write_capture(capture, dir); !w) {
+    std::fprintf(stderr, "palvold: evidence: %s\n", w.error().message.c_str());
+    return;
+  }
+  char reasons[256];
+  char json[1024];
+  const int n = std::snprintf(
+      json, sizeof json,
+      "{\n  \"sequence\": %u,\n  \"volume_cm3\": %u,\n  \"length_mm\": %u,\n  \"width_mm\": %u,\n  \"height_mm\": %u,\n"
+      "  \"valid\": %s,\n  \"quality\": \"%s\",\n  \"method\": \"%s\",\n  \"deck_height_m\": %.4f,\n"
+      "  \"compute_ms\": %.2f,\n  \"calibration_id\": %u\n}\n",
+      r.sequence, r.volume_cm3, r.length_mm, r.width_mm, r.height_mm, r.valid ? "true" : "false",
+      quality_text(m.reasons, reasons), method_name(static_cast<VolumeMethod>(r.method)), static_cast<double>(m.deck_height_m),
+      static_cast<double>(m.times.total_ms), r.calibration_id);
+  if (auto w = write_file_atomic(dir / "result.json", std::string_view(json, static_cast<std::size_t>(std::max(0, n)))); !w) {
     std::fprintf(stderr, "palvold: evidence: %s\n", w.error().message.c_str());
     return;
   }
@@ -367,7 +385,7 @@ int run(const std::filesystem::path& config_path) {
       ++results;
       max_compute_ms = std::max(max_compute_ms, cycle.last_compute_ms());
       log_result(cycle.last_result(), p, cycle.last_measurement());
-      if (!config.evidence.dir.empty()) write_evidence(config.evidence, cycle.last_result().sequence, p, cycle.last_measurement());
+      if (!config.evidence.dir.empty()) write_evidence(config.evidence, cycle.last_result(), p, cycle.last_measurement());
     }
     switch (event) {
       case CycleEvent::Published:

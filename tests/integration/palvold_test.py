@@ -312,8 +312,21 @@ def scenario_tcp():
         rc = d.stop()
     check(rc == 0 and "stopped:" in d.text(), "SIGTERM: clean stop, exit 0")
     kept = sorted(os.listdir(evidence))
-    check(kept == ["seq-00000002", "seq-00000003"] and os.path.getsize(os.path.join(evidence, kept[-1], "top-view.png")) > 0,
-          "evidence pictures of the last 2 results kept: %s" % kept)
+    check(kept == ["seq-00000002", "seq-00000003"] and os.path.exists(os.path.join(evidence, kept[-1], "capture.json")),
+          "evidence of the last 2 results kept: %s" % kept)
+    # The evidence is the frames: measured again on a workstation it gives the published result.
+    published = json.load(open(os.path.join(evidence, kept[-1], "result.json")))
+    out = subprocess.run([PALVOL, "measure", "--json", "--method", "heightmap", os.path.join(evidence, kept[-1])],
+                         capture_output=True, text=True, timeout=60)
+    again = json.loads(out.stdout)
+    vol = round(again["methods"]["heightmap"]["volume_m3"] * 1e6)
+    check(out.returncode == 0 and published["sequence"] == 3 and vol == published["volume_cm3"],
+          "evidence re-measured: %d cm3, published %d cm3" % (vol, published["volume_cm3"]))
+    report = os.path.join(WORK, "report")
+    out = subprocess.run([PALVOL, "measure", "--report", report, os.path.join(evidence, kept[-1])], capture_output=True,
+                         text=True, timeout=60)
+    check(out.returncode == 0 and os.path.getsize(os.path.join(report, "top-view.png")) > 0,
+          "its pictures drawn from the evidence with palvol measure --report")
     print("  " + d.wait_log(r"stopped: .*", 1).group(0))
 
 
