@@ -31,6 +31,7 @@ add_library(palvol_cli STATIC
   tools/cmd_bench.cpp
   tools/cmd_journal.cpp
   tools/cmd_devices.cpp
+  tools/cmd_record.cpp
   tools/report.cpp
   tools/cmd_study.cpp tools/study.cpp tools/study_report.cpp
 )

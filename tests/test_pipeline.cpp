@@ -762,5 +762,37 @@ TEST_F(VolumeMethods, PlanesStaircaseWithinPitchBound) {
   EXPECT_LE(x.volume_m3, V + (s + cp) * kStairsE + 4 * (s + cp) * (s + cp) * H + A * 4 * kMm);
 }
 
+
+// The clustering's books are fixed at create(): a load that needs more occupied voxels than
+// max_voxels is flagged (and not trusted), never written past the end.
+TEST(MeasureContract, MoreOccupiedVoxelsThanTheLimitIsFlaggedNotOverrun) {
+  const std::string json = R"({"format": "palvol-scene/1", "name": "unit",
+      "pallet": {"type": "plastic", "center": [0, 0], "lift_m": 0.05},
+      "boxes": [{"size": [0.8, 0.6, 0.5], "at": [0, 0, 0]}]})";
+  auto scene = sim::parse_scene(json, "inline");
+  ASSERT_TRUE(scene) << scene.error().message;
+  sim::ArchConfig arch = sim::paper_arch();
+  arch.effects = sim::SensorEffects::none();
+  const Capture cap = sim::simulate(arch, *scene, 1);
+  auto g = cap.geometry();
+  ASSERT_TRUE(g);
+  std::vector<FrameView> frames;
+  for (const auto& c : cap.cameras) frames.push_back(c.view());
+  PipelineConfig cfg;
+  cfg.working_volume = arch.working_volume;
+  // Surfaces of a 0.8 x 0.6 x 0.5 m box and its pallet in 2 cm voxels: well over 1024.
+  Measurement roomy, tight;
+  make_pipeline(*g, cfg).measure(frames, kAllMethods, roomy);
+  EXPECT_FALSE(roomy.reasons & kTooManyVoxels);
+  EXPECT_TRUE(roomy.valid());
+  cfg.max_voxels = 1024;
+  make_pipeline(*g, cfg).measure(frames, kAllMethods, tight);
+  EXPECT_TRUE(tight.reasons & kTooManyVoxels);
+  EXPECT_FALSE(tight.valid());
+  EXPECT_LT(tight.load_points, roomy.load_points);
+  cfg.max_voxels = 1000;
+  EXPECT_FALSE(Pipeline::create(*g, cfg));
+}
+
 }  // namespace
 }  // namespace palvol

@@ -290,6 +290,12 @@ int run(const std::filesystem::path& config_path) {
     }
   }
   if (p.devices) {
+    // The streaming threads' stacks: grab() and the ring copy use a few KiB; 512 KiB leaves room
+    // for the drivers' libraries (OpenNI2) and, with memory locked, saves 7.5 MiB per thread.
+    if (auto r = set_thread_stack_size(512 * 1024); !r) {
+      std::fprintf(stderr, "palvold: %s\n", r.error().message.c_str());
+      return 1;
+    }
     if (auto r = p.devices->start(); !r) {
       std::fprintf(stderr, "palvold: %s\n", r.error().message.c_str());
       return 1;

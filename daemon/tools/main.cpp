@@ -17,7 +17,8 @@ void usage() {
       "  demo [--count N] [--scenes DIR] [--arch FILE]\n"
       "  study precision|interference|sweep ...   (camera precision, accuracy, interference: paper §2)\n"
       "  journal show FILE | journal export --csv FILE   (palvold's measurement journal)\n"
-      "  devices [--sysfs DIR] [--config FILE] [--all]   (USB cameras: serial, port, video nodes, bound role)\n",
+      "  devices [--sysfs DIR] [--config FILE] [--all]   (USB cameras: serial, port, video nodes, bound role)\n"
+      "  record --config FILE --out DIR [--count N] [--interval-ms MS]   (captures from palvold's cameras)\n",
       stderr);
 }
 }  // namespace
@@ -37,6 +38,7 @@ int main(int argc, char** argv) {
   if (cmd == "study") return cmd_study(rest);
   if (cmd == "journal") return cmd_journal(rest);
   if (cmd == "devices") return cmd_devices(rest);
+  if (cmd == "record") return cmd_record(rest);
 #if PALVOL_WITH_CALIBRATION
   if (cmd == "calibrate") return cmd_calibrate(rest);
 #else

@@ -54,7 +54,8 @@ const char* quality_text(std::uint32_t reasons, std::span<char> buf) {
                 {kDeckNotFound, "deck-not-found"},
                 {kCameraNoData, "camera-no-data"},
                 {kAmbiguousLoad, "ambiguous-load"},
-                {kFrameMismatch, "frame-mismatch"}};
+                {kFrameMismatch, "frame-mismatch"},
+                {kTooManyVoxels, "too-many-voxels"}};
   if (buf.empty()) return "";
   std::size_t n = 0;
   buf[0] = '\0';
@@ -138,7 +139,8 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
   const std::size_t nvox = static_cast<std::size_t>(vg.nx) * vg.ny * vg.nz;
   if (nvox > 64u * 1024u * 1024u) return fail("pipeline: working volume / cluster_tolerance_m gives more than 64 M voxels");
   vg.slot.assign(nvox, -1);
-  const std::size_t max_occ = std::min(nvox, total_pixels);
+  if (c.max_voxels < 1024) return fail("pipeline: max_voxels must be at least 1024");
+  const std::size_t max_occ = std::min({nvox, total_pixels, static_cast<std::size_t>(c.max_voxels)});
   vg.occupied.resize(max_occ);
   vg.parent.resize(max_occ);
   vg.points.resize(max_occ);
@@ -541,12 +543,18 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
   // Mixed (flying) ToF pixels make no voxels of their own, so they cannot bridge a gap between
   // the load and the truck; afterwards they join the voxel they fall in, if it exists.
   voxel_indices(cl.x.data(), cl.y.data(), cl.z.data(), cl.flags.data(), cl.vox.data(), cl.size, vg, pmin, pmax);
+  bool overflow = false;
   for (std::size_t i = 0; i < cl.size; ++i) {
     const std::int32_t code = cl.vox[i];
     if (code < 0) continue;
     const std::size_t lin = static_cast<std::size_t>(code & kVoxelIndexMask);
     std::int32_t& s = vg.slot[lin];
     if (s < 0) {
+      if (vg.count == vg.occupied.size()) {  // the books are full: this point makes no voxel
+        cl.vox[i] = -1;
+        overflow = true;
+        continue;
+      }
       const int iz = static_cast<int>(lin / (static_cast<std::size_t>(vg.nx) * vg.ny));
       s = static_cast<std::int32_t>(vg.count);
       vg.occupied[vg.count] = static_cast<std::int32_t>(lin);
@@ -648,6 +656,7 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
   // Leave the grid empty for the next measurement: clear only what was set.
   for (std::size_t k = 0; k < vg.count; ++k) vg.slot[static_cast<std::size_t>(vg.occupied[k])] = -1;
   out.clusters = clusters;
+  if (overflow) out.reasons |= kTooManyVoxels;
   if (best < 0) {
     out.reasons |= kNoLoad;
     return 0;

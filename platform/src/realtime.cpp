@@ -48,6 +48,16 @@ Result<> apply_thread_policy(pthread_t thread, const ThreadPolicy& policy, const
   return {};
 }
 
+Result<> set_thread_stack_size(std::size_t bytes) {
+  pthread_attr_t attr;
+  if (pthread_getattr_default_np(&attr) != 0) return fail("pthread_getattr_default_np failed");
+  const int e = pthread_attr_setstacksize(&attr, bytes);
+  const int e2 = e == 0 ? pthread_setattr_default_np(&attr) : e;
+  pthread_attr_destroy(&attr);
+  if (e2 != 0) return fail("thread stack size " + std::to_string(bytes) + " bytes: " + std::strerror(e2));
+  return {};
+}
+
 MemoryUse memory_use() {
   MemoryUse m;
   std::FILE* f = std::fopen("/proc/self/status", "re");

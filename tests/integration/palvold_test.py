@@ -598,6 +598,22 @@ port_file = "{os.path.join(WORK, 'port')}"
         check(d.stop() == 0, "SIGTERM: streams stopped, exit 0")
         m = re.search(r"peak RSS (\d+) KiB", d.text())
         print("  figure: palvold peak RSS with three cameras streaming (replay, memory locked): %s KiB" % m.group(1))
+        # palvol record takes frame sets from the same cameras: the recorded frames are the replayed ones.
+        outdir = os.path.join(WORK, "recorded-again")
+        out = subprocess.run([PALVOL, "record", "--config", cfg, "--out", outdir, "--count", "2", "--interval-ms", "50"],
+                             capture_output=True, text=True, timeout=60)
+        check(out.returncode == 0 and sorted(os.listdir(outdir)) == ["seq-0001", "seq-0002"],
+              "palvol record wrote 2 captures: %s" % out.stdout.split())
+        def volume(capture):
+            r = subprocess.run([PALVOL, "measure", "--json", "--method", "heightmap", capture], capture_output=True, text=True,
+                               timeout=60)
+            return json.loads(r.stdout)["methods"]["heightmap"]["volume_m3"]
+        source_volume = volume(rec)
+        check(all(volume(os.path.join(outdir, k)) == source_volume for k in ("seq-0001", "seq-0002")),
+              "the recorded captures measure exactly as the source capture (%.6f m3)" % source_volume)
+        out = subprocess.run([PALVOL, "record", "--config", cfg, "--out", outdir, "--count", "0"], capture_output=True,
+                             text=True, timeout=60)
+        check(out.returncode == 2 and "--count" in out.stderr, "palvol record --count 0 refused, naming the option")
     finally:
         if d.proc.poll() is None:
             d.stop()

@@ -66,6 +66,10 @@ struct PipelineConfig {
   // §3.2 Euclidean clustering on a voxel grid of this size (26-connected voxels).
   float cluster_tolerance_m = 0.02f;
   int min_cluster_points = 300;
+  // Occupied voxels the clustering keeps books for (fixed memory, 27 bytes each). Depth cameras
+  // see surfaces: a full paper-arch load occupies ~10-30 k voxels of 2 cm. Beyond the limit the
+  // remaining points join no cluster and the result is flagged kTooManyVoxels.
+  int max_voxels = 1 << 17;
   // Which clusters are the load. The paper keeps the largest; real loads leave gaps between
   // stacks, so by default every cluster standing mostly over the pallet is load (ours).
   bool load_is_largest_cluster = false;
@@ -94,8 +98,10 @@ enum QualityReason : std::uint32_t {
   kCameraNoData = 1u << 5,        // a camera delivered (almost) no valid depth
   kAmbiguousLoad = 1u << 6,       // a second cluster nearly as large as the load
   kFrameMismatch = 1u << 7,       // a frame's size disagrees with the arch
+  kTooManyVoxels = 1u << 8,       // more occupied clustering voxels than max_voxels: points were left out
 };
-inline constexpr std::uint32_t kInvalidatingReasons = kNoLoad | kTooFewPoints | kLoadOutOfView | kCameraNoData | kFrameMismatch;
+inline constexpr std::uint32_t kInvalidatingReasons =
+    kNoLoad | kTooFewPoints | kLoadOutOfView | kCameraNoData | kFrameMismatch | kTooManyVoxels;
 // Names of the set bits, comma-separated, into `buf`; returns buf.
 const char* quality_text(std::uint32_t reasons, std::span<char> buf);
 

@@ -6,6 +6,8 @@
 
 #include <pthread.h>
 
+#include <cstddef>
+
 namespace palvol {
 
 // mlockall(MCL_CURRENT | MCL_FUTURE). Fails with the reason and the fix: RLIMIT_MEMLOCK too low
@@ -20,6 +22,11 @@ struct ThreadPolicy {
 // Applies `policy` to `thread`; the error names what was refused (EPERM: no CAP_SYS_NICE or
 // RLIMIT_RTPRIO; EINVAL: no such CPU). `what` names the thread in the message.
 [[nodiscard]] Result<> apply_thread_policy(pthread_t thread, const ThreadPolicy& policy, const char* what);
+
+// Stack size of threads created from now on (std::thread included; glibc's default is
+// RLIMIT_STACK, 8 MiB). With memory locked every thread's whole stack is resident, so the daemon
+// gives its streaming threads what they use, not 8 MiB each.
+[[nodiscard]] Result<> set_thread_stack_size(std::size_t bytes);
 
 // Resident and locked memory of this process, KiB (from /proc/self/status); -1 when unknown.
 struct MemoryUse {
