@@ -40,6 +40,7 @@
 #include <new>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 // ---------------------------------------------------------------------------------------------
@@ -573,6 +574,35 @@ int main(int argc, char** argv) {
     std::printf("\nmemcpy bandwidth (one core, 64 MiB, read+write): %.1f GB/s; a frame set is %zu bytes of input "
                 "-> %.3f ms to read once at that rate\n", gbs, bytes, static_cast<double>(bytes) / (gbs * 1e9) * 1e3);
     std::printf("peak resident memory of this process (%zu rendered cases held): %ld KiB\n", g_cases.size(), ru.ru_maxrss);
+  }
+  // Continuous processing: every frame set at the sensors' 30 fps for PALVOL_STREAM_SECONDS
+  // (default 5) s, the 15 cases round-robin; the share of one core it takes is the thread's CPU
+  // time over the wall time. Run once with the product's method (height map) and once with all.
+  {
+    const char* env = std::getenv("PALVOL_STREAM_SECONDS");
+    const double seconds = env ? std::atof(env) : 5.0;
+    for (const MethodMask methods : {method_bit(VolumeMethod::HeightMap), kAllMethods}) {
+      if (seconds <= 0) break;
+      const auto period = std::chrono::nanoseconds(33'333'333);
+      const int sets = static_cast<int>(seconds * 30.0);
+      Measurement m;
+      rusage r0{}, r1{};
+      getrusage(RUSAGE_THREAD, &r0);
+      const auto t0 = std::chrono::steady_clock::now();
+      int late = 0;
+      for (int k = 0; k < sets; ++k) {
+        const auto due = t0 + k * period;
+        std::this_thread::sleep_until(due);
+        g_pipeline->measure(g_cases[static_cast<std::size_t>(k) % g_cases.size()].frames, methods, m);
+        late += std::chrono::steady_clock::now() > due + period;  // did not finish within its frame
+      }
+      const auto wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      getrusage(RUSAGE_THREAD, &r1);
+      auto secs = [](const timeval& t) { return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_usec) * 1e-6; };
+      const double cpu = secs(r1.ru_utime) - secs(r0.ru_utime) + secs(r1.ru_stime) - secs(r0.ru_stime);
+      std::printf("continuous at 30 fps (%s): %d frame sets in %.2f s, CPU %.3f s = %.1f %% of one core, %d late\n",
+                  methods == kAllMethods ? "all methods" : "height map", sets, wall, cpu, 100.0 * cpu / wall, late);
+    }
   }
   if (g_counted_allocations > 0 && !g_trace)
     std::printf("(run with PALVOL_ALLOC_TRACE=1 for the backtraces of the first %d)\n", kMaxTraces);
