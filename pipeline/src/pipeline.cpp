@@ -180,6 +180,8 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
   ws.hm_labels.resize(hn);
   ws.hm_queue.resize(hn);
   ws.hm_values.resize(hn);
+  std::fill(ws.hm_side_max.begin(), ws.hm_side_max.end(), -1.0f);
+  ws.hm_dirty = {0, ws.hmap.nx, 0, ws.hmap.ny};
   ws.face_points.resize(4u << 16);
   ws.face_values.resize(1u << 16);
 
@@ -519,9 +521,10 @@ constexpr std::int32_t kVoxelIndexMask = (1 << kOverPalletBit) - 1;
   const float ax = pmin.x(), ay = pmin.y(), bx = pmax.x(), by = pmax.y();
   for (std::size_t i = 0; i < n; ++i) {
     // Rounding can put a point on the volume's far face one cell out: clamp.
-    const int ix = std::clamp(static_cast<int>((x[i] - ox) * inv), 0, mx);
-    const int iy = std::clamp(static_cast<int>((y[i] - oy) * inv), 0, my);
-    const int iz = std::clamp(static_cast<int>((z[i] - oz) * inv), 0, mz);
+    // Plain min/max, not std::clamp (whose references keep GCC from vectorising).
+    const int ix = std::min(std::max(static_cast<int>((x[i] - ox) * inv), 0), mx);
+    const int iy = std::min(std::max(static_cast<int>((y[i] - oy) * inv), 0), my);
+    const int iz = std::min(std::max(static_cast<int>((z[i] - oz) * inv), 0), mz);
     const std::int32_t over = (x[i] >= ax) & (x[i] <= bx) & (y[i] >= ay) & (y[i] <= by);
     const std::int32_t lin = iz * nxy + iy * nx + ix;
     const std::int32_t skip = (flags[i] & (kRemoved | kMixed)) != 0;
@@ -675,8 +678,14 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   out.camera_count = geometry_.camera_count;
   Workspace& ws = *ws_;
   // The report views must never show a previous load: the height map starts empty.
-  std::fill(ws.hm_height.begin(), ws.hm_height.end(), kNaN);
-  std::fill(ws.hm_mask.begin(), ws.hm_mask.end(), std::uint8_t{0});
+  // Only where the last measurements wrote: the rest is still empty.
+  for (int y = ws.hm_dirty.y0; y < ws.hm_dirty.y1; ++y) {
+    const std::size_t row = static_cast<std::size_t>(y) * ws.hmap.nx;
+    std::fill(ws.hm_height.begin() + static_cast<std::ptrdiff_t>(row + ws.hm_dirty.x0),
+              ws.hm_height.begin() + static_cast<std::ptrdiff_t>(row + ws.hm_dirty.x1), kNaN);
+    std::fill(ws.hm_mask.begin() + static_cast<std::ptrdiff_t>(row + ws.hm_dirty.x0),
+              ws.hm_mask.begin() + static_cast<std::ptrdiff_t>(row + ws.hm_dirty.x1), std::uint8_t{0});
+  }
   Cloud& cl = ws.cloud;
   cl.size = 0;
   ws.load_begin.fill(0);

@@ -292,10 +292,16 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   // camera head-on, without the side faces' lower points. Kept online: a point more than kBand
   // above the running maximum restarts the sum.
   constexpr float kBand = 0.02f;
-  std::fill(ws.hm_top_sum.begin(), ws.hm_top_sum.end(), 0.0f);
-  std::fill(ws.hm_top_n.begin(), ws.hm_top_n.end(), 0);
-  std::fill(ws.hm_side_max.begin(), ws.hm_side_max.end(), -1.0f);
-  std::fill(ws.hm_side_n.begin(), ws.hm_side_n.end(), 0);  // reused: top-camera points per cell
+  // The accumulators were written only inside the last dirty rectangle (hm_side_n is reused for
+  // the top camera's points per cell).
+  for (int y = ws.hm_dirty.y0; y < ws.hm_dirty.y1; ++y) {
+    const auto a = static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + ws.hm_dirty.x0);
+    const auto b = a + (ws.hm_dirty.x1 - ws.hm_dirty.x0);
+    std::fill(ws.hm_top_sum.begin() + a, ws.hm_top_sum.begin() + b, 0.0f);
+    std::fill(ws.hm_top_n.begin() + a, ws.hm_top_n.begin() + b, 0);
+    std::fill(ws.hm_side_max.begin() + a, ws.hm_side_max.begin() + b, -1.0f);
+    std::fill(ws.hm_side_n.begin() + a, ws.hm_side_n.begin() + b, 0);
+  }
   // A side camera sees the top faces at a grazing angle, so its depth noise moves their points
   // mostly sideways: beyond the far edge they would widen the footprint. Its points count only on
   // its own half of the load, where it sees the faces that bound the load head-on.
@@ -349,6 +355,8 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   const int rx0 = std::max(0, bx0 - pad), rx1 = std::min(g.nx, bx1 + pad + 1);
   const int ry0 = std::max(0, by0 - pad), ry1 = std::min(g.ny, by1 + pad + 1);
   const int rw = rx1 - rx0, rh = ry1 - ry0;
+  // Everything this measurement writes lies in the box (the accumulators in its unpadded core).
+  ws.hm_dirty = {rx0, rx1, ry0, ry1};
   const std::size_t roi0 = static_cast<std::size_t>(ry0) * g.nx + rx0;
   auto sub = [&](std::vector<std::uint8_t>& v) { return imgproc::Mask{v.data() + roi0, rw, rh, g.nx}; };
   imgproc::Mask mask = sub(ws.hm_mask), scratch = sub(ws.hm_scratch);

@@ -103,6 +103,11 @@ struct Pipeline::Workspace {
 
   // Height map (ours).
   Grid2 hmap;
+  // The cells the last measurements may have written (half-open): only these are cleared for the
+  // next one. The whole grid after create().
+  struct Rect {
+    int x0 = 0, x1 = 0, y0 = 0, y1 = 0;
+  } hm_dirty;
   std::vector<float> hm_top_sum, hm_side_max, hm_height;
   std::vector<std::int32_t> hm_top_n, hm_side_n;
   std::vector<std::uint8_t> hm_mask, hm_scratch, hm_observed, hm_top_cover;
