@@ -2,6 +2,8 @@
 // a message naming the file, the line, the field and what was expected.
 #include "config.hpp"
 
+#include "palvol/platform/files.hpp"
+
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -41,6 +43,70 @@ void expect_error(const std::string& text, const std::string& pattern) {
   EXPECT_TRUE(std::regex_search(r.error().message, std::regex(pattern))) << r.error().message << "\n  expected " << pattern;
 }
 }  // namespace
+
+// The real arch's example: every hardware table as documented. /var/lib/palvol does not exist on
+// the build machine, so the state paths move to a temporary directory; nothing else changes.
+TEST(DaemonConfig, ShippedSiteExampleIsValid) {
+  auto text = palvol::read_text_file(kSource / "etc/palvol-site.example.toml");
+  ASSERT_TRUE(text);
+  const auto dir = std::filesystem::temp_directory_path() / ("palvol-site-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir / "arch");
+  std::filesystem::copy_file(kSource / "etc/arch/paper.toml", dir / "arch/paper.toml",
+                             std::filesystem::copy_options::overwrite_existing);
+  std::string t = *text;
+  for (std::size_t at; (at = t.find("/var/lib/palvol")) != std::string::npos;) t.replace(at, 15, dir.string());
+  ASSERT_TRUE(palvol::write_file_atomic(dir / "palvold.toml", t));
+  auto c = load_config(dir / "palvold.toml");
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_EQ(c->camera.backend, "devices");
+  ASSERT_EQ(c->camera.devices.size(), 3u);
+  EXPECT_EQ(c->camera.devices[0].usb.serial, "1206240116");
+  EXPECT_EQ(c->camera.devices[1].usb.port_path, "1-1.3");
+  EXPECT_EQ(c->camera.devices[0].formats, (std::vector<std::string>{"Z16", "Y16"}));
+  EXPECT_EQ(c->trigger.backend, "gpiod");
+  EXPECT_TRUE(c->trigger.gpiod.barrier.active_low);
+  ASSERT_TRUE(c->trigger.gpiod.second_barrier.has_value());
+  EXPECT_EQ(c->trigger.gpiod.second_barrier->offset, 27u);
+  EXPECT_DOUBLE_EQ(c->trigger.gpiod.barrier_spacing_m, 0.45);
+  EXPECT_TRUE(c->realtime.lock_memory);
+  EXPECT_EQ(c->realtime.priority, 20);
+  EXPECT_EQ(c->capture.ring_frames, 8);
+  EXPECT_EQ(c->camera.pass_interval_s, 0.0);  // devices: triggered, not timed
+  std::filesystem::remove_all(dir);
+}
+
+// Hardware tables' mistakes name the field, the line and what was expected.
+TEST(DaemonConfig, HardwareTableMistakes) {
+  const auto dir = std::filesystem::temp_directory_path() / ("palvol-hwcfg-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string head = "[camera]\nbackend = \"devices\"\narch_file = \"" + (kSource / "etc/arch/paper.toml").string() +
+                           "\"\n";
+  const std::string tail = "[calibration]\nfile = \"c.json\"\n[journal]\npath = \"" + (dir / "j.bin").string() +
+                           "\"\n[modbus.tcp]\nport = 0\n";
+  struct Case {
+    std::string body, expect;
+  } cases[] = {
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\nusb_serial = \"1\"\n", "expected exactly one of usb_serial, usb_port"},
+      {"[[camera.device]]\nrole = \"left\"\nusb_port = \"usb3\"\n", "camera.device[0].usb_port"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\nformats = \"Z16, MJPG\"\n", "expected Z16 and/or Y16"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video1\"\n",
+       "\"left\" is bound twice"},
+      {"scenes_dir = \"x\"\n[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n", "only for backend = \"sim\""},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[trigger]\nbackend = \"gpiod\"\nline = 3\n", "trigger: missing field 'chip'"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[trigger]\nbackend = \"gpiod\"\nchip = \"gpiochip0\"\nline = 3\nbarrier_spacing_m = 0.4\n",
+       "only with second_line"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[realtime]\npriority = 120\n", "realtime.priority: expected an integer in [0, 99]"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[capture]\nring_frames = 1\n", "capture.ring_frames"},
+  };
+  for (const Case& k : cases) {
+    ASSERT_TRUE(palvol::write_file_atomic(dir / "p.toml", head + k.body + tail));
+    auto c = load_config(dir / "p.toml");
+    ASSERT_FALSE(c) << k.body;
+    EXPECT_NE(c.error().message.find(k.expect), std::string::npos) << c.error().message;
+    EXPECT_NE(c.error().message.find("p.toml:"), std::string::npos) << c.error().message;
+  }
+  std::filesystem::remove_all(dir);
+}
 
 TEST(DaemonConfig, ShippedSimulatedExampleIsValid) {
   auto c = load_config(kSource / "etc/palvol-sim.toml");
