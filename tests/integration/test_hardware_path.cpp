@@ -138,6 +138,7 @@ TEST_F(HardwarePath, BarrierEdgeSelectsTheLoadedFramesAndTheCycleMeasuresThem) {
 
   PipelineConfig pc = cfg.pipeline;
   pc.working_volume = src.working_volume();
+  pc.edge_lost_pixels = 0.0f;  // noise-free frames lose no silhouette pixels (docs/pipeline.md)
   auto pipeline = Pipeline::create(src.geometry(), pc);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
   auto journal = Journal::open(cfg.journal.path, 1 << 20, 2, JournalScan{});
@@ -178,10 +179,11 @@ TEST_F(HardwarePath, BarrierEdgeSelectsTheLoadedFramesAndTheCycleMeasuresThem) {
   const JournalRecord& r = *cycle.published();
   EXPECT_EQ(r.volume_cm3, static_cast<std::uint32_t>(std::lround(m.result(VolumeMethod::HeightMap).volume_m3 * 1e6)));
   EXPECT_EQ(r.length_mm, static_cast<std::uint16_t>(std::lround(m.result(VolumeMethod::HeightMap).dims.length_m * 1000)));
-  // ... and near the scene's truth (depth only: no colour or amplitude filters; noise-free frames
-  // put the deck ~6 mm low, docs/pipeline.md).
+  // ... and near the scene's truth. These noise-free, depth-only frames of case09 measure ~+5 %:
+  // the deck estimate from a noise-free silhouette sits ~5 mm low, which the 0.8 x 0.3 m top
+  // turns into that much volume; the exact check above is the one about the frames' journey.
   const double truth_cm3 = scene.truth.volume_m3 * 1e6;
-  EXPECT_NEAR(r.volume_cm3, truth_cm3, truth_cm3 * 0.08);
+  EXPECT_NEAR(r.volume_cm3, truth_cm3, truth_cm3 * 0.07);
   EXPECT_NEAR(r.length_mm, scene.truth.length_mm, 15);
   EXPECT_NEAR(r.width_mm, scene.truth.width_mm, 15);
   EXPECT_NEAR(r.height_mm, scene.truth.height_mm, 15);
