@@ -30,6 +30,7 @@ add_library(palvol_cli STATIC
   tools/cmd_journal.cpp
   tools/cmd_devices.cpp
   tools/report.cpp
+  tools/png_mat.cpp
   tools/cmd_study.cpp tools/study.cpp tools/study_report.cpp
 )
 target_include_directories(palvol_cli PUBLIC tools)

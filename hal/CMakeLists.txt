@@ -1,5 +1,7 @@
 # Capture directories (docs/capture-format.md): read and written by the tools, the replay camera
 # and the simulator. PNG through libpng (hal/capture/png.cpp), the manifest through nlohmann::json.
+# No OpenCV: palvold links this, and libopencv_core would map (and mlockall pin) LAPACK, BLAS, TBB
+# and X11 libraries; the tools adapt cv::Mat in daemon/tools/png_mat.cpp.
 add_library(palvol_capture
   capture/capture_io.cpp
   capture/png.cpp
@@ -7,7 +9,6 @@ add_library(palvol_capture
 target_include_directories(palvol_capture PUBLIC include)
 target_link_libraries(palvol_capture
   PUBLIC palvol_pipeline palvol_platform
-  PUBLIC opencv_core
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json PNG::PNG)
 
 # The simulated arch: scenes, arch layout, renderer with sensor models.

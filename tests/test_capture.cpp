@@ -2,6 +2,7 @@
 // per malformed case. Expectations are written independently of the implementation: pixels are
 // checked through OpenCV directly and the manifest through nlohmann::json directly.
 #include "palvol/hal/capture.hpp"
+#include "palvol/hal/png.hpp"
 
 #include <gtest/gtest.h>
 
@@ -14,6 +15,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <vector>
@@ -932,6 +934,63 @@ TEST_F(MalformedCapture, TruthBoxInvalid) {
   EXPECT_ERROR_HAS(error(), "capture.json: truth.boxes[0].center: expected [x, y, z]", "got an array of 2");
   edit([](json& j) { j["truth"]["boxes"] = "none"; });
   EXPECT_ERROR_HAS(error(), "capture.json: truth.boxes: expected an array of boxes");
+}
+
+// ------------------------------------------------------------------------------------------
+// png::Image directly, against OpenCV's codec (which hands colour back as BGR(A))
+
+std::uint16_t sample16(const png::Image& img, std::size_t i) {
+  std::uint16_t v = 0;
+  std::memcpy(&v, img.data.data() + i * 2, 2);
+  return v;
+}
+
+TEST(PngCodec, ReadsSixteenBitColourAsRgbWithNativeSamples) {
+  TempDir tmp;
+  // OpenCV writes BGR: this pixel is r = 0xA0B0, g = 0x0304, b = 0x0102 in the file.
+  cv::Mat bgr(1, 2, CV_16UC3, cv::Scalar(0x0102, 0x0304, 0xA0B0));
+  bgr.at<cv::Vec3w>(0, 1) = cv::Vec3w(7, 0xFFFF, 0);
+  ASSERT_TRUE(cv::imwrite((tmp.path() / "c.png").string(), bgr));
+  const auto img = png::read(tmp.path() / "c.png");
+  ASSERT_TRUE(img.has_value()) << img.error().message;
+  EXPECT_EQ(img->width, 2);
+  EXPECT_EQ(img->height, 1);
+  EXPECT_EQ(img->channels, 3);
+  EXPECT_EQ(img->depth, 16);
+  ASSERT_EQ(img->data.size(), 12u);
+  const std::vector<std::uint16_t> got{sample16(*img, 0), sample16(*img, 1), sample16(*img, 2),
+                                       sample16(*img, 3), sample16(*img, 4), sample16(*img, 5)};
+  EXPECT_EQ(got, (std::vector<std::uint16_t>{0xA0B0, 0x0304, 0x0102, 0, 0xFFFF, 7}));
+}
+
+TEST(PngCodec, EncodedRgbaDecodesInOpenCvAsTheSamePixels) {
+  png::Image img{3, 2, 4, 8, {}};
+  for (int i = 0; i < 6; ++i)
+    img.data.insert(img.data.end(), {static_cast<std::uint8_t>(10 + i), static_cast<std::uint8_t>(100 + i),
+                                     static_cast<std::uint8_t>(200 + i), static_cast<std::uint8_t>(i * 40)});
+  std::vector<unsigned char> buf;
+  ASSERT_TRUE(png::encode(img, buf).has_value());
+  const cv::Mat m = cv::imdecode(buf, cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(m.type(), CV_8UC4);
+  for (int i = 0; i < 6; ++i) {
+    const cv::Vec4b p = m.at<cv::Vec4b>(i / 3, i % 3);
+    EXPECT_EQ(p, cv::Vec4b(static_cast<std::uint8_t>(200 + i), static_cast<std::uint8_t>(100 + i),
+                           static_cast<std::uint8_t>(10 + i), static_cast<std::uint8_t>(i * 40)))
+        << i;
+  }
+}
+
+TEST(PngCodec, EncodeRejectsDataThatDoesNotMatchTheSize) {
+  png::Image img{3, 2, 1, 16, std::vector<std::uint8_t>(11)};
+  std::vector<unsigned char> buf;
+  const auto r = png::encode(img, buf);
+  ASSERT_FALSE(r.has_value());
+  EXPECT_NE(r.error().message.find("needs 12 bytes, got 11"), std::string::npos) << r.error().message;
+  img.depth = 12;
+  img.data.resize(12);
+  const auto bad_depth = png::encode(img, buf);
+  ASSERT_FALSE(bad_depth.has_value());
+  EXPECT_NE(bad_depth.error().message.find("expected an 8- or 16-bit image"), std::string::npos);
 }
 
 }  // namespace

@@ -6,8 +6,9 @@
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/platform/files.hpp"
 
+#include "png_mat.hpp"
+
 #include <opencv2/core.hpp>
-#include "palvol/hal/png.hpp"
 #include <opencv2/imgproc.hpp>
 
 #include <cstdio>
@@ -128,8 +129,8 @@ Result<> write_check_report(const std::filesystem::path& dir, const std::vector<
       cv::putText(*m, views[c].model.name, {22, y}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {255, 255, 255}, 1, cv::LINE_AA);
     }
   }
-  PALVOL_CHECK(png::write(dir / "fused-top.png", top));
-  return png::write(dir / "fused-side.png", side);
+  PALVOL_CHECK(write_png(dir / "fused-top.png", top));
+  return write_png(dir / "fused-side.png", side);
 }
 
 int cmd_demo_calibration(const Args& a) {

@@ -3,7 +3,7 @@
 // measured outline. OpenCV draws; this is a tool path, not the real-time one.
 #include "cli.hpp"
 
-#include "palvol/hal/png.hpp"
+#include "png_mat.hpp"
 
 #include <opencv2/imgproc.hpp>
 
@@ -57,13 +57,13 @@ Result<> write_report(const std::filesystem::path& dir, const Capture& capture, 
   try {
     for (std::size_t i = 0; i < capture.cameras.size(); ++i) {
       const auto& c = capture.cameras[i];
-      if (!png::write(dir / (c.model.name + ".depth.png"), depth_colour(c)))
+      if (!write_png(dir / (c.model.name + ".depth.png"), depth_colour(c)))
         return fail((dir / (c.model.name + ".depth.png")).string() + ": cannot write");
       cv::Mat seg = segmentation(c, pipeline.labels(static_cast<int>(i)));
       if (seg.cols >= 320)
         legend(seg, {{"ground", {90, 90, 90}}, {"outside working volume", {60, 40, 40}}, {"pallet", {40, 40, 200}},
                      {"reflection", {200, 0, 200}}, {"other cluster", {0, 200, 255}}, {"load", {60, 200, 60}}});
-      if (!png::write(dir / (c.model.name + ".segmentation.png"), seg))
+      if (!write_png(dir / (c.model.name + ".segmentation.png"), seg))
         return fail((dir / (c.model.name + ".segmentation.png")).string() + ": cannot write");
     }
     // Top view: the fused height map (metres above the deck, colour) with the measured rectangle
@@ -126,7 +126,7 @@ Result<> write_report(const std::filesystem::path& dir, const Capture& capture, 
         cv::putText(top, text, {8, 42}, cv::FONT_HERSHEY_SIMPLEX, 0.55, {200, 200, 200}, 1, cv::LINE_AA);
       }
     }
-    if (!png::write(dir / "top-view.png", top)) return fail((dir / "top-view.png").string() + ": cannot write");
+    if (!write_png(dir / "top-view.png", top)) return fail((dir / "top-view.png").string() + ": cannot write");
   } catch (const cv::Exception& e) {
     return fail(dir.string() + ": report: " + e.what());
   }

@@ -2,7 +2,8 @@
 // white), each with a scale bar, and the curves of Figs. 4 and 6 as SVG. OpenCV draws; tool path.
 #include "study.hpp"
 
-#include "palvol/hal/png.hpp"
+#include "png_mat.hpp"
+
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -12,6 +13,8 @@
 #include <map>
 
 namespace palvol::study {
+
+using cli::write_png;
 
 namespace {
 
@@ -89,8 +92,6 @@ cv::Mat map_image(const std::vector<float>& values, int w, int h, double lo, dou
   cv::putText(out, "no data", {x0 + 14, y0 + 44}, cv::FONT_HERSHEY_SIMPLEX, 0.35, {220, 220, 220}, 1, cv::LINE_AA);
   return out;
 }
-
-Result<> write_png(const std::filesystem::path& file, const cv::Mat& img) { return png::write(file, img); }
 
 Result<> make_dir(const std::filesystem::path& dir) {
   std::error_code ec;

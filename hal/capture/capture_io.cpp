@@ -1,7 +1,7 @@
 // Reading and writing capture directories (docs/capture-format.md).
 //
 // This is a trust boundary: captures come from other machines, other tools and hand edits, so
-// reading validates every field and turns every nlohmann/OpenCV exception into an Error that names
+// reading validates every field and turns every nlohmann exception into an Error that names
 // the file and the field. Writing applies the same rules before touching the disk, so we never
 // produce a capture that our own reader would reject.
 #include "palvol/hal/capture.hpp"
@@ -10,7 +10,6 @@
 #include "palvol/platform/files.hpp"
 
 #include <nlohmann/json.hpp>
-#include <opencv2/core.hpp>
 
 #include <algorithm>
 #include <array>
@@ -18,6 +17,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <fstream>
 #include <limits>
@@ -538,21 +538,20 @@ Result<Manifest> parse_manifest(const Json& root_json, const std::string& file) 
 // ---------------------------------------------------------------------------------------------
 // PNG files.
 
-std::string describe_mat_type(int type) {
-  std::string depth;
-  switch (CV_MAT_DEPTH(type)) {
-    case CV_8U: depth = "8-bit"; break;
-    case CV_8S: depth = "signed 8-bit"; break;
-    case CV_16U: depth = "16-bit"; break;
-    case CV_16S: depth = "signed 16-bit"; break;
-    case CV_32S: depth = "signed 32-bit"; break;
-    case CV_32F: depth = "32-bit float"; break;
-    case CV_64F: depth = "64-bit float"; break;
-    default: depth = "unknown-depth"; break;
-  }
-  const int channels = CV_MAT_CN(type);
-  return depth + " " + (channels == 1 ? std::string("single-channel") : std::to_string(channels) + "-channel");
+// The sample layout a PNG decoded to, e.g. "16-bit single-channel" or "8-bit 3-channel".
+std::string describe_layout(int depth, int channels) {
+  return std::to_string(depth) + "-bit " +
+         (channels == 1 ? std::string("single-channel") : std::to_string(channels) + "-channel");
 }
+
+// What a manifest image field must decode to.
+struct PngLayout {
+  int depth;
+  int channels;
+  std::string_view what;  // for messages: "a 16-bit single-channel PNG"
+};
+constexpr PngLayout kGray16{16, 1, "a 16-bit single-channel PNG"};
+constexpr PngLayout kRgb8{8, 3, "an 8-bit 3-channel PNG"};
 
 std::uint32_t big_endian_u32(const unsigned char* p) {
   return (static_cast<std::uint32_t>(p[0]) << 24) | (static_cast<std::uint32_t>(p[1]) << 16) |
@@ -561,8 +560,8 @@ std::uint32_t big_endian_u32(const unsigned char* p) {
 
 // Loads one image named by the manifest field `field` (e.g. "cameras[0].depth"). The size is
 // checked from the PNG header before decoding, so a bogus file cannot make us decode a huge image.
-Result<cv::Mat> load_png(const fs::path& path, const std::string& field, const Intrinsics& in, int cv_type,
-                         std::string_view what) {
+Result<png::Image> load_png(const fs::path& path, const std::string& field, const Intrinsics& in,
+                            const PngLayout& layout) {
   const std::string where = " (" + field + " in " + std::string(kManifestName) + ")";
   const std::string p = path.string();
   std::error_code ec;
@@ -590,31 +589,31 @@ Result<cv::Mat> load_png(const fs::path& path, const std::string& field, const I
 
   auto decoded = png::read(path);
   if (!decoded) return fail(p + ": cannot decode PNG (" + decoded.error().message + ")" + where);
-  cv::Mat m = std::move(*decoded);
+  png::Image m = std::move(*decoded);
   if (m.empty()) return fail(p + ": cannot decode PNG (corrupt or truncated)" + where);
-  if (m.type() != cv_type)
-    return fail(p + ": expected " + std::string(what) + ", got " + describe_mat_type(m.type()) + where);
-  if (m.cols != in.width || m.rows != in.height)  // defensive: the header said otherwise
-    return fail(p + ": image is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) + " but " +
+  if (m.depth != layout.depth || m.channels != layout.channels)
+    return fail(p + ": expected " + std::string(layout.what) + ", got " + describe_layout(m.depth, m.channels) +
+                where);
+  if (m.width != in.width || m.height != in.height)  // defensive: the header said otherwise
+    return fail(p + ": image is " + std::to_string(m.width) + "x" + std::to_string(m.height) + " but " +
                 kManifestName + " " + camera + ".width/height say " + manifest_size);
   return m;
 }
 
-std::vector<std::uint16_t> gray16_pixels(const cv::Mat& m) {
-  std::vector<std::uint16_t> out(m.total());
-  for (int y = 0; y < m.rows; ++y) {
-    const auto* row = m.ptr<std::uint16_t>(y);
-    std::copy(row, row + m.cols, out.begin() + static_cast<std::ptrdiff_t>(y) * m.cols);
-  }
+// png::Image rows are packed and its 16-bit samples native-endian, so the bytes are the pixels.
+std::vector<std::uint16_t> gray16_pixels(const png::Image& m) {
+  std::vector<std::uint16_t> out(static_cast<std::size_t>(m.width) * static_cast<std::size_t>(m.height));
+  std::memcpy(out.data(), m.data.data(), out.size() * sizeof(std::uint16_t));
   return out;
 }
 
-std::vector<Rgb8> rgb_pixels(const cv::Mat& bgr) {
-  std::vector<Rgb8> out(bgr.total());
-  for (int y = 0; y < bgr.rows; ++y) {
-    const auto* row = bgr.ptr<cv::Vec3b>(y);
-    Rgb8* dst = out.data() + static_cast<std::ptrdiff_t>(y) * bgr.cols;
-    for (int x = 0; x < bgr.cols; ++x) dst[x] = Rgb8{row[x][2], row[x][1], row[x][0]};  // OpenCV is BGR
+// Both are RGB order.
+std::vector<Rgb8> rgb_pixels(const png::Image& m) {
+  std::vector<Rgb8> out(static_cast<std::size_t>(m.width) * static_cast<std::size_t>(m.height));
+  const std::uint8_t* src = m.data.data();
+  for (Rgb8& px : out) {
+    px = Rgb8{src[0], src[1], src[2]};
+    src += 3;
   }
   return out;
 }
@@ -651,18 +650,17 @@ Result<Capture> read_capture_impl(const fs::path& dir, bool images) {
     const std::string cam_path = element_path("cameras", i);
     const Intrinsics& in = cam.model.intrinsics;
 
-    auto depth = load_png(dir / files.depth, cam_path + ".depth", in, CV_16UC1, "a 16-bit single-channel PNG");
+    auto depth = load_png(dir / files.depth, cam_path + ".depth", in, kGray16);
     if (!depth) return std::unexpected(depth.error());
     cam.depth = gray16_pixels(*depth);
 
     if (files.color) {
-      auto color = load_png(dir / *files.color, cam_path + ".color", in, CV_8UC3, "an 8-bit 3-channel PNG");
+      auto color = load_png(dir / *files.color, cam_path + ".color", in, kRgb8);
       if (!color) return std::unexpected(color.error());
       cam.color = rgb_pixels(*color);
     }
     if (files.intensity) {
-      auto intensity =
-          load_png(dir / *files.intensity, cam_path + ".intensity", in, CV_16UC1, "a 16-bit single-channel PNG");
+      auto intensity = load_png(dir / *files.intensity, cam_path + ".intensity", in, kGray16);
       if (!intensity) return std::unexpected(intensity.error());
       cam.intensity = gray16_pixels(*intensity);
     }
@@ -756,26 +754,25 @@ Result<> check_buffers(const CameraCapture& cc, std::size_t index) {
 
 // Encodes in memory and writes through write_file_atomic, so a PNG is either complete and
 // fsync'ed or absent; the manifest written after it can rely on it.
-Result<> write_png(const fs::path& path, const cv::Mat& image) {
+Result<> write_png(const fs::path& path, const png::Image& image) {
   std::vector<unsigned char> buf;
   if (auto r = png::encode(image, buf); !r) return fail(path.string() + ": " + r.error().message);
   return write_file_atomic(path, std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()));
 }
 
+// check_buffers() has matched the buffer sizes to the intrinsics.
 Result<> write_gray16(const fs::path& path, const std::vector<std::uint16_t>& data, const Intrinsics& in) {
-  // The encoder only reads the buffer; cv::Mat has no const-data constructor.
-  const cv::Mat m(in.height, in.width, CV_16UC1, const_cast<std::uint16_t*>(data.data()));
+  png::Image m{in.width, in.height, 1, 16, {}};
+  m.data.resize(data.size() * sizeof(std::uint16_t));
+  std::memcpy(m.data.data(), data.data(), m.data.size());
   return write_png(path, m);
 }
 
 Result<> write_rgb(const fs::path& path, const std::vector<Rgb8>& data, const Intrinsics& in) {
-  cv::Mat bgr(in.height, in.width, CV_8UC3);
-  for (int y = 0; y < in.height; ++y) {
-    auto* row = bgr.ptr<cv::Vec3b>(y);
-    const Rgb8* src = data.data() + static_cast<std::ptrdiff_t>(y) * in.width;
-    for (int x = 0; x < in.width; ++x) row[x] = cv::Vec3b(src[x].b, src[x].g, src[x].r);
-  }
-  return write_png(path, bgr);
+  png::Image m{in.width, in.height, 3, 8, {}};
+  m.data.reserve(data.size() * 3);
+  for (const Rgb8& px : data) m.data.insert(m.data.end(), {px.r, px.g, px.b});
+  return write_png(path, m);
 }
 
 Result<> write_capture_impl(const Capture& capture, const fs::path& dir) {

@@ -1,21 +1,26 @@
 // libpng reports errors by longjmp: every function that calls setjmp holds only trivially
-// destructible locals, and the cv::Mat being filled lives in the caller, so no destructor is
+// destructible locals, and the Image being filled lives in the caller, so no destructor is
 // skipped when libpng jumps out.
 #include "palvol/hal/png.hpp"
 
 #include <png.h>
 
+#include <bit>
 #include <csetjmp>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <string>
 
 namespace palvol::png {
 
 namespace {
 
+// PNG stores 16-bit samples big-endian; Image holds them in native order.
+constexpr bool kSwap16 = std::endian::native == std::endian::little;
+
 struct ReadTarget {
-  cv::Mat image;
+  Image image;
   char error[256] = {};
 };
 
@@ -26,7 +31,7 @@ void on_error(png_structp png, png_const_charp msg) {
 }
 void on_warning(png_structp, png_const_charp) {}
 
-// Returns false with target.error set; the Mat is allocated through target once the size is known.
+// Returns false with target.error set; the pixels are allocated through target once the size is known.
 bool decode(std::FILE* file, ReadTarget& target, png_bytep* rows_scratch, int max_rows) {
   png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, target.error, on_error, on_warning);
   if (!png) return false;
@@ -44,8 +49,7 @@ bool decode(std::FILE* file, ReadTarget& target, png_bytep* rows_scratch, int ma
   if (colour == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
   if (colour == PNG_COLOR_TYPE_GRAY && bits < 8) png_set_expand_gray_1_2_4_to_8(png);
   if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
-  if (bits == 16) png_set_swap(png);  // PNG is big-endian, cv::Mat native
-  png_set_bgr(png);                   // OpenCV's channel order
+  if (bits == 16 && kSwap16) png_set_swap(png);
   png_read_update_info(png, info);
   bits = png_get_bit_depth(png, info);
   const int channels = png_get_channels(png, info);
@@ -55,8 +59,13 @@ bool decode(std::FILE* file, ReadTarget& target, png_bytep* rows_scratch, int ma
     png_destroy_read_struct(&png, &info, nullptr);
     return false;
   }
-  target.image.create(static_cast<int>(h), static_cast<int>(w), CV_MAKETYPE(bits == 16 ? CV_16U : CV_8U, channels));
-  for (png_uint_32 y = 0; y < h; ++y) rows[y] = target.image.ptr(static_cast<int>(y));
+  Image& image = target.image;
+  image.width = static_cast<int>(w);
+  image.height = static_cast<int>(h);
+  image.channels = channels;
+  image.depth = bits == 16 ? 16 : 8;
+  image.data.resize(image.row_bytes() * h);
+  for (png_uint_32 y = 0; y < h; ++y) rows[y] = image.data.data() + image.row_bytes() * y;
   png_read_image(png, rows);
   png_read_end(png, nullptr);
   png_destroy_read_struct(&png, &info, nullptr);
@@ -74,7 +83,7 @@ void on_write(png_structp png, png_bytep data, png_size_t n) {
 }
 void on_flush(png_structp) {}
 
-bool encode_rows(const cv::Mat& image, WriteTarget& target, png_bytep* rows) {
+bool encode_rows(const Image& image, WriteTarget& target, png_bytep* rows) {
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, target.error, on_error, on_warning);
   if (!png) return false;
   png_infop info = png_create_info_struct(png);
@@ -84,16 +93,17 @@ bool encode_rows(const cv::Mat& image, WriteTarget& target, png_bytep* rows) {
   }
   static constexpr int kColour[5] = {0, PNG_COLOR_TYPE_GRAY, PNG_COLOR_TYPE_GRAY_ALPHA, PNG_COLOR_TYPE_RGB,
                                      PNG_COLOR_TYPE_RGB_ALPHA};
-  const int bits = image.depth() == CV_16U ? 16 : 8;
+  const int bits = image.depth;
   png_set_write_fn(png, &target, on_write, on_flush);
   // Fast compression: captures are written per pass and re-read by tools; size matters less.
   png_set_compression_level(png, 1);
-  png_set_IHDR(png, info, static_cast<png_uint_32>(image.cols), static_cast<png_uint_32>(image.rows), bits,
-               kColour[image.channels()], PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height), bits,
+               kColour[image.channels], PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
-  if (bits == 16) png_set_swap(png);
-  png_set_bgr(png);
-  for (int y = 0; y < image.rows; ++y) rows[y] = const_cast<png_bytep>(image.ptr(y));
+  if (bits == 16 && kSwap16) png_set_swap(png);
+  // libpng takes non-const rows but only reads them when writing.
+  for (int y = 0; y < image.height; ++y)
+    rows[y] = const_cast<png_bytep>(image.data.data() + image.row_bytes() * static_cast<std::size_t>(y));
   png_write_image(png, rows);
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
@@ -104,7 +114,7 @@ constexpr int kMaxRows = 16384;
 
 }  // namespace
 
-Result<cv::Mat> read(const std::filesystem::path& path) {
+Result<Image> read(const std::filesystem::path& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (!f) return fail(path.string() + ": cannot open");
   ReadTarget target;
@@ -115,18 +125,23 @@ Result<cv::Mat> read(const std::filesystem::path& path) {
   return std::move(target.image);
 }
 
-Result<> encode(const cv::Mat& image, std::vector<unsigned char>& out) {
-  if (image.empty() || (image.depth() != CV_8U && image.depth() != CV_16U) || image.channels() < 1 ||
-      image.channels() > 4 || image.rows > kMaxRows)
+Result<> encode(const Image& image, std::vector<unsigned char>& out) {
+  if (image.width <= 0 || image.height <= 0 || (image.depth != 8 && image.depth != 16) || image.channels < 1 ||
+      image.channels > 4 || image.height > kMaxRows)
     return fail("PNG encoding: expected an 8- or 16-bit image of 1 to 4 channels");
+  const std::size_t expected = image.row_bytes() * static_cast<std::size_t>(image.height);
+  if (image.data.size() != expected)
+    return fail("PNG encoding: a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " " +
+                std::to_string(image.depth) + "-bit image of " + std::to_string(image.channels) +
+                " channels needs " + std::to_string(expected) + " bytes, got " + std::to_string(image.data.size()));
   out.clear();
   WriteTarget target{&out};
-  std::vector<png_bytep> rows(static_cast<std::size_t>(image.rows));
+  std::vector<png_bytep> rows(static_cast<std::size_t>(image.height));
   if (!encode_rows(image, target, rows.data())) return fail(std::string("PNG encoding failed: ") + target.error);
   return {};
 }
 
-Result<> write(const std::filesystem::path& path, const cv::Mat& image) {
+Result<> write(const std::filesystem::path& path, const Image& image) {
   std::vector<unsigned char> buf;
   if (auto r = encode(image, buf); !r) return fail(path.string() + ": " + r.error().message);
   std::ofstream file(path, std::ios::binary | std::ios::trunc);

@@ -1,27 +1,46 @@
 // PNG files for captures and reports, through libpng. OpenCV's imgcodecs is not used: its arm64
 // package cannot be installed beside the host's (its GDAL dependency conflicts), so the aarch64
 // cross build could not link it (docs/building.md); libpng installs beside the host's.
-// Images are cv::Mat in OpenCV's conventions (BGR order for colour) so callers stay unchanged.
+// No OpenCV type appears here either: palvol_capture is linked into palvold, and libopencv_core
+// maps LAPACK, BLAS, TBB and X11 libraries that mlockall would keep resident (the daemon has a
+// 64 MiB budget). The report tools adapt their cv::Mat images (daemon/tools/png_mat.hpp).
 #pragma once
 
 #include "palvol/platform/error.hpp"
 
-#include <opencv2/core.hpp>
-
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <vector>
 
 namespace palvol::png {
 
-// Decodes as stored (like cv::IMREAD_UNCHANGED): 8/16-bit grey -> CV_8UC1/CV_16UC1, grey+alpha
-// -> 2 channels, RGB -> CV_8UC3/CV_16UC3 (BGR), RGBA -> 4 channels (BGRA); palette images
-// expand to BGR(A), bit depths below 8 to 8.
-[[nodiscard]] Result<cv::Mat> read(const std::filesystem::path& path);
+// A decoded or to-be-encoded image. Channels are in PNG's order: grey, grey+alpha, RGB, RGBA
+// (not OpenCV's BGR; capture pixels are Rgb8 already, and callers holding BGR convert).
+struct Image {
+  int width = 0, height = 0;
+  int channels = 0;  // 1 to 4
+  int depth = 8;     // bits per sample: 8 or 16
+  // Row-major, channels interleaved, rows packed (no padding); 16-bit samples in native byte
+  // order (PNG stores them big-endian; read/encode swap).
+  std::vector<std::uint8_t> data;
 
-// Encodes a CV_8U or CV_16U image of 1 to 4 channels (BGR/BGRA order for 3/4) into `out`.
-[[nodiscard]] Result<> encode(const cv::Mat& image, std::vector<unsigned char>& out);
+  [[nodiscard]] std::size_t bytes_per_pixel() const {
+    return static_cast<std::size_t>(channels) * static_cast<std::size_t>(depth / 8);
+  }
+  [[nodiscard]] std::size_t row_bytes() const { return static_cast<std::size_t>(width) * bytes_per_pixel(); }
+  [[nodiscard]] bool empty() const { return width <= 0 || height <= 0 || data.empty(); }
+};
+
+// Decodes as stored: 8/16-bit grey -> 1 channel, grey+alpha -> 2, RGB -> 3, RGBA -> 4, at the
+// file's depth; palette images expand to RGB(A), bit depths below 8 to 8.
+[[nodiscard]] Result<Image> read(const std::filesystem::path& path);
+
+// Encodes an 8- or 16-bit image of 1 to 4 channels whose data holds exactly height * row_bytes()
+// bytes into `out` (replacing its contents).
+[[nodiscard]] Result<> encode(const Image& image, std::vector<unsigned char>& out);
 
 // encode() and a plain write (reports; captures go through write_file_atomic).
-[[nodiscard]] Result<> write(const std::filesystem::path& path, const cv::Mat& image);
+[[nodiscard]] Result<> write(const std::filesystem::path& path, const Image& image);
 
 }  // namespace palvol::png
