@@ -200,7 +200,8 @@ TEST_F(HardwarePath, SilentCameraMakesTheCaptureIncompleteAndIsNamed) {
   const std::int64_t edge = monotonic_ns() + 300 * kMs;
   {
     Feeder feeder(loaded, empty, edge, {0, 0, 0}, /*silent: top*/ 1u << 2);
-    std::this_thread::sleep_for(500ms);
+    // Soon after the edge: the rings (8 frames, 267 ms) still hold the frames around it.
+    std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(edge + 60 * kMs)));
     // The top camera has never sent a frame: it is missing before any trigger.
     EXPECT_EQ(src.check(), FaultCode::CameraMissing);
     std::array<FrameView, 3> frames{};
