@@ -220,10 +220,17 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
   const std::size_t quarter = ws.face_points.size() / 4;
   std::size_t count[4] = {0, 0, 0, 0};
   double range_sum[4] = {0, 0, 0, 0};
-  // Per side, only the points of the camera that sees it head-on.
+  // Per side, only the points of the camera that sees it head-on, and of a large load every
+  // k-th of them (image order, so an even spatial sample): the median and the 0.2 % quantiles
+  // below need thousands of points, not the 100 k a close face gives, and their selection is the
+  // costliest step of the height map.
+  constexpr std::size_t kSampleTarget = 24'000;
   for (int s = 0; s < 4; ++s) {
     if (camera_of[s] < 0) continue;
-    for (const std::uint32_t i : ws.load_of(camera_of[s])) {
+    const std::span<const std::uint32_t> points = ws.load_of(camera_of[s]);
+    const std::size_t stride = std::max<std::size_t>(1, points.size() / kSampleTarget);
+    for (std::size_t j = 0; j < points.size(); j += stride) {
+      const std::uint32_t i = points[j];
       if (cl.flags[i] & kMixed) continue;
       if (count[s] >= quarter) break;
       const Eigen::Vector2f q = Eigen::Vector2f(cl.x[i], cl.y[i]) - d.center;
