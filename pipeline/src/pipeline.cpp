@@ -579,21 +579,39 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
     return a;
   };
   const int sx = 1, sy = vg.nx, sz = vg.nx * vg.ny;
+  // The 13 neighbours that come before a voxel in memory order (the other 13 see it): all nine
+  // one layer down, three one row back, one to the left.
+  struct Step {
+    int dx, dy, dz, lin;
+  };
+  std::array<Step, 13> steps{};
+  {
+    int j = 0;
+    for (int dz = -1; dz <= 0; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx)
+          if (!(dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))) steps[static_cast<std::size_t>(j++)] = {dx, dy, dz, dx * sx + dy * sy + dz * sz};
+  }
   for (std::size_t k = 0; k < vg.count; ++k) {
     const int lin = vg.occupied[k];
     const int ix = lin % vg.nx, iy = (lin / vg.nx) % vg.ny, iz = lin / sz;
-    // The 13 neighbours that come before this voxel in memory order; the other 13 see it.
-    for (int dz = -1; dz <= 0; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0))) continue;
-          const int x = ix + dx, y = iy + dy, z = iz + dz;
-          if (x < 0 || y < 0 || z < 0 || x >= vg.nx || y >= vg.ny) continue;
-          const std::int32_t o = vg.slot[static_cast<std::size_t>(lin + dx * sx + dy * sy + dz * sz)];
-          if (o < 0) continue;
-          const std::int32_t a = find(static_cast<std::int32_t>(k)), b = find(o);
-          if (a != b) vg.parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
-        }
+    // Away from the grid's faces no neighbour needs a bounds check.
+    const bool interior = ix > 0 && iy > 0 && iz > 0 && ix + 1 < vg.nx && iy + 1 < vg.ny;
+    // Union by the smaller root: a set's root is its smallest index, whatever the order of the
+    // unions, so `a` stays this voxel's root after each one.
+    std::int32_t a = find(static_cast<std::int32_t>(k));
+    for (const Step& st : steps) {
+      if (!interior) {
+        const int x = ix + st.dx, y = iy + st.dy, z = iz + st.dz;
+        if (x < 0 || y < 0 || z < 0 || x >= vg.nx || y >= vg.ny) continue;
+      }
+      const std::int32_t o = vg.slot[static_cast<std::size_t>(lin + st.lin)];
+      if (o < 0) continue;
+      const std::int32_t b = find(o);
+      if (a == b) continue;
+      vg.parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
+      a = std::min(a, b);
+    }
   }
   // Points per root. The paper's load is the largest cluster (§3.2); ours is every cluster of
   // substance that stands mostly over the pallet, so gaps between stacks do not lose a stack and
