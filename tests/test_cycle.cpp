@@ -149,6 +149,22 @@ TEST_F(CycleTest, CaptureAsksForTheTriggerTime) {
   EXPECT_EQ(source->last_trigger_ns, std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count());
 }
 
+// Between pallets the source is watched: its fault shows without a trigger and clears by itself.
+TEST_F(CycleTest, MonitorRaisesASourceFaultWithoutATrigger) {
+  make_cycle();
+  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);
+  EXPECT_TRUE(cycle->status_word() & kStatusCalibrationOk);
+  source->check_result = FaultCode::CameraMissing;
+  EXPECT_EQ(cycle->monitor(now), CycleEvent::FaultRaised);
+  EXPECT_EQ(cycle->fault(), FaultCode::CameraMissing);
+  EXPECT_FALSE(cycle->status_word() & kStatusReady);
+  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);  // already in the fault: nothing new
+  source->check_result = FaultCode::None;
+  now += options.fault_retry;
+  EXPECT_EQ(cycle->step(now), CycleEvent::Recovered);
+  EXPECT_TRUE(cycle->status_word() & kStatusReady);
+}
+
 TEST_F(CycleTest, QueueThenOverrun) {
   make_cycle();
   for (int i = 0; i < 2; ++i) {

@@ -80,6 +80,15 @@ void Cycle::enter_fault(FaultCode f, Clock::time_point now) {
   if (f == FaultCode::CalibrationMissing) calibration_ok_ = false;
 }
 
+CycleEvent Cycle::monitor(Clock::time_point now) {
+  if (state_ != CycleState::Idle && state_ != CycleState::WaitingAck) return CycleEvent::None;
+  const FaultCode f = source_.check();
+  calibration_ok_ = f != FaultCode::CalibrationMissing;
+  if (f == FaultCode::None) return CycleEvent::None;
+  enter_fault(f, now);
+  return CycleEvent::FaultRaised;
+}
+
 void Cycle::clear_fault(Clock::time_point now) {
   overrun_ = false;
   if (state_ == CycleState::Fault) next_retry_ = now;  // re-check the cause at the next step

@@ -89,6 +89,10 @@ class Cycle {
   [[nodiscard]] AckResult ack(std::uint32_t sequence);
 
   CycleEvent step(Clock::time_point now);
+  // Between pallets (Idle, WaitingAck): checks the frame source, so a camera that went away or a
+  // calibration that vanished shows on Modbus at once, not only when the next pallet comes. The
+  // daemon calls it once a second and at start. Never blocks, never allocates.
+  CycleEvent monitor(Clock::time_point now);
   // True while step() has work to do without waiting for anything.
   [[nodiscard]] bool busy() const;
 

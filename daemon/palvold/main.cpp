@@ -325,6 +325,10 @@ int run(const std::filesystem::path& config_path) {
                config.modbus.tcp.enabled ? ("modbus tcp " + config.modbus.tcp.bind + ":" + std::to_string(server->tcp_port())).c_str() : "",
                config.modbus.tcp.enabled && config.modbus.rtu.enabled ? ", " : "",
                config.modbus.rtu.enabled ? ("modbus rtu " + config.modbus.rtu.device).c_str() : "", state_name(cycle.state()));
+  // The cameras and the calibration, checked before the PLC sees "ready".
+  if (cycle.monitor(Clock::now()) == CycleEvent::FaultRaised)
+    std::fprintf(stderr, "palvold: fault %u (%s) at start; it clears by itself once its cause is gone\n",
+                 static_cast<unsigned>(cycle.fault()), fault_name(cycle.fault()));
   notifier.notify("READY=1\nSTATUS=measuring");
 
   auto next_heartbeat = start + std::chrono::seconds(1);
@@ -371,7 +375,9 @@ int run(const std::filesystem::path& config_path) {
       }
     }
     const auto t = Clock::now();
+    bool second = false;
     if (t >= next_heartbeat) {
+      second = true;
       ++registers.heartbeat;
       next_heartbeat += std::chrono::seconds(1);
       if (next_heartbeat < t) next_heartbeat = t + std::chrono::seconds(1);  // after a long stall
@@ -383,7 +389,8 @@ int run(const std::filesystem::path& config_path) {
     }
     if (!running) break;  // a measurement is never half done here: step() runs to its end
     const FaultCode before = cycle.fault();
-    const CycleEvent event = cycle.step(t);
+    CycleEvent event = cycle.step(t);
+    if (event == CycleEvent::None && second) event = cycle.monitor(t);
     if (event == CycleEvent::Published ||
         (event == CycleEvent::FaultRaised && cycle.fault() == FaultCode::ComputeOverrun)) {
       // A result is on Modbus now (a compute overrun publishes it too); log and pictures come
