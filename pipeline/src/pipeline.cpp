@@ -111,6 +111,7 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
     cw.row_x.resize(static_cast<std::size_t>(k.width));
     cw.row_y.resize(static_cast<std::size_t>(k.width));
     cw.row_z.resize(static_cast<std::size_t>(k.width));
+    cw.row_code.resize(static_cast<std::size_t>(k.width));
     cw.xn.resize(static_cast<std::size_t>(k.width));
     cw.yn.resize(static_cast<std::size_t>(k.height));
     total_pixels += n;
@@ -265,6 +266,7 @@ void deproject_rows(const PipelineConfig& cfg, int ci, CameraWork& cw, const Fra
   float* __restrict X = cw.row_x.data();
   float* __restrict Y = cw.row_y.data();
   float* __restrict Z = cw.row_z.data();
+  std::int32_t* __restrict in_box = cw.row_code.data();
   float* __restrict edge = cw.bottom_edge.data();
   std::uint8_t* __restrict run = cw.run.data();
   std::size_t n = cl.size;
@@ -275,9 +277,12 @@ void deproject_rows(const PipelineConfig& cfg, int ci, CameraWork& cw, const Fra
     const std::uint16_t* __restrict drow = f.depth.row(v);
     for (int u = 0; u < w; ++u) {
       const float z = static_cast<float>(drow[u]) * 0.001f;
-      X[u] = (bx + c0x * xn[u]) * z + tx;
-      Y[u] = (by + c0y * xn[u]) * z + ty;
-      Z[u] = (bz + c0z * xn[u]) * z + tz;
+      const float px = (bx + c0x * xn[u]) * z + tx, py = (by + c0y * xn[u]) * z + ty, pz = (bz + c0z * xn[u]) * z + tz;
+      X[u] = px;
+      Y[u] = py;
+      Z[u] = pz;
+      // The working volume as a mask, while the point is in registers (bitwise: no branch).
+      in_box[u] = (px >= x0) & (px < x1) & (py >= y0) & (py < y1) & (pz >= z0) & (pz < z1);
     }
     PixelLabel* __restrict lrow = cw.labels.data() + static_cast<std::size_t>(v) * w;
     const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
@@ -313,7 +318,7 @@ void deproject_rows(const PipelineConfig& cfg, int ci, CameraWork& cw, const Fra
         run[u] = 0;
       }
       const float px = X[u], py = Y[u];
-      if (!(px >= x0 && px < x1 && py >= y0 && py < y1 && pz >= z0 && pz < z1)) {
+      if (!in_box[u]) {
         lrow[u] = PixelLabel::Outside;
         ++outside;
         continue;

@@ -21,6 +21,7 @@ struct CameraWork {
   std::vector<float> bottom_dz;  // height one image row spans there (for the edge correction)
   std::vector<std::uint8_t> run;   // per image column: length of the current run
   std::vector<float> row_x, row_y, row_z;  // one row's points (deprojection's first pass)
+  std::vector<std::int32_t> row_code;      // ... and whether each is inside the working volume
   float fy = 0;
   std::size_t begin = 0, end = 0;  // this camera's points in the cloud: [begin, end)
   bool mixed = false;              // its points may carry kMixed (a ToF camera with the test on)
