@@ -10,5 +10,6 @@ target_link_libraries(palvol_pipeline PUBLIC Eigen3::Eigen palvol_platform PRIVA
 add_subdirectory(calibration)  # the PCL part only in host builds (docs/building.md)
 # The per-pixel and per-cell loops are written for the vectoriser (docs/performance.md): -O3
 # turns it on with its full cost model whatever the build type says (-O2 only vectorises the
-# trivially cheap loops).
-set_source_files_properties(src/pipeline.cpp src/volume_methods.cpp src/imgproc.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+# trivially cheap loops). The pipeline reads no errno and traps no floating-point exception, so
+# the compiler may assume neither (it then if-converts float code inside loops).
+set_source_files_properties(src/pipeline.cpp src/volume_methods.cpp src/imgproc.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno;-fno-trapping-math")
