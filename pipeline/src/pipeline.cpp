@@ -169,11 +169,8 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
 
   ws.hmap = make_grid(wv, c.heightmap_cell_m);
   const std::size_t hn = ws.hmap.size();
-  ws.hm_top_sum.resize(hn);
-  ws.hm_side_max.resize(hn);
+  ws.hm_cells.assign(hn, Pipeline::Workspace::HmCell{});
   ws.hm_height.resize(hn);
-  ws.hm_top_n.resize(hn);
-  ws.hm_side_n.resize(hn);
   ws.hm_mask.resize(hn);
   ws.hm_scratch.resize(hn);
   ws.hm_observed.resize(hn);
@@ -181,7 +178,6 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
   ws.hm_labels.resize(hn);
   ws.hm_queue.resize(hn);
   ws.hm_values.resize(hn);
-  std::fill(ws.hm_side_max.begin(), ws.hm_side_max.end(), -1.0f);
   ws.hm_dirty = {0, ws.hmap.nx, 0, ws.hmap.ny};
   ws.face_points.resize(4u << 16);
   ws.face_values.resize(1u << 16);

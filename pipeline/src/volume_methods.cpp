@@ -299,16 +299,12 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   // camera head-on, without the side faces' lower points. Kept online: a point more than kBand
   // above the running maximum restarts the sum.
   constexpr float kBand = 0.02f;
-  // The accumulators were written only inside the last dirty rectangle (hm_side_n is reused for
-  // the top camera's points per cell).
+  // The accumulators were written only inside the last dirty rectangle.
   for (int y = ws.hm_dirty.y0; y < ws.hm_dirty.y1; ++y) {
     const auto a = static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + ws.hm_dirty.x0);
-    const auto b = a + (ws.hm_dirty.x1 - ws.hm_dirty.x0);
-    std::fill(ws.hm_top_sum.begin() + a, ws.hm_top_sum.begin() + b, 0.0f);
-    std::fill(ws.hm_top_n.begin() + a, ws.hm_top_n.begin() + b, 0);
-    std::fill(ws.hm_side_max.begin() + a, ws.hm_side_max.begin() + b, -1.0f);
-    std::fill(ws.hm_side_n.begin() + a, ws.hm_side_n.begin() + b, 0);
+    std::fill(ws.hm_cells.begin() + a, ws.hm_cells.begin() + a + (ws.hm_dirty.x1 - ws.hm_dirty.x0), Pipeline::Workspace::HmCell{});
   }
+  auto* cells = ws.hm_cells.data();
   // A side camera sees the top faces at a grazing angle, so its depth noise moves their points
   // mostly sideways: beyond the far edge they would widen the footprint. Its points count only on
   // its own half of the load, where it sees the faces that bound the load head-on.
@@ -335,16 +331,16 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
     bx0 = std::min(bx0, cx), bx1 = std::max(bx1, cx), by0 = std::min(by0, cy), by1 = std::max(by1, cy);
     const std::size_t c = static_cast<std::size_t>(cy) * g.nx + cx;
     const float z = cl.z[i];
-    ws.hm_side_n[c] += ws.cams[cl.cam[i]].looks_down;
-    float& mx = ws.hm_side_max[c];
-    if (z > mx + kBand) {
-      mx = z;
-      ws.hm_top_sum[c] = z;
-      ws.hm_top_n[c] = 1;
-    } else if (z >= mx - kBand) {
-      mx = std::max(mx, z);
-      ws.hm_top_sum[c] += z;
-      ++ws.hm_top_n[c];
+    Pipeline::Workspace::HmCell& cell = cells[c];
+    cell.down += ws.cams[cl.cam[i]].looks_down;
+    if (z > cell.max + kBand) {
+      cell.max = z;
+      cell.top_sum = z;
+      cell.top_n = 1;
+    } else if (z >= cell.max - kBand) {
+      cell.max = std::max(cell.max, z);
+      cell.top_sum += z;
+      ++cell.top_n;
     }
   }
   if (bx1 < 0) return;
@@ -376,19 +372,19 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   for (int y = ry0; y < ry1; ++y)
     for (int x = rx0; x < rx1; ++x) {
       const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
-      const std::int32_t cnt = ws.hm_top_n[c];
-      bool seen = ws.hm_side_n[c] > 0 && cnt > 0;
+      const std::int32_t cnt = cells[c].top_n;
+      bool seen = cells[c].down > 0 && cnt > 0;
       if (!seen && cnt >= 2) {
         std::int32_t busiest = 0;
-        if (x > 0) busiest = std::max(busiest, ws.hm_top_n[c - 1]);
-        if (x + 1 < g.nx) busiest = std::max(busiest, ws.hm_top_n[c + 1]);
-        if (y > 0) busiest = std::max(busiest, ws.hm_top_n[c - static_cast<std::size_t>(g.nx)]);
-        if (y + 1 < g.ny) busiest = std::max(busiest, ws.hm_top_n[c + static_cast<std::size_t>(g.nx)]);
+        if (x > 0) busiest = std::max(busiest, cells[c - 1].top_n);
+        if (x + 1 < g.nx) busiest = std::max(busiest, cells[c + 1].top_n);
+        if (y > 0) busiest = std::max(busiest, cells[c - static_cast<std::size_t>(g.nx)].top_n);
+        if (y + 1 < g.ny) busiest = std::max(busiest, cells[c + static_cast<std::size_t>(g.nx)].top_n);
         seen = 2 * cnt >= busiest;
       }
       // observed: 1 = side cameras' evidence (dense), 2 = top camera only (sparse samples).
-      ws.hm_observed[c] = seen ? (ws.hm_side_n[c] > 0 && cnt < 2 ? 2 : 1) : 0;
-      ws.hm_height[c] = seen ? ws.hm_top_sum[c] / static_cast<float>(cnt) : kNaN;
+      ws.hm_observed[c] = seen ? (cells[c].down > 0 && cnt < 2 ? 2 : 1) : 0;
+      ws.hm_height[c] = seen ? cells[c].top_sum / static_cast<float>(cnt) : kNaN;
       any += seen;
     }
   if (any == 0) return;
@@ -400,7 +396,7 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   for (int y = ry0; y < ry1; ++y)
     for (int x = rx0; x < rx1; ++x) {
       const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
-      ws.hm_top_cover[c] = ws.hm_side_n[c] > 0 && ws.hm_observed[c] != 0;  // a top-camera sample
+      ws.hm_top_cover[c] = cells[c].down > 0 && ws.hm_observed[c] != 0;  // a top-camera sample
       ws.hm_observed[c] = ws.hm_observed[c] == 1;
     }
   imgproc::close(cover, cover, radius, scratch);

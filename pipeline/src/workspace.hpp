@@ -109,8 +109,17 @@ struct Pipeline::Workspace {
   struct Rect {
     int x0 = 0, x1 = 0, y0 = 0, y1 = 0;
   } hm_dirty;
-  std::vector<float> hm_top_sum, hm_side_max, hm_height;
-  std::vector<std::int32_t> hm_top_n, hm_side_n;
+  // Per cell, what the load's points leave there, kept together: the accumulation visits the
+  // cells in the points' order, and one cache line per point instead of four is what its time
+  // is made of.
+  struct HmCell {
+    float max = -1.0f;      // highest point
+    float top_sum = 0.0f;   // sum of the points within the top band of it
+    std::int32_t top_n = 0; // how many
+    std::int32_t down = 0;  // points of the top (looking-down) camera
+  };
+  std::vector<HmCell> hm_cells;
+  std::vector<float> hm_height;
   std::vector<std::uint8_t> hm_mask, hm_scratch, hm_observed, hm_top_cover;
   std::vector<std::int32_t> hm_labels, hm_queue;
   std::vector<float> hm_values;
