@@ -323,24 +323,29 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   // The cells the load touches, so the grid work below runs on its box, not on the whole
   // working volume's footprint (a pallet covers a third of it).
   int bx0 = g.nx, bx1 = -1, by0 = g.ny, by1 = -1;
-  for (const std::uint32_t i : ws.load_all(geo.camera_count)) {
-    if (cl.flags[i] & kMixed) continue;
-    const Eigen::Vector2f& t = toward[cl.cam[i]];
-    if ((cl.x[i] - centre.x()) * t.x() + (cl.y[i] - centre.y()) * t.y() < 0) continue;
-    const int cx = g.ix(cl.x[i]), cy = g.iy(cl.y[i]);
-    bx0 = std::min(bx0, cx), bx1 = std::max(bx1, cx), by0 = std::min(by0, cy), by1 = std::max(by1, cy);
-    const std::size_t c = static_cast<std::size_t>(cy) * g.nx + cx;
-    const float z = cl.z[i];
-    Pipeline::Workspace::HmCell& cell = cells[c];
-    cell.down += ws.cams[cl.cam[i]].looks_down;
-    if (z > cell.max + kBand) {
-      cell.max = z;
-      cell.top_sum = z;
-      cell.top_n = 1;
-    } else if (z >= cell.max - kBand) {
-      cell.max = std::max(cell.max, z);
-      cell.top_sum += z;
-      ++cell.top_n;
+  const float inv_cell = 1.0f / g.cell;
+  for (int ci = 0; ci < geo.camera_count; ++ci) {
+    // Per camera, so its half-plane and whether it looks down are decided once.
+    const Eigen::Vector2f t = toward[static_cast<std::size_t>(ci)];
+    const std::int32_t down = ws.cams[static_cast<std::size_t>(ci)].looks_down ? 1 : 0;
+    for (const std::uint32_t i : ws.load_of(ci)) {
+      if (cl.flags[i] & kMixed) continue;
+      if ((cl.x[i] - centre.x()) * t.x() + (cl.y[i] - centre.y()) * t.y() < 0) continue;
+      const int cx = std::min(std::max(static_cast<int>((cl.x[i] - g.origin.x()) * inv_cell), 0), g.nx - 1);
+      const int cy = std::min(std::max(static_cast<int>((cl.y[i] - g.origin.y()) * inv_cell), 0), g.ny - 1);
+      bx0 = std::min(bx0, cx), bx1 = std::max(bx1, cx), by0 = std::min(by0, cy), by1 = std::max(by1, cy);
+      const float z = cl.z[i];
+      Pipeline::Workspace::HmCell& cell = cells[static_cast<std::size_t>(cy) * g.nx + cx];
+      cell.down += down;
+      if (z > cell.max + kBand) {
+        cell.max = z;
+        cell.top_sum = z;
+        cell.top_n = 1;
+      } else if (z >= cell.max - kBand) {
+        cell.max = std::max(cell.max, z);
+        cell.top_sum += z;
+        ++cell.top_n;
+      }
     }
   }
   if (bx1 < 0) return;
