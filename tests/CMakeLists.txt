@@ -143,5 +143,5 @@ endif()
 # link so the backends' calls bind to them. Host only, like the V4L2 emulation.
 if(NOT CMAKE_CROSSCOMPILING)
   palvol_unit_test(test_hardware_path SOURCES integration/test_hardware_path.cpp
-    LIBS palvol_fake_gpiod palvol_fake_v4l2 palvold_core palvol_sim LABEL integration)
+    LIBS palvol_fake_gpiod palvol_fake_v4l2 palvold_core palvol_sim palvol_calibration_file LABEL integration)
 endif()

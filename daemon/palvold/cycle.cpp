@@ -119,8 +119,8 @@ void Cycle::after_result() {
 
 CycleEvent Cycle::step(Clock::time_point now) {
   if (options_.pass_interval.count() > 0 && now >= next_pass_) {
+    if (!trigger_pending_) trigger_ns_ = 0;  // a pending barrier edge keeps its own time
     trigger_pending_ = true;
-    trigger_ns_ = 0;
     next_pass_ = now + options_.pass_interval;
   }
   switch (state_) {

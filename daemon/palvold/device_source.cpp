@@ -21,11 +21,8 @@ namespace palvol::daemon {
 
 namespace {
 
-// A calibration file written by `palvol calibrate` (JSON) overrides the poses and the floor; an
-// arch file (TOML, the simulated arch's) is its own calibration.
-Result<> apply_calibration(const std::filesystem::path& file, ArchGeometry& g) {
-  if (file.extension() != ".json") return {};
-  PALVOL_TRY(cal, calib::read_calibration(file));
+// A calibration file written by `palvol calibrate` (JSON) overrides the poses and the floor.
+Result<> apply_calibration(const calib::Calibration& cal, ArchGeometry& g) {
   return calib::apply(cal, std::span(g.cameras.data(), static_cast<std::size_t>(g.camera_count)), g.ground);
 }
 
@@ -111,11 +108,37 @@ Result<std::unique_ptr<DeviceFrameSource>> DeviceFrameSource::create(const Daemo
     return fail(config.source.string() + ": camera.backend: expected \"devices\" or \"replay\" for real frames, got \"" +
                 c.backend + "\"");
   }
-  PALVOL_CHECK(apply_calibration(s->calibration_file_, s->geometry_));
+  // The calibration: the file `palvol calibrate` writes (JSON: poses and floor, applied on top of
+  // the arch's), or the arch file itself (its poses are then the calibration). Anything else
+  // would be stamped on every record without ever being applied: refused.
+  s->calibration_json_ = s->calibration_file_.extension() == ".json";
+  std::error_code ec;
+  // (A replay's recording carries its own poses: there any file is only the identity.)
+  if (c.backend == "devices" && !s->calibration_json_ && !std::filesystem::equivalent(s->calibration_file_, c.arch_file, ec))
+    return fail(config.source.string() + ": calibration.file: expected the calibration `palvol calibrate` writes (.json) "
+                "or the arch file itself, got \"" + s->calibration_file_.string() + "\"");
+  s->base_geometry_ = s->geometry_;
+  if (s->calibration_json_ && std::filesystem::exists(s->calibration_file_, ec)) {
+    // Validated now (a corrupt file stops the start with its reason); applied by check(). A file
+    // that is missing is fault 3 until it appears (docs/config.md).
+    PALVOL_TRY(cal, calib::read_calibration(s->calibration_file_));
+    ArchGeometry g = s->geometry_;
+    PALVOL_CHECK(apply_calibration(cal, g));
+    s->geometry_ = g;
+  }
   CameraStreamSettings ss;
   ss.ring_slots = static_cast<std::size_t>(config.capture.ring_frames);
   ss.sched_fifo_priority = config.capture.stream_priority;
   ss.cpu = config.capture.stream_cpu;
+  // A camera is missing when it has sent nothing for three of its frame periods, and never sooner
+  // than a second.
+  for (std::size_t i = 0; i < s->cameras_.size(); ++i) {
+    double fps = c.backend == "replay" ? c.replay_fps : 30.0;
+    if (c.backend == "devices")
+      for (const DeviceSettings& d : c.devices)
+        if (d.role == s->cameras_[i]->model().name) fps = d.fps;
+    s->stale_ns_.push_back(std::max<std::int64_t>(1'000'000'000, static_cast<std::int64_t>(3e9 / fps)));
+  }
   for (auto& cam : s->cameras_) {
     s->streams_.push_back(std::make_unique<CameraStream>(*cam, ss));
     s->stream_ptrs_.push_back(s->streams_.back().get());
@@ -145,36 +168,53 @@ void DeviceFrameSource::stop() {
 }
 
 FaultCode DeviceFrameSource::check() {
+  // A camera whose newest frame is too old is not streaming (unplugged, stalled).
+  const std::int64_t now = monotonic_ns();
+  for (std::size_t i = 0; i < streams_.size(); ++i) {
+    const auto c = streams_[i]->counters();
+    if (streams_[i]->status() == CameraStatus::Disconnected || c.frames == 0 || now - c.last_timestamp_ns > stale_ns_[i])
+      return FaultCode::CameraMissing;
+  }
   struct stat st {};
   if (::stat(calibration_file_.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return FaultCode::CalibrationMissing;
   const long mtime = st.st_mtim.tv_sec * 1'000'000'000L + st.st_mtim.tv_nsec;
   if (mtime != calibration_mtime_ns_) {
-    // A new or changed calibration file: its identity (CRC-32) goes into every record from now on.
-    // Reading it allocates, but only when the file changes, never in a steady cycle. New poses
-    // take effect at the next start (docs/config.md).
+    // A new or changed calibration file: its poses apply from the next measurement on, and its
+    // identity (CRC-32) goes into every record from then. Reading and parsing it allocate, but
+    // only when the file changes, never in a steady cycle.
     auto text = read_text_file(calibration_file_);
     if (!text) return FaultCode::CalibrationMissing;
+    if (calibration_json_) {
+      auto cal = calib::parse_calibration(*text, calibration_file_.string());
+      ArchGeometry g = base_geometry_;
+      if (!cal || !apply_calibration(*cal, g)) {
+        log(LogLevel::Error, "palvold: %s: %s; measuring waits for a valid calibration", calibration_file_.c_str(),
+            cal ? "does not fit the arch's cameras" : cal.error().message.c_str());
+        return FaultCode::CalibrationMissing;
+      }
+      geometry_ = g;
+      geometry_pending_ = true;
+    }
     const std::uint32_t id = crc32(std::as_bytes(std::span(text->data(), text->size())));
     if (calibration_mtime_ns_ >= 0 && id != calibration_id_)
-      log(LogLevel::Warning, "palvold: %s changed; its poses apply at the next start, its identity from now on",
-          calibration_file_.c_str());
+      log(LogLevel::Info, "palvold: %s changed: new poses and identity %08x from the next measurement", calibration_file_.c_str(), id);
     calibration_id_ = id;
     calibration_mtime_ns_ = mtime;
-  }
-  // A camera whose newest frame is older than a second is not streaming (unplugged, stalled).
-  const std::int64_t now = monotonic_ns();
-  for (const auto& s : streams_) {
-    const auto c = s->counters();
-    if (s->status() == CameraStatus::Disconnected || c.frames == 0 || now - c.last_timestamp_ns > 1'000'000'000)
-      return FaultCode::CameraMissing;
   }
   return FaultCode::None;
 }
 
+bool DeviceFrameSource::take_geometry(ArchGeometry& out) {
+  if (!geometry_pending_) return false;
+  geometry_pending_ = false;
+  out = geometry_;
+  return true;
+}
+
 FaultCode DeviceFrameSource::capture(std::span<FrameView> frames, std::int64_t trigger_ns) {
   if (frames.size() != frames_.size()) return FaultCode::CaptureIncomplete;
-  const std::int64_t at = trigger_ns + static_cast<std::int64_t>(capture_.trigger_delay_ms * 1e6);
-  last_sync_ = sync_->select(at, static_cast<std::int64_t>(capture_.window_ms * 1e6), frames_);
+  // (A barrier before the arch: the daemon passes its edge time plus capture.trigger_delay_ms.)
+  last_sync_ = sync_->select(trigger_ns, static_cast<std::int64_t>(capture_.window_ms * 1e6), frames_);
   if (!last_sync_.complete) {
     sync_->missing_names(last_sync_.missing_mask, missing_);
     return FaultCode::CaptureIncomplete;

@@ -35,8 +35,14 @@ class DeviceFrameSource final : public FrameSource {
   [[nodiscard]] Result<> start();
   void stop();
 
+  // Cameras first (a camera without a frame for max(1 s, 3 frame periods) is missing), then the
+  // calibration: a new or changed file is read and its poses applied (take_geometry()); one
+  // that cannot be read is "calibration missing" until it can.
   FaultCode check() override;
   FaultCode capture(std::span<FrameView> frames, std::int64_t trigger_ns) override;
+  // The geometry of a calibration check() has just applied; the daemon hands it to the
+  // pipeline before the next measurement. True once per change.
+  [[nodiscard]] bool take_geometry(ArchGeometry& out);
   std::uint32_t calibration_id() const override { return calibration_id_; }
 
   [[nodiscard]] const ArchGeometry& geometry() const { return geometry_; }
@@ -56,6 +62,10 @@ class DeviceFrameSource final : public FrameSource {
 
   CaptureSettings capture_;
   std::filesystem::path calibration_file_;
+  bool calibration_json_ = false;  // a palvol-calibration file (else the arch file is its own)
+  ArchGeometry base_geometry_;     // the arch's (or recording's), before any calibration
+  bool geometry_pending_ = false;
+  std::vector<std::int64_t> stale_ns_;  // per camera: no frame for this long = missing
   std::uint32_t calibration_id_ = 0;
   long calibration_mtime_ns_ = -1;
   ArchGeometry geometry_;

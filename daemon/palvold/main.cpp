@@ -12,12 +12,15 @@
 #include "palvol/hal/capture.hpp"
 
 #include "palvol/hal/gpiod_trigger.hpp"
+#include "palvol/platform/clock.hpp"
 #include "palvol/platform/files.hpp"
 #include "palvol/platform/realtime.hpp"
 #include "palvol/platform/sd_notify.hpp"
 
 #include <signal.h>
 #include <sys/epoll.h>
+
+#include <thread>
 #include <sys/resource.h>
 #include <sys/signalfd.h>
 #include <unistd.h>
@@ -95,6 +98,16 @@ Result<Prepared> prepare(const std::filesystem::path& path) {
   }
   PALVOL_TRY(pipeline, Pipeline::create(geometry, pipeline_config(config, volume)));
   return Prepared{std::move(config), std::move(sim), std::move(devices), std::move(pipeline), std::move(name)};
+}
+
+// SIGHUP: the file re-read and validated. On the simulated arch everything a start would build
+// is built and thrown away; with real cameras only the file is read (opening devices or sizing a
+// second pipeline would stall the loop and, with memory locked, lock all of it):
+// `palvold --check-config` validates the rest before a restart.
+Result<DaemonConfig> reload(const std::filesystem::path& path, const Prepared& running) {
+  if (!running.sim) return load_config(path);
+  PALVOL_TRY(fresh, prepare(path));
+  return std::move(fresh.config);
 }
 
 std::uint16_t hi(std::uint32_t v) { return static_cast<std::uint16_t>(v >> 16); }
@@ -325,12 +338,27 @@ int run(const std::filesystem::path& config_path) {
                config.modbus.tcp.enabled ? ("modbus tcp " + config.modbus.tcp.bind + ":" + std::to_string(server->tcp_port())).c_str() : "",
                config.modbus.tcp.enabled && config.modbus.rtu.enabled ? ", " : "",
                config.modbus.rtu.enabled ? ("modbus rtu " + config.modbus.rtu.device).c_str() : "", state_name(cycle.state()));
-  // The cameras and the calibration, checked before the PLC sees "ready".
+  // The cameras and the calibration, checked before the PLC sees "ready". Streams need a moment
+  // for their first frames: up to 3 s, then whatever is missing is a fault like any other.
+  ArchGeometry calibrated;
+  if (p.devices) {
+    const auto until = Clock::now() + std::chrono::seconds(3);
+    while (p.devices->check() == FaultCode::CameraMissing && Clock::now() < until)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (p.devices->take_geometry(calibrated))
+      if (auto r = pipeline.set_geometry(calibrated); !r) std::fprintf(stderr, "palvold: calibration: %s\n", r.error().message.c_str());
+  }
   if (cycle.monitor(Clock::now()) == CycleEvent::FaultRaised)
     std::fprintf(stderr, "palvold: fault %u (%s) at start; it clears by itself once its cause is gone\n",
                  static_cast<unsigned>(cycle.fault()), fault_name(cycle.fault()));
   notifier.notify("READY=1\nSTATUS=measuring");
 
+  // Barrier edges wait here until the load is under the cameras (capture.trigger_delay_ms after
+  // the edge; a barrier before the arch). Fixed capacity: more pallets than that within the
+  // delay are logged and not measured.
+  const auto delay_ns = static_cast<std::int64_t>(config.capture.trigger_delay_ms * 1e6);
+  std::array<std::int64_t, 16> due{};
+  std::size_t due_head = 0, due_count = 0;
   auto next_heartbeat = start + std::chrono::seconds(1);
   auto next_watchdog = start;
   float max_compute_ms = 0;
@@ -341,11 +369,24 @@ int run(const std::filesystem::path& config_path) {
     // Wait for requests only when the cycle has nothing to do, and never past the heartbeat.
     auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(next_heartbeat - now);
     wait = std::clamp(wait, std::chrono::milliseconds(0), std::chrono::milliseconds(50));
+    if (due_count > 0) {
+      const std::int64_t left = due[due_head] + delay_ns - monotonic_ns();
+      wait = std::min(wait, std::chrono::milliseconds(std::max<std::int64_t>(0, left / 1'000'000)));
+    }
     if (cycle.busy()) wait = std::chrono::milliseconds(0);
     if (server->serve(wait, wake_fd)) {
       TriggerEvent ev{};
       while (trigger && trigger->wait(ev, std::chrono::milliseconds(0)) == TriggerWait::Event) {
-        if (ev.kind == TriggerEvent::Kind::PalletPresent) cycle.trigger(ev.timestamp_ns);
+        if (ev.kind == TriggerEvent::Kind::PalletPresent) {
+          if (delay_ns == 0) {
+            cycle.trigger(ev.timestamp_ns);
+          } else if (due_count < due.size()) {
+            due[(due_head + due_count++) % due.size()] = ev.timestamp_ns;
+          } else {
+            std::fprintf(stderr, "palvold: barrier: %zu pallets within capture.trigger_delay_ms; this one is not measured\n",
+                         due.size());
+          }
+        }
         if (ev.speed_mps == ev.speed_mps)
           std::fprintf(stderr, "palvold: barrier: %s at %.2f m/s\n", trigger_kind_name(ev.kind), static_cast<double>(ev.speed_mps));
       }
@@ -355,12 +396,12 @@ int run(const std::filesystem::path& config_path) {
           notifier.notify("RELOADING=1");
           // Validates everything a start would, the pipeline included; the running pipeline and its
           // fixed memory stay as they are.
-          auto fresh = prepare(config_path);
+          auto fresh = reload(config_path, p);
           if (!fresh) {
             std::fprintf(stderr, "palvold: SIGHUP: %s; keeping the running configuration\n", fresh.error().message.c_str());
           } else {
-            config.cycle = fresh->config.cycle;  // `config` is the running one (p.config)
-            config.camera.pass_interval_s = fresh->config.camera.pass_interval_s;
+            config.cycle = fresh->cycle;  // `config` is the running one (p.config)
+            config.camera.pass_interval_s = fresh->camera.pass_interval_s;
             cycle.set_options(cycle_options(config));
             std::fprintf(stderr,
                          "palvold: SIGHUP: %s re-read; [cycle] and camera.pass_interval_s applied, the rest takes effect at "
@@ -373,6 +414,11 @@ int run(const std::filesystem::path& config_path) {
           running = false;
         }
       }
+    }
+    while (due_count > 0 && monotonic_ns() >= due[due_head] + delay_ns) {
+      cycle.trigger(due[due_head] + delay_ns);  // the moment the load is under the cameras
+      due_head = (due_head + 1) % due.size();
+      --due_count;
     }
     const auto t = Clock::now();
     bool second = false;
@@ -391,6 +437,13 @@ int run(const std::filesystem::path& config_path) {
     const FaultCode before = cycle.fault();
     CycleEvent event = cycle.step(t);
     if (event == CycleEvent::None && second) event = cycle.monitor(t);
+    // A calibration file check() found new is applied before the next measurement.
+    if (p.devices && p.devices->take_geometry(calibrated)) {
+      if (auto r = pipeline.set_geometry(calibrated); !r)
+        std::fprintf(stderr, "palvold: calibration: %s; keeping the poses in use\n", r.error().message.c_str());
+      else
+        std::fprintf(stderr, "palvold: calibration %s applied\n", config.calibration.file.c_str());
+    }
     if (event == CycleEvent::Published ||
         (event == CycleEvent::FaultRaised && cycle.fault() == FaultCode::ComputeOverrun)) {
       // A result is on Modbus now (a compute overrun publishes it too); log and pictures come

@@ -93,23 +93,21 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   const float cam_z = top_camera_height(geo, ws, fx);
   if (fx <= 0) return;  // needs a zenithal camera
   const Cloud& cl = ws.cloud;
-  // The zenithal cameras' load points.
-  std::size_t top_begin = 0, top_end = 0;
-  for (int i = 0; i < geo.camera_count; ++i)
-    if (ws.cams[static_cast<std::size_t>(i)].looks_down) {
-      top_begin = ws.load_begin[static_cast<std::size_t>(i)];
-      top_end = ws.load_begin[static_cast<std::size_t>(i) + 1];
-      break;
-    }
-  const std::span<const std::uint32_t> top_points(ws.load_idx.data() + top_begin, top_end - top_begin);
+  // The zenithal cameras' load points (every camera that looks down, as the paper's Algorithm 3
+  // reads the top view).
+  auto for_top_points = [&](auto&& f) {
+    for (int c = 0; c < geo.camera_count; ++c)
+      if (ws.cams[static_cast<std::size_t>(c)].looks_down)
+        for (const std::uint32_t i : ws.load_of(c)) f(i);
+  };
   const float z0 = cfg.working_volume.min.z(), bin = cfg.planes_bin_m;
   auto& hist = ws.plane_hist;
   std::fill(hist.begin(), hist.end(), 0);
   const int nb = static_cast<int>(hist.size());
-  for (const std::uint32_t i : top_points) {
+  for_top_points([&](std::uint32_t i) {
     const int b = std::clamp(static_cast<int>((cl.z[i] - z0) / bin), 0, nb - 1);
     ++hist[static_cast<std::size_t>(b)];
-  }
+  });
   // Peaks of the histogram summed over ± tolerance, in height order; a peak within the tolerance
   // of an earlier one replaces it when stronger (at most kMaxPlanes).
   const int half = std::max(1, static_cast<int>(std::lround(cfg.planes_tolerance_m / bin)));
@@ -167,10 +165,9 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   const float tol = cfg.planes_tolerance_m;
   for (int p = 0; p < planes; ++p) {
     const float rph = heights[static_cast<std::size_t>(p)];
-    for (const std::uint32_t i : top_points) {
-      if (std::abs(cl.z[i] - rph) > tol) continue;
-      raw.at(g.ix(cl.x[i]), g.iy(cl.y[i])) = 1;
-    }
+    for_top_points([&](std::uint32_t i) {
+      if (std::abs(cl.z[i] - rph) <= tol) raw.at(g.ix(cl.x[i]), g.iy(cl.y[i])) = 1;
+    });
     // The closing must bridge the camera's sample spacing at this plane's height (a plane's
     // points are thinned by the tolerance band, so a full spacing).
     const float spacing = (cam_z - rph) / fx;

@@ -13,6 +13,7 @@
 #include "fake_gpiod.h"
 #include "fake_v4l2.h"
 
+#include "palvol/calibration/calibration.hpp"
 #include "palvol/hal/gpiod_trigger.hpp"
 #include "palvol/hal/sim/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
@@ -77,7 +78,7 @@ struct HardwarePath : ::testing::Test {
   }
 
   // A site's configuration as an engineer writes it, read by the daemon's own reader.
-  DaemonConfig config(const std::string& extra = "") {
+  DaemonConfig config(const std::string& extra = "", const std::string& calibration = "") {
     std::ofstream f(dir / "palvol.toml");
     f << "[camera]\nbackend = \"devices\"\narch_file = \"" << (kSource / "etc/arch/paper.toml").string() << "\"\n";
     const char* roles[3] = {"left", "right", "top"};
@@ -85,7 +86,7 @@ struct HardwarePath : ::testing::Test {
       f << "[[camera.device]]\nrole = \"" << roles[i] << "\"\ndriver = \"v4l2\"\nnode = \"" << kNodes[i] << "\"\nformats = \"Z16\"\n";
     f << "[capture]\nring_frames = 8\nwindow_ms = 25\nmax_wait_ms = 80\n"
       << "[trigger]\nbackend = \"gpiod\"\nchip = \"gpiochip0\"\nline = 17\ndebounce_ms = 2\n"
-      << "[calibration]\nfile = \"" << (kSource / "etc/arch/paper.toml").string() << "\"\n"
+      << "[calibration]\nfile = \"" << (calibration.empty() ? (kSource / "etc/arch/paper.toml").string() : calibration) << "\"\n"
       << "[journal]\npath = \"" << (dir / "journal.bin").string() << "\"\n"
       << "[modbus.tcp]\nport = 0\n"
       << extra;
@@ -270,4 +271,55 @@ TEST_F(HardwarePath, ConfigurationMistakesAreNamed) {
   ASSERT_FALSE(c);
   EXPECT_NE(c.error().message.find("bad3.toml:"), std::string::npos) << c.error().message;
   EXPECT_NE(c.error().message.find("expected exactly one of usb_serial, usb_port"), std::string::npos) << c.error().message;
+}
+
+// The site's calibration (palvol calibrate's JSON): missing = fault 3; once written, its poses are
+// handed to the pipeline before the next measurement; a broken one is fault 3 again.
+TEST_F(HardwarePath, CalibrationFileIsAppliedWhenItAppearsAndRefusedWhenBroken) {
+  const auto cal_path = dir / "calibration.json";
+  const DaemonConfig cfg = config("", cal_path.string());
+  auto source = DeviceFrameSource::create(cfg);
+  ASSERT_TRUE(source) << source.error().message;
+  DeviceFrameSource& src = **source;
+  ASSERT_TRUE(src.start());
+  Feeder feeder(loaded, empty, 0, {0, 0, 0});
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ(src.check(), FaultCode::CalibrationMissing);
+  ArchGeometry g;
+  EXPECT_FALSE(src.take_geometry(g));
+  // Commissioning moved every camera 10 mm along x.
+  calib::Calibration cal;
+  cal.method = "manual";
+  cal.reference = "top";
+  for (const auto& cam : arch.cameras) {
+    calib::CameraCalibration cc;
+    cc.name = cam.model.name;
+    cc.camera_to_world = Eigen::Translation3d(0.010, 0, 0) * cam.model.camera_to_world;
+    cc.reference = cc.name == "top";
+    cal.cameras.push_back(cc);
+  }
+  ASSERT_TRUE(calib::write_calibration(cal_path, cal));
+  EXPECT_EQ(src.check(), FaultCode::None);
+  ASSERT_TRUE(src.take_geometry(g));
+  EXPECT_FALSE(src.take_geometry(g));  // once per change
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR((g.cameras[static_cast<std::size_t>(i)].camera_to_world.translation() -
+                 arch.cameras[static_cast<std::size_t>(i)].model.camera_to_world.translation()).x(), 0.010, 1e-9);
+  EXPECT_NE(src.calibration_id(), 0u);
+  // A broken file (a half-written copy by hand) stops the measuring until it is fixed.
+  std::this_thread::sleep_for(20ms);  // a new mtime
+  { std::ofstream(cal_path) << "{ \"format\": \"palvol-calibration/1\", "; }
+  EXPECT_EQ(src.check(), FaultCode::CalibrationMissing);
+  EXPECT_FALSE(src.take_geometry(g));
+  src.stop();
+}
+
+TEST_F(HardwarePath, ACalibrationThatWouldNeverBeAppliedIsRefused) {
+  auto other = dir / "site-calibration.toml";
+  std::filesystem::copy_file(kSource / "etc/arch/paper.toml", other);
+  const DaemonConfig cfg = config("", other.string());
+  auto s = DeviceFrameSource::create(cfg);
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().message.find("calibration.file: expected the calibration `palvol calibrate` writes (.json)"),
+            std::string::npos) << s.error().message;
 }
