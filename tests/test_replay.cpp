@@ -170,8 +170,10 @@ TEST_P(Replay, StopsAtTheEndWhenNotLooping) {
 
 TEST_P(Replay, TimestampsAreSpacedByTheRateOnTheMonotonicClock) {
   ReplaySettings s = settings();
-  s.rate_fps = 20;  // 50 ms
-  const std::int64_t period = 50'000'000;
+  // 200 ms: long enough for the loader to decode a capture ahead even under qemu-aarch64 (where
+  // the streamed set's first PNG decode took over 500 ms and a 50 ms rate made grabs skip slots).
+  s.rate_fps = 5;
+  const std::int64_t period = 200'000'000;
   auto opened = ReplayArch::open(s);
   ASSERT_TRUE(opened);
   Started r;
@@ -186,7 +188,7 @@ TEST_P(Replay, TimestampsAreSpacedByTheRateOnTheMonotonicClock) {
   std::vector<std::vector<std::int64_t>> ts(3);
   for (int k = 0; k < 6; ++k)
     for (std::size_t c = 0; c < 3; ++c) {
-      ASSERT_EQ(r.cams[c]->grab(r.bufs[c], 500ms), CameraStatus::Ok);
+      ASSERT_EQ(r.cams[c]->grab(r.bufs[c], 3000ms), CameraStatus::Ok);
       const std::int64_t at = monotonic_ns();
       ts[c].push_back(r.bufs[c].timestamp_ns - (*capture(0).cameras[c].timestamp_ns - capture(0).timestamp_ns));
       EXPECT_GE(ts[c].back(), before);
