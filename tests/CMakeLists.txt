@@ -16,6 +16,11 @@ function(palvol_unit_test name)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300 LABELS ${T_LABEL})
 endfunction()
 
+# The allocation counter the no-allocation tests share (tests/alloc_counter.hpp).
+add_library(palvol_alloc_counter STATIC alloc_counter.cpp)
+target_include_directories(palvol_alloc_counter PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(palvol_alloc_counter PRIVATE palvol_warnings)
+
 palvol_unit_test(test_imgproc SOURCES test_imgproc.cpp LIBS palvol_pipeline opencv_core opencv_imgproc)
 # test_capture writes and reads its PNGs with OpenCV's imgcodecs, independently of our libpng
 # codec; the aarch64 build has no imgcodecs (docs/building.md), so it is a host test.
@@ -39,7 +44,7 @@ palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS pa
   LABEL integration)
 palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_pipeline)
 palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
-palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core)
+palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
 palvol_unit_test(test_sd_notify SOURCES test_sd_notify.cpp LIBS palvol_platform)
 
@@ -51,7 +56,7 @@ target_include_directories(palvol_fake_gpiod PUBLIC emul)
 target_include_directories(palvol_fake_gpiod PRIVATE ${GPIOD_INCLUDE_DIRS})
 target_link_libraries(palvol_fake_gpiod PRIVATE palvol_warnings)
 palvol_unit_test(test_gpiod_trigger SOURCES test_gpiod_trigger.cpp
-  LIBS palvol_fake_gpiod palvol_gpiod palvol_hal palvol_platform ${CMAKE_DL_LIBS})
+  LIBS palvol_fake_gpiod palvol_gpiod palvol_hal palvol_platform palvol_alloc_counter ${CMAKE_DL_LIBS})
 
 # Commissioning (PCL, host only): simulated arches with perturbed poses, refusals, the file.
 if(PALVOL_WITH_PCL)
@@ -102,7 +107,7 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_library(palvol_fake_v4l2 SHARED emul/fake_v4l2.cpp)
   target_include_directories(palvol_fake_v4l2 PUBLIC emul)
   target_link_libraries(palvol_fake_v4l2 PRIVATE palvol_warnings ${CMAKE_DL_LIBS})
-  palvol_unit_test(test_v4l2_camera SOURCES test_v4l2_camera.cpp LIBS palvol_v4l2 palvol_fake_v4l2)
+  palvol_unit_test(test_v4l2_camera SOURCES test_v4l2_camera.cpp LIBS palvol_v4l2 palvol_fake_v4l2 palvol_alloc_counter)
 endif()
 
 # USB identity and hot-plug (hal/usb) against tests/emul/fake_libusb.cpp, preloaded in place of
@@ -129,9 +134,9 @@ endif()
 
 # Synchronised capture: frame ring, clock mapping, streams and trigger matching (no device, runs
 # under qemu too).
-palvol_unit_test(test_frame_sync SOURCES test_frame_sync.cpp LIBS palvol_sync)
+palvol_unit_test(test_frame_sync SOURCES test_frame_sync.cpp LIBS palvol_sync palvol_alloc_counter)
 # Replay of simulator-written captures through the camera interface.
-palvol_unit_test(test_replay SOURCES test_replay.cpp LIBS palvol_replay palvol_sim)
+palvol_unit_test(test_replay SOURCES test_replay.cpp LIBS palvol_replay palvol_sim palvol_alloc_counter)
 # OpenNI2 with no device attached: start() fails with OpenNI's reason, the device list is empty.
 if(PALVOL_HAVE_OPENNI2)
   palvol_unit_test(test_openni2 SOURCES test_openni2.cpp LIBS palvol_openni2 palvol_openni2_lib)

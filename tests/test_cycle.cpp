@@ -13,20 +13,7 @@
 #include <filesystem>
 #include <new>
 
-// Counts every operator new of the test binary: the cycle must not allocate once it is running.
-// GCC sees these replacements inlined into std::allocator and takes malloc/free for a mismatch.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "alloc_counter.hpp"
 
 using namespace palvol;
 using namespace palvol::daemon;
@@ -243,12 +230,12 @@ TEST_F(CycleTest, NoAllocationPerCycle) {
   cycle->trigger();
   run();  // the first measurement sizes what it still has to
   ASSERT_EQ(cycle->ack(1), AckResult::Taken);
-  const long before = g_allocations.load();
+  const palvol::testing::AllocationCounter count(palvol::testing::AllocationCounter::Threads::All);
   for (std::uint32_t s = 2; s <= 4; ++s) {
     cycle->trigger();
     for (int i = 0; i < 6; ++i) cycle->step(now);
     (void)cycle->status_word();
     if (cycle->ack(s) != AckResult::Taken) ADD_FAILURE() << "ack " << s;
   }
-  EXPECT_EQ(g_allocations.load() - before, 0) << "allocations in three trigger-measure-journal-ack cycles";
+  EXPECT_EQ(count.count(), 0) << "allocations in three trigger-measure-journal-ack cycles";
 }

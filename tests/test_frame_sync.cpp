@@ -21,21 +21,7 @@
 #include <thread>
 #include <vector>
 
-// Counts operator new while g_counting is on (any thread): select() must not allocate, and
-// neither must the streaming threads running meanwhile.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-static std::atomic<bool> g_counting{false};
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "alloc_counter.hpp"
 
 namespace palvol {
 namespace {
@@ -432,15 +418,18 @@ TEST(CaptureSync, SelectDoesNotAllocate) {
   CaptureSync sync(rig.ptrs);
   char names[64];
   int complete = 0;
-  g_allocations = 0;
-  g_counting = true;
-  for (int n = 0; n < 200; ++n) {
-    const SyncResult r = sync.select(t0 + (n % 40) * 30 * kMs, 17 * kMs, rig.out);
-    complete += r.complete ? 1 : 0;
-    (void)sync.missing_names(r.missing_mask, names);
+  long allocations = 0;
+  {
+    // Any thread: select() must not allocate, and neither must the streaming threads meanwhile.
+    const palvol::testing::AllocationCounter count(palvol::testing::AllocationCounter::Threads::All);
+    for (int n = 0; n < 200; ++n) {
+      const SyncResult r = sync.select(t0 + (n % 40) * 30 * kMs, 17 * kMs, rig.out);
+      complete += r.complete ? 1 : 0;
+      (void)sync.missing_names(r.missing_mask, names);
+    }
+    allocations = count.count();
   }
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(allocations, 0);
   EXPECT_GT(complete, 0);
   EXPECT_LT(complete, 200);  // both paths taken: complete and incomplete
 }

@@ -22,26 +22,7 @@
 #include <thread>
 #include <vector>
 
-// Every allocation in the process goes through malloc/calloc/realloc (operator new too): counted
-// here, forwarded to glibc's allocator.
-extern "C" void* __libc_malloc(std::size_t);
-extern "C" void* __libc_calloc(std::size_t, std::size_t);
-extern "C" void* __libc_realloc(void*, std::size_t);
-namespace {
-std::atomic<std::size_t> g_allocations{0};
-}
-extern "C" void* malloc(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-extern "C" void* calloc(std::size_t n, std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(n, size);
-}
-extern "C" void* realloc(void* p, std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
+#include "alloc_counter.hpp"
 
 namespace palvol {
 namespace {
@@ -411,9 +392,11 @@ TEST_F(GpiodTriggerTest, SettingsThatCannotWorkAreRefusedAtStart) {
 TEST_F(GpiodTriggerTest, WaitDoesNotAllocateAfterStart) {
   // The counter sees allocations (or this test could not fail).
   void* (*volatile do_malloc)(std::size_t) = std::malloc;
-  const std::size_t before_probe = g_allocations.load();
-  std::free(do_malloc(64));
-  ASSERT_EQ(g_allocations.load(), before_probe + 1);
+  {
+    const testing::AllocationCounter probe;
+    std::free(do_malloc(64));
+    ASSERT_EQ(probe.count(), 1);
+  }
 
   auto s = barrier_only();
   s.second_barrier = GpioLineSettings{"gpiochip0", kSecond, false};
@@ -427,9 +410,9 @@ TEST_F(GpiodTriggerTest, WaitDoesNotAllocateAfterStart) {
   std::array<float, 8> speeds{};
   TriggerEvent e;
   auto wait_counted = [&](std::chrono::milliseconds timeout) {
-    const std::size_t a = g_allocations.load();
+    const testing::AllocationCounter count;
     const TriggerWait w = trig.wait(e, timeout);
-    allocations += g_allocations.load() - a;
+    allocations += static_cast<std::size_t>(count.count());
     if (w == TriggerWait::Event) speeds[events++] = e.speed_mps;
     return w;
   };
@@ -470,9 +453,11 @@ TEST(SoftwareTrigger, DeliversTheSameEventsAndItsPollFdBecomesReadable) {
   EXPECT_TRUE(readable(fd, 1000));
   plc.join();
   const std::int64_t after = now_ns();
-  const std::size_t a = g_allocations.load();
-  ASSERT_EQ(trig.wait(e, 0ms), TriggerWait::Event);
-  EXPECT_EQ(g_allocations.load(), a);
+  {
+    const testing::AllocationCounter count;
+    ASSERT_EQ(trig.wait(e, 0ms), TriggerWait::Event);
+    EXPECT_EQ(count.count(), 0);
+  }
   EXPECT_EQ(e.kind, Kind::PalletPresent);
   EXPECT_EQ(e.source, TriggerEvent::Source::Software);
   EXPECT_GE(e.timestamp_ns, before);

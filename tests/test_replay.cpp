@@ -14,20 +14,7 @@
 #include <new>
 #include <unistd.h>
 
-// Counts operator new on the threads that switch it on: the grabbing thread, not the loader's.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-static thread_local bool t_counting = false;
-static std::atomic<long> g_allocations{0};
-void* operator new(std::size_t n) {
-  if (t_counting) ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "alloc_counter.hpp"
 
 namespace palvol::replay {
 namespace {
@@ -212,14 +199,17 @@ TEST_P(Replay, TimestampsAreSpacedByTheRateOnTheMonotonicClock) {
 TEST_P(Replay, GrabDoesNotAllocate) {
   Started r = start(settings());
   ASSERT_TRUE(r.arch);
-  g_allocations = 0;
-  t_counting = true;
   int ok = 0;
-  for (int k = 0; k < 5; ++k)
-    for (std::size_t c = 0; c < 3; ++c) ok += r.cams[c]->grab(r.bufs[c], 2000ms) == CameraStatus::Ok ? 1 : 0;
-  t_counting = false;
+  long allocations = 0;
+  {
+    // The grabbing thread only: the loader thread decodes PNGs (libpng allocates), off the grab path.
+    const palvol::testing::AllocationCounter count;
+    for (int k = 0; k < 5; ++k)
+      for (std::size_t c = 0; c < 3; ++c) ok += r.cams[c]->grab(r.bufs[c], 2000ms) == CameraStatus::Ok ? 1 : 0;
+    allocations = count.count();
+  }
   EXPECT_EQ(ok, 15);
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(allocations, 0);
 }
 
 INSTANTIATE_TEST_SUITE_P(, Replay, ::testing::Values(true, false),

@@ -19,55 +19,8 @@
 #include <thread>
 #include <vector>
 
-// ---------------------------------------------------------------------------------------------
-// Allocation counting: the global operator new family and the C allocation functions, forwarding
-// to glibc's allocator, counted only on a thread that switched counting on.
+#include "alloc_counter.hpp"
 
-extern "C" {
-void* __libc_malloc(std::size_t size);
-void* __libc_calloc(std::size_t count, std::size_t size);
-void* __libc_realloc(void* ptr, std::size_t size);
-}
-
-namespace {
-thread_local bool t_counting = false;
-std::atomic<int> g_allocations{0};
-void note_allocation() {
-  if (t_counting) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-void* counted_new(std::size_t size) {
-  note_allocation();
-  if (void* p = __libc_malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-}  // namespace
-
-void* operator new(std::size_t size) { return counted_new(size); }
-void* operator new[](std::size_t size) { return counted_new(size); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  note_allocation();
-  return __libc_malloc(size == 0 ? 1 : size);
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  note_allocation();
-  return __libc_malloc(size == 0 ? 1 : size);
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-extern "C" void* malloc(std::size_t size) noexcept {
-  note_allocation();
-  return __libc_malloc(size);
-}
-extern "C" void* calloc(std::size_t count, std::size_t size) noexcept {
-  note_allocation();
-  return __libc_calloc(count, size);
-}
-extern "C" void* realloc(void* ptr, std::size_t size) noexcept {
-  note_allocation();
-  return __libc_realloc(ptr, size);
-}
 
 namespace palvol {
 namespace {
@@ -453,11 +406,12 @@ TEST_F(V4l2Camera, ADamagedFrameIsSkippedAndCounted) {
 
 TEST_F(V4l2Camera, GrabAndReopenAfterStartDoNotAllocate) {
   // The counter itself counts.
-  t_counting = true;
-  int* probe = new int(7);
-  t_counting = false;
-  EXPECT_EQ(g_allocations.exchange(0), 1);
-  delete probe;
+  {
+    palvol::testing::AllocationCounter probe_count;
+    int* probe = new int(7);
+    EXPECT_EQ(probe_count.count(), 1);
+    delete probe;
+  }
 
   constexpr int kW = 32, kH = 16;
   add_device("/dev/video2", {kZ16}, kW, kH, 80);
@@ -471,7 +425,9 @@ TEST_F(V4l2Camera, GrabAndReopenAfterStartDoNotAllocate) {
   const std::vector<std::uint16_t> in = pattern(kW, kH, 6);
   int ok = 0, reopened = 0;
 
-  t_counting = true;
+  long allocations = 0;
+  {
+  palvol::testing::AllocationCounter count;
   for (int i = 0; i < 10; ++i) {
     if (fake_v4l2_push_frame("/dev/video2", in.data(), 1'000 + i) == 1 && cam.grab(out, 100ms) == CameraStatus::Ok) ++ok;
   }
@@ -483,9 +439,10 @@ TEST_F(V4l2Camera, GrabAndReopenAfterStartDoNotAllocate) {
   for (int i = 0; i < 50 && cam.grab(out, 10ms) == CameraStatus::Disconnected; ++i) {
   }
   if (fake_v4l2_push_frame("/dev/video2", in.data(), 5'000) == 1 && cam.grab(out, 100ms) == CameraStatus::Ok) ++reopened;
-  t_counting = false;
+  allocations = count.count();
+  }
 
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(allocations, 0);
   EXPECT_EQ(ok, 10);
   EXPECT_EQ(reopened, 1);
   EXPECT_EQ(out.depth, in);
