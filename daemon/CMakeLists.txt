@@ -7,6 +7,7 @@ add_library(palvold_core STATIC
   palvold/modbus_server.cpp
   palvold/sim_source.cpp
   palvold/device_source.cpp
+  palvold/calibration_watch.cpp
 )
 target_include_directories(palvold_core PUBLIC palvold)
 target_link_libraries(palvold_core

@@ -9,11 +9,8 @@
 #include "palvol/hal/openni2/openni2_camera.hpp"
 #endif
 #include "palvol/platform/clock.hpp"
-#include "palvol/platform/crc32.hpp"
-#include "palvol/platform/files.hpp"
 #include "palvol/platform/log.hpp"
 
-#include <sys/stat.h>
 
 #include <algorithm>
 
@@ -34,7 +31,7 @@ Result<std::unique_ptr<DeviceFrameSource>> DeviceFrameSource::create(const Daemo
   std::unique_ptr<DeviceFrameSource> s(new DeviceFrameSource());
   const CameraSettings& c = config.camera;
   s->capture_ = config.capture;
-  s->calibration_file_ = config.calibration.file;
+  s->calibration_ = CalibrationWatch(config.calibration.file);
   if (c.backend == "replay") {
     replay::ReplaySettings rs;
     rs.path = c.replay_dir;
@@ -111,17 +108,17 @@ Result<std::unique_ptr<DeviceFrameSource>> DeviceFrameSource::create(const Daemo
   // The calibration: the file `palvol calibrate` writes (JSON: poses and floor, applied on top of
   // the arch's), or the arch file itself (its poses are then the calibration). Anything else
   // would be stamped on every record without ever being applied: refused.
-  s->calibration_json_ = s->calibration_file_.extension() == ".json";
+  s->calibration_json_ = s->calibration_.file().extension() == ".json";
   std::error_code ec;
   // (A replay's recording carries its own poses: there any file is only the identity.)
-  if (c.backend == "devices" && !s->calibration_json_ && !std::filesystem::equivalent(s->calibration_file_, c.arch_file, ec))
+  if (c.backend == "devices" && !s->calibration_json_ && !std::filesystem::equivalent(s->calibration_.file(), c.arch_file, ec))
     return fail(config.source.string() + ": calibration.file: expected the calibration `palvol calibrate` writes (.json) "
-                "or the arch file itself, got \"" + s->calibration_file_.string() + "\"");
+                "or the arch file itself, got \"" + s->calibration_.file().string() + "\"");
   s->base_geometry_ = s->geometry_;
-  if (s->calibration_json_ && std::filesystem::exists(s->calibration_file_, ec)) {
+  if (s->calibration_json_ && std::filesystem::exists(s->calibration_.file(), ec)) {
     // Validated now (a corrupt file stops the start with its reason); applied by check(). A file
     // that is missing is fault 3 until it appears (docs/config.md).
-    PALVOL_TRY(cal, calib::read_calibration(s->calibration_file_));
+    PALVOL_TRY(cal, calib::read_calibration(s->calibration_.file()));
     ArchGeometry g = s->geometry_;
     PALVOL_CHECK(apply_calibration(cal, g));
     s->geometry_ = g;
@@ -175,31 +172,28 @@ FaultCode DeviceFrameSource::check() {
     if (streams_[i]->status() == CameraStatus::Disconnected || c.frames == 0 || now - c.last_timestamp_ns > stale_ns_[i])
       return FaultCode::CameraMissing;
   }
-  struct stat st {};
-  if (::stat(calibration_file_.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return FaultCode::CalibrationMissing;
-  const long mtime = st.st_mtim.tv_sec * 1'000'000'000L + st.st_mtim.tv_nsec;
-  if (mtime != calibration_mtime_ns_) {
+  const CalibrationWatch::State state = calibration_.poll();
+  if (state == CalibrationWatch::State::Missing) return FaultCode::CalibrationMissing;
+  if (state == CalibrationWatch::State::Changed) {
     // A new or changed calibration file: its poses apply from the next measurement on, and its
-    // identity (CRC-32) goes into every record from then. Reading and parsing it allocate, but
-    // only when the file changes, never in a steady cycle.
-    auto text = read_text_file(calibration_file_);
-    if (!text) return FaultCode::CalibrationMissing;
+    // identity goes into every record from then. Parsing allocates, but only on a change.
     if (calibration_json_) {
-      auto cal = calib::parse_calibration(*text, calibration_file_.string());
+      auto cal = calib::parse_calibration(calibration_.text(), calibration_.file().string());
       ArchGeometry g = base_geometry_;
       if (!cal || !apply_calibration(*cal, g)) {
-        log(LogLevel::Error, "palvold: %s: %s; measuring waits for a valid calibration", calibration_file_.c_str(),
+        log(LogLevel::Error, "palvold: %s: %s; measuring waits for a valid calibration", calibration_.file().c_str(),
             cal ? "does not fit the arch's cameras" : cal.error().message.c_str());
         return FaultCode::CalibrationMissing;
       }
       geometry_ = g;
       geometry_pending_ = true;
     }
-    const std::uint32_t id = crc32(std::as_bytes(std::span(text->data(), text->size())));
-    if (calibration_mtime_ns_ >= 0 && id != calibration_id_)
-      log(LogLevel::Info, "palvold: %s changed: new poses and identity %08x from the next measurement", calibration_file_.c_str(), id);
-    calibration_id_ = id;
-    calibration_mtime_ns_ = mtime;
+    const std::uint32_t before = calibration_.id();
+    const bool again = calibration_.accepted_before();
+    calibration_.accept();
+    if (again && calibration_.id() != before)
+      log(LogLevel::Info, "palvold: %s changed: new poses and identity %08x from the next measurement", calibration_.file().c_str(),
+          calibration_.id());
   }
   return FaultCode::None;
 }

@@ -3,6 +3,7 @@
 // its ring on its own thread; a trigger takes, per camera, the frame nearest to the trigger time.
 #pragma once
 
+#include "calibration_watch.hpp"
 #include "config.hpp"
 #include "cycle.hpp"
 
@@ -43,7 +44,7 @@ class DeviceFrameSource final : public FrameSource {
   // The geometry of a calibration check() has just applied; the daemon hands it to the
   // pipeline before the next measurement. True once per change.
   [[nodiscard]] bool take_geometry(ArchGeometry& out);
-  std::uint32_t calibration_id() const override { return calibration_id_; }
+  std::uint32_t calibration_id() const override { return calibration_.id(); }
 
   [[nodiscard]] const ArchGeometry& geometry() const { return geometry_; }
   [[nodiscard]] const Box3& working_volume() const { return working_volume_; }
@@ -61,13 +62,11 @@ class DeviceFrameSource final : public FrameSource {
   DeviceFrameSource() = default;
 
   CaptureSettings capture_;
-  std::filesystem::path calibration_file_;
   bool calibration_json_ = false;  // a palvol-calibration file (else the arch file is its own)
   ArchGeometry base_geometry_;     // the arch's (or recording's), before any calibration
   bool geometry_pending_ = false;
   std::vector<std::int64_t> stale_ns_;  // per camera: no frame for this long = missing
-  std::uint32_t calibration_id_ = 0;
-  long calibration_mtime_ns_ = -1;
+  CalibrationWatch calibration_{""};
   ArchGeometry geometry_;
   Box3 working_volume_;
   std::unique_ptr<replay::ReplayArch> replay_;

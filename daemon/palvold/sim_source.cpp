@@ -1,9 +1,6 @@
 #include "sim_source.hpp"
 
-#include "palvol/platform/crc32.hpp"
-#include "palvol/platform/files.hpp"
 
-#include <sys/stat.h>
 
 #include <algorithm>
 
@@ -38,7 +35,7 @@ SimFrameSource::SimFrameSource(sim::ArchConfig arch, std::vector<sim::Scene> sce
     : renderer_(std::move(arch)),
       scenes_(std::move(scenes)),
       files_(std::move(files)),
-      calibration_file_(std::move(calibration_file)),
+      calibration_(std::move(calibration_file)),
       seed_(seed) {}
 
 ArchGeometry SimFrameSource::geometry() const {
@@ -49,17 +46,11 @@ ArchGeometry SimFrameSource::geometry() const {
 }
 
 FaultCode SimFrameSource::check() {
-  struct stat st {};
-  if (::stat(calibration_file_.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return FaultCode::CalibrationMissing;
-  const long mtime = st.st_mtim.tv_sec * 1'000'000'000L + st.st_mtim.tv_nsec;
-  if (mtime != calibration_mtime_ns_) {
-    // A new or changed calibration file: its identity (CRC-32) goes into every record from now on.
-    // Reading it allocates, but only when the file changes, never in a steady cycle.
-    auto text = read_text_file(calibration_file_);
-    if (!text) return FaultCode::CalibrationMissing;
-    calibration_id_ = crc32(std::as_bytes(std::span(text->data(), text->size())));
-    calibration_mtime_ns_ = mtime;
-  }
+  // The simulated arch's calibration is its arch file: a new or changed one only changes the
+  // identity recorded from now on.
+  const CalibrationWatch::State s = calibration_.poll();
+  if (s == CalibrationWatch::State::Missing) return FaultCode::CalibrationMissing;
+  if (s == CalibrationWatch::State::Changed) calibration_.accept();
   return FaultCode::None;
 }
 

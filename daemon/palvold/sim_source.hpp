@@ -2,6 +2,7 @@
 // checks the calibration file like a real arch would (docs/config.md, [camera] backend = "sim").
 #pragma once
 
+#include "calibration_watch.hpp"
 #include "config.hpp"
 #include "cycle.hpp"
 
@@ -19,7 +20,7 @@ class SimFrameSource final : public FrameSource {
 
   FaultCode check() override;
   FaultCode capture(std::span<FrameView> frames, std::int64_t /*trigger_ns*/) override;
-  std::uint32_t calibration_id() const override { return calibration_id_; }
+  std::uint32_t calibration_id() const override { return calibration_.id(); }
 
   [[nodiscard]] ArchGeometry geometry() const;
   [[nodiscard]] const sim::ArchConfig& arch() const { return renderer_.arch(); }
@@ -34,9 +35,7 @@ class SimFrameSource final : public FrameSource {
   sim::ArchRenderer renderer_;
   std::vector<sim::Scene> scenes_;
   std::vector<std::string> files_;
-  std::string calibration_file_;
-  std::uint32_t calibration_id_ = 0;
-  long calibration_mtime_ns_ = -1;
+  CalibrationWatch calibration_;
   std::uint64_t seed_ = 1;
   std::size_t next_ = 0, last_ = 0;
   Capture capture_;  // reused: the renderer keeps its buffers when sizes match

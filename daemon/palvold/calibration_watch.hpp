@@ -1,0 +1,35 @@
+// The calibration file as a frame source checks it before every capture (docs/config.md
+// [calibration]): there or not, and when it is new or changed, its contents and identity (the
+// CRC-32 recorded with every result). Reading happens only on a change, so a steady cycle reads
+// and allocates nothing.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+namespace palvol::daemon {
+
+class CalibrationWatch {
+ public:
+  explicit CalibrationWatch(std::filesystem::path file) : file_(std::move(file)) {}
+
+  enum class State : std::uint8_t { Missing, Unchanged, Changed };
+  // Missing: not a readable regular file. Changed: text() holds the new contents; they are in
+  // force (id()) only after accept(), so a file the caller rejects is looked at again next time.
+  [[nodiscard]] State poll();
+  [[nodiscard]] const std::string& text() const { return text_; }
+  void accept();
+
+  [[nodiscard]] std::uint32_t id() const { return id_; }
+  [[nodiscard]] bool accepted_before() const { return mtime_ns_ >= 0; }
+  [[nodiscard]] const std::filesystem::path& file() const { return file_; }
+
+ private:
+  std::filesystem::path file_;
+  std::string text_;
+  std::uint32_t id_ = 0, pending_id_ = 0;
+  long mtime_ns_ = -1, pending_mtime_ns_ = -1;
+};
+
+}  // namespace palvol::daemon
