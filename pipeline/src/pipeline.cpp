@@ -3,10 +3,17 @@
 #include "workspace.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <limits>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#elif defined(__ARM_NEON)
+#include <arm_neon.h>
+#endif
 
 namespace palvol {
 
@@ -106,12 +113,13 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
     cw.bottom_edge.assign(static_cast<std::size_t>(k.width), kNaN);
     cw.bottom_x.assign(static_cast<std::size_t>(k.width), 0.0f);
     cw.bottom_y.assign(static_cast<std::size_t>(k.width), 0.0f);
+    cw.bottom_v.assign(static_cast<std::size_t>(k.width), 0);
     cw.bottom_dz.assign(static_cast<std::size_t>(k.width), 0.0f);
     cw.run.assign(static_cast<std::size_t>(k.width), 0);
     cw.row_x.resize(static_cast<std::size_t>(k.width));
     cw.row_y.resize(static_cast<std::size_t>(k.width));
     cw.row_z.resize(static_cast<std::size_t>(k.width));
-    cw.row_code.resize(static_cast<std::size_t>(k.width));
+    cw.row_keep.assign((static_cast<std::size_t>(k.width) + 7) / 8 * 8, 0);
     cw.xn.resize(static_cast<std::size_t>(k.width));
     cw.yn.resize(static_cast<std::size_t>(k.height));
     total_pixels += n;
@@ -125,11 +133,9 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
   cl.x.resize(total_pixels);
   cl.y.resize(total_pixels);
   cl.z.resize(total_pixels);
-  cl.cam.resize(total_pixels);
   cl.pix.resize(total_pixels);
   cl.flags.resize(total_pixels);
   cl.vox.resize(total_pixels);
-  ws.load_idx.resize(total_pixels);
 
   VoxelGrid& vg = ws.voxels;
   vg.cell = c.cluster_tolerance_m;
@@ -138,7 +144,10 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
   vg.ny = static_cast<int>(std::ceil((wv.max.y() - wv.min.y()) / vg.cell));
   vg.nz = static_cast<int>(std::ceil((wv.max.z() - wv.min.z()) / vg.cell));
   const std::size_t nvox = static_cast<std::size_t>(vg.nx) * vg.ny * vg.nz;
-  if (nvox > 64u * 1024u * 1024u) return fail("pipeline: working volume / cluster_tolerance_m gives more than 64 M voxels");
+  // At most 2^24 voxels: their linear indices are computed in floats (voxel_indices), exact to 2^24.
+  if (nvox > (std::size_t{1} << 24))
+    return fail("pipeline: working volume / cluster_tolerance_m gives " + std::to_string(nvox) +
+                " voxels; at most 16777216 (a larger cluster_tolerance_m or a smaller working_volume)");
   vg.slot.assign(nvox, -1);
   if (c.max_voxels < 1024) return fail("pipeline: max_voxels must be at least 1024");
   const std::size_t max_occ = std::min({nvox, total_pixels, static_cast<std::size_t>(c.max_voxels)});
@@ -230,125 +239,251 @@ imgproc::ConstMask Pipeline::footprint() const { return {ws_->hm_mask.data(), ws
 
 namespace {
 
-// Steps 1-2 for one camera (§4, §3.1): depth -> floor-frame points with the camera's calibrated
-// pose; floor points and points outside the working volume are dropped. The ray of pixel (u, v)
-// is R·[xn(u), yn(v), 1], built from a per-row base plus a per-column step. Each row is done in
-// two passes: the points, branch-free so the compiler vectorises it (4 pixels per instruction on
-// SSE2 and NEON), then the classification, which branches but touches no geometry. Also collects,
-// per image column, the bottom edge of the lowest vertical surface in the pallet band (for the
-// deck estimate) and the pallet-candidate flags.
+// The per-camera constants of deprojection's first pass, and the row buffers it fills.
+struct RowPass {
+  float c0x, c0y, c0z, tx, ty, tz;  // the ray's per-column step, the camera's position
+  float x0, x1, y0, y1, z0, z1;     // the working volume (z0 includes the ground tolerance)
+  float ground, band_top;           // the floor's tolerance, the top of the pallet band
+  int width;
+  const float* xn;                  // (u - cx) / fx
+  float *X, *Y, *Z;                 // the row's points
+  std::uint8_t* keep;               // kKeep | kBand per pixel
+  std::uint8_t* run;                // per column: length of the current run of band pixels
+};
+struct RowCounts {
+  int valid = 0, grounded = 0, outside = 0;
+};
+constexpr std::uint8_t kKeep = 1;  // a point of the cloud
+constexpr std::uint8_t kBand = 2;  // above the floor, below the top of the pallet band
+
+// Four lanes of GCC's portable vector extension: SSE2 on x86-64, NEON on aarch64.
+using f32x4 = float __attribute__((vector_size(16)));
+using i32x4 = std::int32_t __attribute__((vector_size(16)));
+using u16x4 = std::uint16_t __attribute__((vector_size(8)));
+using u8x16 = std::uint8_t __attribute__((vector_size(16)));
+
+// Sixteen lane masks (0 or all ones, four groups of four 32-bit lanes) as sixteen byte masks.
+// The compiler narrows lane by lane when left to itself.
+inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
+#if defined(__SSE2__)
+  // Signed saturation keeps -1 as -1 at each step.
+  const __m128i ab = _mm_packs_epi32(reinterpret_cast<__m128i>(a), reinterpret_cast<__m128i>(b));
+  const __m128i cd = _mm_packs_epi32(reinterpret_cast<__m128i>(c), reinterpret_cast<__m128i>(d));
+  return reinterpret_cast<u8x16>(_mm_packs_epi16(ab, cd));
+#elif defined(__ARM_NEON)
+  const uint16x8_t ab = vcombine_u16(vmovn_u32(reinterpret_cast<uint32x4_t>(a)), vmovn_u32(reinterpret_cast<uint32x4_t>(b)));
+  const uint16x8_t cd = vcombine_u16(vmovn_u32(reinterpret_cast<uint32x4_t>(c)), vmovn_u32(reinterpret_cast<uint32x4_t>(d)));
+  return reinterpret_cast<u8x16>(vcombine_u8(vmovn_u16(ab), vmovn_u16(cd)));
+#else
+  u8x16 r;
+  for (int l = 0; l < 4; ++l) {
+    r[l] = static_cast<std::uint8_t>(a[l]);
+    r[4 + l] = static_cast<std::uint8_t>(b[l]);
+    r[8 + l] = static_cast<std::uint8_t>(c[l]);
+    r[12 + l] = static_cast<std::uint8_t>(d[l]);
+  }
+  return r;
+#endif
+}
+
+// Deprojection's first pass over one image row, sixteen pixels at a time, without a branch but
+// one: sixteen pixels without depth (structured light's shadows, out of range) are labelled and
+// skipped. Otherwise, in four groups of four float lanes, each pixel's point and whether it has
+// depth, is on the floor, in the pallet band and in the working volume, as lane masks; then, on
+// sixteen byte lanes at once, its label (NoData 0, Ground 1, Outside 2, provisionally Load 6),
+// its keep byte, and the end of its column's run: a pixel with depth on the floor or above the
+// pallet band ends it (the second pass extends the runs over band pixels; pixels without depth do
+// neither). The row's last width % 16 pixels go one at a time, with the same arithmetic.
+[[gnu::noinline]] void first_pass(const RowPass& k, float bx, float by, float bz, const std::uint16_t* drow,
+                                  std::uint8_t* lrow, RowCounts& counts) {
+  // Locals, not k's fields: the stores below could alias those, and the compiler would reload them.
+  const float c0x = k.c0x, c0y = k.c0y, c0z = k.c0z, tx = k.tx, ty = k.ty, tz = k.tz;
+  const float x0 = k.x0, x1 = k.x1, y0 = k.y0, y1 = k.y1, z0 = k.z0, z1 = k.z1, ground = k.ground, band_top = k.band_top;
+  const float* const xn = k.xn;
+  float* const X = k.X;
+  float* const Y = k.Y;
+  float* const Z = k.Z;
+  std::uint8_t* const keep = k.keep;
+  std::uint8_t* const run = k.run;
+  const int w = k.width;
+  struct Masks {
+    i32x4 has, floor, band, box;
+  };
+  auto group = [&](int u) {
+    u16x4 d16;
+    std::memcpy(&d16, drow + u, sizeof d16);
+    const i32x4 d = __builtin_convertvector(d16, i32x4);
+    f32x4 xv;
+    std::memcpy(&xv, xn + u, sizeof xv);
+    const f32x4 z = __builtin_convertvector(d, f32x4) * 0.001f;
+    const f32x4 px = (bx + c0x * xv) * z + tx, py = (by + c0y * xv) * z + ty, pz = (bz + c0z * xv) * z + tz;
+    std::memcpy(X + u, &px, sizeof px);
+    std::memcpy(Y + u, &py, sizeof py);
+    std::memcpy(Z + u, &pz, sizeof pz);
+    return Masks{d != 0, pz < ground, pz < band_top, (px >= x0) & (px < x1) & (py >= y0) & (py < y1) & (pz >= z0) & (pz < z1)};
+  };
+  int nv = 0, ng = 0, no = 0;
+  int u = 0;
+  while (u + 16 <= w) {
+    // Byte-lane counters, emptied before they can overflow.
+    u8x16 valid{}, grounded{}, outside{};
+    for (int i = 0; i < 255 && u + 16 <= w; ++i, u += 16) {
+      std::uint64_t any[4];
+      std::memcpy(any, drow + u, sizeof any);
+      if ((any[0] | any[1] | any[2] | any[3]) == 0) {
+        std::memset(keep + u, 0, 16);
+        std::memset(lrow + u, 0, 16);
+        continue;
+      }
+      const Masks a = group(u), b = group(u + 4), c = group(u + 8), d = group(u + 12);
+      const u8x16 has = narrow_masks(a.has, b.has, c.has, d.has);
+      const u8x16 floor = narrow_masks(a.floor, b.floor, c.floor, d.floor);
+      const u8x16 band = narrow_masks(a.band, b.band, c.band, d.band);
+      const u8x16 box = narrow_masks(a.box, b.box, c.box, d.box);
+      const u8x16 up = has & ~floor;  // a point above the floor
+      valid += has & 1;
+      grounded += has & floor & 1;
+      outside += up & ~box & 1;
+      const u8x16 kb = (up & box & kKeep) | (up & band & kBand);
+      const u8x16 lb = has & ((floor & 1) | (~floor & (2 | (box & 4))));
+      u8x16 rb;
+      std::memcpy(&rb, run + u, sizeof rb);
+      rb &= ~(has & (floor | ~band));
+      std::memcpy(keep + u, &kb, sizeof kb);
+      std::memcpy(lrow + u, &lb, sizeof lb);
+      std::memcpy(run + u, &rb, sizeof rb);
+    }
+    for (int l = 0; l < 16; ++l) nv += valid[l], ng += grounded[l], no += outside[l];
+  }
+  for (; u < w; ++u) {
+    const std::int32_t d = drow[u];
+    const float z = static_cast<float>(d) * 0.001f;
+    const float px = (bx + c0x * xn[u]) * z + tx, py = (by + c0y * xn[u]) * z + ty, pz = (bz + c0z * xn[u]) * z + tz;
+    X[u] = px;
+    Y[u] = py;
+    Z[u] = pz;
+    const int has = d != 0, floor = pz < ground, band = pz < band_top;
+    const int box = (px >= x0) & (px < x1) & (py >= y0) & (py < y1) & (pz >= z0) & (pz < z1);
+    const int up = has & (floor ^ 1);
+    nv += has;
+    ng += has & floor;
+    no += up & (box ^ 1);
+    if (has & (floor | (band ^ 1))) run[u] = 0;
+    keep[u] = static_cast<std::uint8_t>((up & box) * kKeep | (up & band) * kBand);
+    lrow[u] = static_cast<std::uint8_t>(!has ? 0 : floor ? 1 : box ? 6 : 2);
+  }
+  counts.valid += nv;
+  counts.grounded += ng;
+  counts.outside += no;
+}
+
 template <bool kTof, bool kColor, bool kIntensity>
-void deproject_rows(const PipelineConfig& cfg, int ci, CameraWork& cw, const FrameView& f, Cloud& cl,
-                    CameraStats& st) {
+void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& f, Cloud& cl, CameraStats& st) {
+  static_assert(std::endian::native == std::endian::little, "the keep bytes are read eight at a time, lowest first");
   const Eigen::Vector3f c0 = cw.R.col(0), c1 = cw.R.col(1), c2 = cw.R.col(2);
-  const float c0x = c0.x(), c0y = c0.y(), c0z = c0.z();
-  const float tx = cw.t.x(), ty = cw.t.y(), tz = cw.t.z();
   const Box3& wv = cfg.working_volume;
-  const float x0 = wv.min.x(), x1 = wv.max.x(), y0 = wv.min.y(), y1 = wv.max.y(), z1 = wv.max.z();
+  RowPass k{};
+  k.c0x = c0.x(), k.c0y = c0.y(), k.c0z = c0.z();
+  k.tx = cw.t.x(), k.ty = cw.t.y(), k.tz = cw.t.z();
+  k.x0 = wv.min.x(), k.x1 = wv.max.x(), k.y0 = wv.min.y(), k.y1 = wv.max.y(), k.z1 = wv.max.z();
   // Above the ground tolerance and inside the working volume's floor is one test: the higher of
   // the two bounds.
-  const float ground = cfg.ground_tolerance_m, z0 = std::max(ground, wv.min.z());
-  const float band_top = cfg.deck_max_m;
+  k.ground = cfg.ground_tolerance_m, k.z0 = std::max(k.ground, wv.min.z());
+  k.band_top = cfg.deck_max_m;
+  k.width = cw.width;
+  k.xn = cw.xn.data();
+  k.X = cw.row_x.data(), k.Y = cw.row_y.data(), k.Z = cw.row_z.data();
+  k.keep = cw.row_keep.data();  // padded to whole 8-byte words, padding 0
+  k.run = cw.run.data();
+  float* __restrict edge = cw.bottom_edge.data();
+  std::uint8_t* __restrict run = cw.run.data();
   const int dark = cfg.color_max_value;
   const auto min_intensity = static_cast<std::uint16_t>(std::clamp(cfg.intensity_min, 0, 65535));
   const int jump = static_cast<int>(cfg.flying_pixel_jump_m * 1000.0f);
   const int w = cw.width, h = cw.height;
   // Mixed pixel: the depth sits strictly between two opposite neighbours that differ by a jump.
+  // Bitwise, not short-circuit: on noisy depth each && would be a mispredicted branch.
   auto between = [jump](int a, int d, int b) {
-    return a != 0 && b != 0 && std::abs(a - b) > jump && (a > d) == (d > b) && a != d && d != b &&
-           std::abs(a - d) > jump / 4 && std::abs(d - b) > jump / 4;
+    return (a != 0) & (b != 0) & (std::abs(a - b) > jump) & ((a > d) == (d > b)) & (a != d) & (d != b) &
+           (std::abs(a - d) > jump / 4) & (std::abs(d - b) > jump / 4);
   };
-  const float* __restrict xn = cw.xn.data();
-  float* __restrict X = cw.row_x.data();
-  float* __restrict Y = cw.row_y.data();
-  float* __restrict Z = cw.row_z.data();
-  std::int32_t* __restrict in_box = cw.row_code.data();
-  float* __restrict edge = cw.bottom_edge.data();
-  std::uint8_t* __restrict run = cw.run.data();
+  const float* X = k.X;
+  const float* Y = k.Y;
+  const float* Z = k.Z;
+  const std::uint8_t* keep = k.keep;
+  float* __restrict cx = cl.x.data();
+  float* __restrict cy = cl.y.data();
+  float* __restrict cz = cl.z.data();
+  std::uint32_t* __restrict cpix = cl.pix.data();
+  std::uint8_t* __restrict cflags = cl.flags.data();
   std::size_t n = cl.size;
-  int valid = 0, grounded = 0, outside = 0;
+  RowCounts counts;
   for (int v = 0; v < h; ++v) {
     const Eigen::Vector3f base = c1 * cw.yn[static_cast<std::size_t>(v)] + c2;
-    const float bx = base.x(), by = base.y(), bz = base.z();
-    const std::uint16_t* __restrict drow = f.depth.row(v);
-    for (int u = 0; u < w; ++u) {
-      const float z = static_cast<float>(drow[u]) * 0.001f;
-      const float px = (bx + c0x * xn[u]) * z + tx, py = (by + c0y * xn[u]) * z + ty, pz = (bz + c0z * xn[u]) * z + tz;
-      X[u] = px;
-      Y[u] = py;
-      Z[u] = pz;
-      // The working volume as a mask, while the point is in registers (bitwise: no branch).
-      in_box[u] = (px >= x0) & (px < x1) & (py >= y0) & (py < y1) & (pz >= z0) & (pz < z1);
-    }
-    PixelLabel* __restrict lrow = cw.labels.data() + static_cast<std::size_t>(v) * w;
+    const std::uint16_t* drow = f.depth.row(v);
+    first_pass(k, base.x(), base.y(), base.z(), drow,
+               reinterpret_cast<std::uint8_t*>(cw.labels.data() + static_cast<std::size_t>(v) * w), counts);
     const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
-    for (int u = 0; u < w; ++u) {
-      const std::uint16_t d = drow[u];
-      if (d == 0) {
-        lrow[u] = PixelLabel::NoData;
-        continue;
-      }
-      ++valid;
-      const float pz = Z[u];
-      if (pz < ground) {
-        lrow[u] = PixelLabel::Ground;
-        ++grounded;
-        run[u] = 0;
-        continue;
-      }
-      if (pz < band_top) {
-        // Down the column the heights fall along the pallet's side face; the last pixel of a run
-        // of kEdgeRunPixels or more before the floor is the pallet's bottom edge.
-        if (run[u] < 255) ++run[u];
-        if (run[u] >= kEdgeRunPixels && !(edge[u] <= pz)) {
-          edge[u] = pz;
-          cw.bottom_x[static_cast<std::size_t>(u)] = X[u];
-          cw.bottom_y[static_cast<std::size_t>(u)] = Y[u];
-          // On a vertical face one row spans range / (fy · cos(depression)) of height.
-          const Eigen::Vector3f ray = base + c0 * xn[u];
-          const float fy = cw.fy;
-          cw.bottom_dz[static_cast<std::size_t>(u)] = static_cast<float>(d) * 0.001f * ray.squaredNorm() /
-                                                      (fy * std::sqrt(ray.x() * ray.x() + ray.y() * ray.y()) + 1e-6f);
+    for (int u0 = 0; u0 < w; u0 += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, keep + u0, sizeof word);
+      // One bit at a time: kKeep is bit 0 and kBand bit 1 of each pixel's byte.
+      while (word != 0) {
+        const int bit = std::countr_zero(word);
+        word &= word - 1;
+        const int u = u0 + (bit >> 3);
+        if (bit & 1) {
+          // Down the column the heights fall along the pallet's side face; the last pixel of a
+          // run of kEdgeRunPixels or more before the floor is the pallet's bottom edge.
+          run[u] = static_cast<std::uint8_t>(run[u] + (run[u] < 255));
+          if (run[u] >= kEdgeRunPixels && !(edge[u] <= Z[u])) {
+            const auto uc = static_cast<std::size_t>(u);
+            edge[u] = Z[u];
+            cw.bottom_x[uc] = X[u];
+            cw.bottom_y[uc] = Y[u];
+            cw.bottom_v[uc] = v;
+          }
+          continue;
         }
-      } else {
-        run[u] = 0;
-      }
-      const float px = X[u], py = Y[u];
-      if (!in_box[u]) {
-        lrow[u] = PixelLabel::Outside;
-        ++outside;
-        continue;
-      }
-      std::uint8_t flags = 0;
-      if constexpr (kTof) {
-        if (u > 0 && v > 0 && u + 1 < w && v + 1 < h) {
-          const std::uint16_t* up = f.depth.row(v - 1);
-          const std::uint16_t* dn = f.depth.row(v + 1);
-          if (between(drow[u - 1], d, drow[u + 1]) || between(up[u], d, dn[u]) || between(up[u - 1], d, dn[u + 1]) ||
-              between(up[u + 1], d, dn[u - 1]))
-            flags = kMixed;
+        std::uint8_t flags = 0;
+        if constexpr (kTof) {
+          if (u > 0 && v > 0 && u + 1 < w && v + 1 < h) {
+            const int d = drow[u];
+            const std::uint16_t* above = f.depth.row(v - 1);
+            const std::uint16_t* below = f.depth.row(v + 1);
+            if (between(drow[u - 1], d, drow[u + 1]) | between(above[u], d, below[u]) |
+                between(above[u - 1], d, below[u + 1]) | between(above[u + 1], d, below[u - 1]))
+              flags = kMixed;
+          }
         }
+        if constexpr (kColor) {
+          const Rgb8 c = f.color.at(u, v);
+          if (std::max({c.r, c.g, c.b}) <= dark) flags |= kPalletCandidate;  // §3.2 colour filter
+        }
+        if constexpr (kIntensity) {
+          if (f.intensity.at(u, v) < min_intensity) flags |= kPalletCandidate;  // §3.2 intensity filter
+        }
+        cx[n] = X[u];
+        cy[n] = Y[u];
+        cz[n] = Z[u];
+        cpix[n] = row_pix + static_cast<std::uint32_t>(u);
+        cflags[n] = flags;
+        ++n;
       }
-      if constexpr (kColor) {
-        const Rgb8 c = f.color.at(u, v);
-        if (std::max({c.r, c.g, c.b}) <= dark) flags |= kPalletCandidate;  // §3.2 colour filter
-      }
-      if constexpr (kIntensity) {
-        if (f.intensity.at(u, v) < min_intensity) flags |= kPalletCandidate;  // §3.2 intensity filter
-      }
-      lrow[u] = PixelLabel::Load;  // provisional
-      cl.x[n] = px;
-      cl.y[n] = py;
-      cl.z[n] = pz;
-      cl.cam[n] = static_cast<std::uint8_t>(ci);
-      cl.pix[n] = row_pix + static_cast<std::uint32_t>(u);
-      cl.flags[n] = flags;
-      ++n;
     }
   }
-  st.valid += valid;
-  st.ground += grounded;
-  st.outside += outside;
+  // The bottom edge's row height, for the columns that have one. On a vertical face one row
+  // spans range / (fy · cos(depression)) of height.
+  for (int u = 0; u < w; ++u) {
+    if (!(edge[u] == edge[u])) continue;
+    const int ev = cw.bottom_v[static_cast<std::size_t>(u)];
+    const Eigen::Vector3f ray = c1 * cw.yn[static_cast<std::size_t>(ev)] + c2 + c0 * k.xn[u];
+    cw.bottom_dz[static_cast<std::size_t>(u)] = static_cast<float>(f.depth.at(u, ev)) * 0.001f * ray.squaredNorm() /
+                                                (cw.fy * std::sqrt(ray.x() * ray.x() + ray.y() * ray.y()) + 1e-6f);
+  }
+  st.valid += counts.valid;
+  st.ground += counts.grounded;
+  st.outside += counts.outside;
   cl.size = n;
 }
 
@@ -370,7 +505,7 @@ void deproject_rows(const PipelineConfig& cfg, int ci, CameraWork& cw, const Fra
   }
 }
 
-void deproject_camera(const PipelineConfig& cfg, int ci, const CameraModel& model, CameraWork& cw,
+void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, CameraWork& cw,
                       const FrameView& f, Cloud& cl, CameraStats& st) {
   std::fill(cw.bottom_edge.begin(), cw.bottom_edge.end(), kNaN);
   std::fill(cw.run.begin(), cw.run.end(), std::uint8_t{0});
@@ -382,14 +517,14 @@ void deproject_camera(const PipelineConfig& cfg, int ci, const CameraModel& mode
   // One instantiation per combination, so the per-pixel loop tests none of them.
   const int which = (tof ? 4 : 0) | (color ? 2 : 0) | (intensity ? 1 : 0);
   switch (which) {
-    case 0: deproject_rows<false, false, false>(cfg, ci, cw, f, cl, st); break;
-    case 1: deproject_rows<false, false, true>(cfg, ci, cw, f, cl, st); break;
-    case 2: deproject_rows<false, true, false>(cfg, ci, cw, f, cl, st); break;
-    case 3: deproject_rows<false, true, true>(cfg, ci, cw, f, cl, st); break;
-    case 4: deproject_rows<true, false, false>(cfg, ci, cw, f, cl, st); break;
-    case 5: deproject_rows<true, false, true>(cfg, ci, cw, f, cl, st); break;
-    case 6: deproject_rows<true, true, false>(cfg, ci, cw, f, cl, st); break;
-    default: deproject_rows<true, true, true>(cfg, ci, cw, f, cl, st); break;
+    case 0: deproject_rows<false, false, false>(cfg, cw, f, cl, st); break;
+    case 1: deproject_rows<false, false, true>(cfg, cw, f, cl, st); break;
+    case 2: deproject_rows<false, true, false>(cfg, cw, f, cl, st); break;
+    case 3: deproject_rows<false, true, true>(cfg, cw, f, cl, st); break;
+    case 4: deproject_rows<true, false, false>(cfg, cw, f, cl, st); break;
+    case 5: deproject_rows<true, false, true>(cfg, cw, f, cl, st); break;
+    case 6: deproject_rows<true, true, false>(cfg, cw, f, cl, st); break;
+    default: deproject_rows<true, true, true>(cfg, cw, f, cl, st); break;
   }
   cw.end = cl.size;
 }
@@ -518,16 +653,22 @@ constexpr std::int32_t kVoxelIndexMask = (1 << kOverPalletBit) - 1;
                                      const std::uint8_t* __restrict flags, std::int32_t* __restrict out, std::size_t n,
                                      const VoxelGrid& vg, Eigen::Vector2f pmin, Eigen::Vector2f pmax) {
   const float inv = 1.0f / vg.cell, ox = vg.origin.x(), oy = vg.origin.y(), oz = vg.origin.z();
-  const int mx = vg.nx - 1, my = vg.ny - 1, mz = vg.nz - 1, nx = vg.nx, nxy = vg.nx * vg.ny;
+  // In floats: SSE2 has neither a 32-bit integer min/max nor a 32-bit multiply. The cell numbers
+  // and the linear index are integers below 2^24, which floats hold exactly.
+  const auto mx = static_cast<float>(vg.nx - 1), my = static_cast<float>(vg.ny - 1), mz = static_cast<float>(vg.nz - 1);
+  const auto nx = static_cast<float>(vg.nx), nxy = static_cast<float>(vg.nx) * static_cast<float>(vg.ny);
   const float ax = pmin.x(), ay = pmin.y(), bx = pmax.x(), by = pmax.y();
   for (std::size_t i = 0; i < n; ++i) {
-    // Rounding can put a point on the volume's far face one cell out: clamp.
-    // Plain min/max, not std::clamp (whose references keep GCC from vectorising).
-    const int ix = std::min(std::max(static_cast<int>((x[i] - ox) * inv), 0), mx);
-    const int iy = std::min(std::max(static_cast<int>((y[i] - oy) * inv), 0), my);
-    const int iz = std::min(std::max(static_cast<int>((z[i] - oz) * inv), 0), mz);
+    // Rounding can put a point on the volume's far face one cell out: clamp. Clamping before
+    // truncating gives what truncating then clamping gives (the cells start at 0).
+    const float fx = std::min(std::max((x[i] - ox) * inv, 0.0f), mx);
+    const float fy = std::min(std::max((y[i] - oy) * inv, 0.0f), my);
+    const float fz = std::min(std::max((z[i] - oz) * inv, 0.0f), mz);
+    const auto ix = static_cast<float>(static_cast<std::int32_t>(fx));
+    const auto iy = static_cast<float>(static_cast<std::int32_t>(fy));
+    const auto iz = static_cast<float>(static_cast<std::int32_t>(fz));
     const std::int32_t over = (x[i] >= ax) & (x[i] <= bx) & (y[i] >= ay) & (y[i] <= by);
-    const std::int32_t lin = iz * nxy + iy * nx + ix;
+    const auto lin = static_cast<std::int32_t>(iz * nxy + iy * nx + ix);
     const std::int32_t skip = (flags[i] & (kRemoved | kMixed)) != 0;
     out[i] = (lin | over << kOverPalletBit) | -skip;
   }
@@ -726,7 +867,7 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   // Steps 1-2.
   for (int i = 0; i < geometry_.camera_count; ++i) {
     auto& st = out.cameras[static_cast<std::size_t>(i)];
-    deproject_camera(config_, i, geometry_.cameras[static_cast<std::size_t>(i)], ws.cams[static_cast<std::size_t>(i)],
+    deproject_camera(config_, geometry_.cameras[static_cast<std::size_t>(i)], ws.cams[static_cast<std::size_t>(i)],
                      frames[static_cast<std::size_t>(i)], cl, st);
     if (st.valid < ws.cams[static_cast<std::size_t>(i)].width * ws.cams[static_cast<std::size_t>(i)].height / 100)
       out.reasons |= kCameraNoData;
@@ -796,8 +937,9 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
 
   // Step 5.
   out.load_points = cluster(config_, ws, out);
-  // The load's points, listed once per camera (cameras' points are contiguous in the cloud):
-  // the volume methods read only these, a third of the cloud or less.
+  // The load's points move to the front of the cloud, camera by camera (the volume methods read
+  // only these, a third of the cloud or less, as contiguous arrays). In place: the write position
+  // never passes the read position. Every other point is labelled here and not needed again.
   float min_dist = std::numeric_limits<float>::infinity();
   std::size_t loads = 0;
   for (int ci = 0; ci < geometry_.camera_count; ++ci) {
@@ -816,9 +958,12 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
         continue;
       }
       if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])]) {
-        cl.flags[i] |= kLoad;
         min_dist = std::min(min_dist, cl.z[i]);
-        ws.load_idx[loads++] = static_cast<std::uint32_t>(i);
+        cl.x[loads] = cl.x[i];
+        cl.y[loads] = cl.y[i];
+        cl.z[loads] = cl.z[i];
+        cl.flags[loads] = static_cast<std::uint8_t>(cl.flags[i] | kLoad);
+        ++loads;
       } else {
         cw.labels[cl.pix[i]] = PixelLabel::Clutter;
         ++st.clutter;

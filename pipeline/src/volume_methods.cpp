@@ -2,6 +2,8 @@
 #include "workspace.hpp"
 
 #include <algorithm>
+#include <array>
+#include <functional>
 #include <cmath>
 #include <limits>
 
@@ -10,8 +12,8 @@ namespace palvol {
 namespace {
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
+
 imgproc::Mask mask_of(std::vector<std::uint8_t>& v, const Grid2& g) { return {v.data(), g.nx, g.ny, g.nx}; }
-imgproc::ConstMask cmask_of(const std::vector<std::uint8_t>& v, const Grid2& g) { return {v.data(), g.nx, g.ny, g.nx}; }
 
 // Height of the ToF (top) camera above the floor, for its ground sampling distance.
 float top_camera_height(const ArchGeometry& g, const Pipeline::Workspace& ws, float& f_px) {
@@ -44,40 +46,76 @@ Dimensions footprint_dimensions(imgproc::ConstMask mask, Eigen::Vector2f origin,
 // §5.1, Algorithm 2. The cloud is split into voxels of side CS and each voxel is represented by
 // its points' centroid (PCL's VoxelGrid, as the paper does). Taking the highest unprocessed
 // centroid and marking its column as done adds one prism per occupied column,
-// V += CS² · (CPH − MinDist), with CPH the centroid height of the column's top voxel. One pass
-// keeps, per column, the top voxel's layer and the running sum of its points' heights.
+// V += CS² · (CPH − MinDist), with CPH the centroid height of the column's top voxel. Three
+// passes over the load's points: each point's column and layer (vectorised), each column's top
+// layer, the sum of its points' heights in that layer (both without a branch); then the columns
+// of the load's bounding box.
 void voxel_method(const PipelineConfig& cfg, Pipeline::Workspace& ws, float min_dist, MethodResult& out) {
   const Grid2& g = ws.vcol;
-  const Cloud& cl = ws.cloud;
-  const float cs = cfg.voxel_cell_m, inv = 1.0f / cs;
-  std::fill(ws.vcol_top.begin(), ws.vcol_top.end(), std::int16_t{-1});
-  for (const std::uint32_t i : ws.load_all(kMaxCameras)) {
-    const std::size_t c = static_cast<std::size_t>(g.iy(cl.y[i])) * g.nx + g.ix(cl.x[i]);
-    const auto layer = static_cast<std::int16_t>(std::clamp(static_cast<int>((cl.z[i] - cfg.working_volume.min.z()) * inv), 0, 32000));
-    std::int16_t& top = ws.vcol_top[c];
-    if (layer > top) {
-      top = layer;
-      ws.vcol_sum[c] = cl.z[i];
-      ws.vcol_n[c] = 1;
-    } else if (layer == top) {
-      ws.vcol_sum[c] += cl.z[i];
-      ++ws.vcol_n[c];
-    }
-  }
-  double volume = 0;
-  float top = min_dist;
-  for (std::size_t c = 0; c < g.size(); ++c) {
-    const bool on = ws.vcol_top[c] >= 0;
-    ws.vcol_mask[c] = on;
-    if (!on) continue;
-    const float cph = ws.vcol_sum[c] / static_cast<float>(ws.vcol_n[c]);
-    volume += static_cast<double>(cs) * cs * std::max(0.0f, cph - min_dist);
-    top = std::max(top, cph);
-  }
+  Cloud& cl = ws.cloud;
+  const float cs = cfg.voxel_cell_m, inv = 1.0f / cs, z0 = cfg.working_volume.min.z();
+  const std::size_t n = ws.load_begin[kMaxCameras];
   out.computed = true;
-  out.volume_m3 = volume;
-  out.dims = footprint_dimensions(cmask_of(ws.vcol_mask, g), g, ws);
-  out.dims.height_m = top - min_dist;
+  if (n == 0) {
+    out.dims.height_m = 0;
+    return;
+  }
+  // The load points' column and layer go into their (no longer needed) voxel and pixel fields.
+  std::int32_t* __restrict column = cl.vox.data();
+  std::int32_t* __restrict layer = reinterpret_cast<std::int32_t*>(cl.pix.data());
+  {
+    const float* __restrict xs = cl.x.data();
+    const float* __restrict ys = cl.y.data();
+    const float* __restrict zs = cl.z.data();
+    // Grid2::ix/iy's arithmetic, clamped before truncating (the same cells: they start at 0),
+    // and the column index in floats (below 2^24, exact): SSE2 has no 32-bit min, max or multiply.
+    const float ox = g.origin.x(), oy = g.origin.y(), cell = g.cell, mx = static_cast<float>(g.nx - 1),
+                my = static_cast<float>(g.ny - 1), fnx = static_cast<float>(g.nx);
+    std::int32_t x0 = g.nx, x1 = 0, y0 = g.ny, y1 = 0;  // the columns the load touches (half-open)
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto ix = static_cast<std::int32_t>(std::min(std::max((xs[i] - ox) / cell, 0.0f), mx));
+      const auto iy = static_cast<std::int32_t>(std::min(std::max((ys[i] - oy) / cell, 0.0f), my));
+      column[i] = static_cast<std::int32_t>(static_cast<float>(iy) * fnx + static_cast<float>(ix));
+      layer[i] = static_cast<std::int32_t>(std::min(std::max((zs[i] - z0) * inv, 0.0f), 32000.0f));
+      x0 = std::min(x0, ix), x1 = std::max(x1, ix + 1), y0 = std::min(y0, iy), y1 = std::max(y1, iy + 1);
+    }
+    for (int y = y0; y < y1; ++y) {
+      const auto row = static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx);
+      std::fill(ws.vcol_top.begin() + row + x0, ws.vcol_top.begin() + row + x1, std::int16_t{-1});
+      std::fill(ws.vcol_sum.begin() + row + x0, ws.vcol_sum.begin() + row + x1, 0.0f);
+      std::fill(ws.vcol_n.begin() + row + x0, ws.vcol_n.begin() + row + x1, 0);
+    }
+    std::int16_t* __restrict top = ws.vcol_top.data();
+    for (std::size_t i = 0; i < n; ++i)
+      top[column[i]] = std::max(top[column[i]], static_cast<std::int16_t>(layer[i]));
+    // In the points' order, from 0: the sums the one-pass version (restarting at each higher
+    // layer) gives, to the bit.
+    float* __restrict sum = ws.vcol_sum.data();
+    std::int32_t* __restrict count = ws.vcol_n.data();
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::int32_t at = layer[i] == top[column[i]];
+      sum[column[i]] += zs[i] * static_cast<float>(at);
+      count[column[i]] += at;
+    }
+    double volume = 0;
+    float highest = min_dist;
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
+        const bool on = top[c] >= 0;
+        ws.vcol_mask[c] = on;
+        if (!on) continue;
+        const float cph = sum[c] / static_cast<float>(count[c]);
+        volume += static_cast<double>(cs) * cs * std::max(0.0f, cph - min_dist);
+        highest = std::max(highest, cph);
+      }
+    out.volume_m3 = volume;
+    const std::size_t roi0 = static_cast<std::size_t>(y0) * g.nx + x0;
+    out.dims = footprint_dimensions(imgproc::ConstMask{ws.vcol_mask.data() + roi0, x1 - x0, y1 - y0, g.nx},
+                                    g.origin + Eigen::Vector2f(static_cast<float>(x0), static_cast<float>(y0)) * g.cell,
+                                    g.cell, ws);
+    out.dims.height_m = highest - min_dist;
+  }
 }
 
 // §5.2, Algorithm 3. Planes parallel to the floor are found in the top (zenithal) camera's load
@@ -98,13 +136,13 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   auto for_top_points = [&](auto&& f) {
     for (int c = 0; c < geo.camera_count; ++c)
       if (ws.cams[static_cast<std::size_t>(c)].looks_down)
-        for (const std::uint32_t i : ws.load_of(c)) f(i);
+        for (const std::size_t i : ws.load_of(c)) f(i);
   };
   const float z0 = cfg.working_volume.min.z(), bin = cfg.planes_bin_m;
   auto& hist = ws.plane_hist;
   std::fill(hist.begin(), hist.end(), 0);
   const int nb = static_cast<int>(hist.size());
-  for_top_points([&](std::uint32_t i) {
+  for_top_points([&](std::size_t i) {
     const int b = std::clamp(static_cast<int>((cl.z[i] - z0) / bin), 0, nb - 1);
     ++hist[static_cast<std::size_t>(b)];
   });
@@ -165,7 +203,7 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   const float tol = cfg.planes_tolerance_m;
   for (int p = 0; p < planes; ++p) {
     const float rph = heights[static_cast<std::size_t>(p)];
-    for_top_points([&](std::uint32_t i) {
+    for_top_points([&](std::size_t i) {
       if (std::abs(cl.z[i] - rph) <= tol) raw.at(g.ix(cl.x[i]), g.iy(cl.y[i])) = 1;
     });
     // The closing must bridge the camera's sample spacing at this plane's height (a plane's
@@ -186,6 +224,44 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   out.dims = footprint_dimensions(closed, g, ws);
   out.dims.height_m = heights[0] - min_dist;
 }
+
+namespace {
+// The k-th smallest and the k-th largest of v[0, n) (0-based, k < n), exactly what nth_element
+// gives, in one pass for a small k: two heaps of the k + 1 extremes so far, which almost every
+// value passes with one comparison against each top. A larger k falls back to nth_element
+// (which reorders v).
+void extreme_order_statistics(float* v, std::size_t n, std::size_t k, float& lo, float& hi) {
+  constexpr std::size_t kMaxHeap = 256;
+  if (k + 1 > kMaxHeap || k + 1 > n) {
+    std::nth_element(v, v + k, v + n);
+    lo = v[k];
+    std::nth_element(v, v + (n - 1 - k), v + n);
+    hi = v[n - 1 - k];
+    return;
+  }
+  std::array<float, kMaxHeap> low{}, high{};  // a max-heap of the smallest, a min-heap of the largest
+  const std::size_t m = k + 1;
+  std::copy(v, v + m, low.begin());
+  std::copy(v, v + m, high.begin());
+  std::make_heap(low.begin(), low.begin() + static_cast<std::ptrdiff_t>(m));
+  std::make_heap(high.begin(), high.begin() + static_cast<std::ptrdiff_t>(m), std::greater<float>());
+  for (std::size_t i = m; i < n; ++i) {
+    const float x = v[i];
+    if (x < low[0]) {
+      std::pop_heap(low.begin(), low.begin() + static_cast<std::ptrdiff_t>(m));
+      low[m - 1] = x;
+      std::push_heap(low.begin(), low.begin() + static_cast<std::ptrdiff_t>(m));
+    }
+    if (x > high[0]) {
+      std::pop_heap(high.begin(), high.begin() + static_cast<std::ptrdiff_t>(m), std::greater<float>());
+      high[m - 1] = x;
+      std::push_heap(high.begin(), high.begin() + static_cast<std::ptrdiff_t>(m), std::greater<float>());
+    }
+  }
+  lo = low[0];
+  hi = high[0];
+}
+}  // namespace
 
 // Ours: the sides of the footprint that a side camera sees head-on are placed at the median of
 // that camera's points on the face. Cell occupancy puts a side where the face's noise reaches
@@ -222,23 +298,35 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
   // below need thousands of points, not the 100 k a close face gives, and their selection is the
   // costliest step of the height map.
   constexpr std::size_t kSampleTarget = 24'000;
+  const float* __restrict xs = cl.x.data();
+  const float* __restrict ys = cl.y.data();
+  const float* __restrict zs = cl.z.data();
+  const std::uint8_t* __restrict flags = cl.flags.data();
   for (int s = 0; s < 4; ++s) {
     if (camera_of[s] < 0) continue;
-    const std::span<const std::uint32_t> points = ws.load_of(camera_of[s]);
+    const auto points = ws.load_of(camera_of[s]);
     const std::size_t stride = std::max<std::size_t>(1, points.size() / kSampleTarget);
-    for (std::size_t j = 0; j < points.size(); j += stride) {
-      const std::uint32_t i = points[j];
-      if (cl.flags[i] & kMixed) continue;
-      if (count[s] >= quarter) break;
-      const Eigen::Vector2f q = Eigen::Vector2f(cl.x[i], cl.y[i]) - d.center;
-      const Eigen::Vector2f& n = normals[s];
-      const float across = q.dot(n);
-      if (std::abs(across - half[s]) > kBand) continue;
-      const float h = ws.hm_height[static_cast<std::size_t>(g.iy(cl.y[i] - n.y() * kBand)) * g.nx + g.ix(cl.x[i] - n.x() * kBand)];
-      if (!(h == h) || cl.z[i] > h - kBelowTop || cl.z[i] < deck + kBelowTop) continue;
-      ws.face_points[static_cast<std::size_t>(s) * quarter + count[s]++] = Eigen::Vector2f(across, q.dot(Eigen::Vector2f(-n.y(), n.x())));
-      range_sum[s] += (Eigen::Vector3f(cl.x[i], cl.y[i], cl.z[i]) - ws.cams[cl.cam[i]].t).norm();
+    // Plain locals in the loop (Eigen's members would be reloaded after every store).
+    const float nx = normals[s].x(), ny = normals[s].y(), dcx = d.center.x(), dcy = d.center.y(), hs = half[s];
+    const Eigen::Vector3f cam = ws.cams[static_cast<std::size_t>(camera_of[s])].t;
+    const float camx = cam.x(), camy = cam.y(), camz = cam.z(), z_min = deck + kBelowTop;
+    Eigen::Vector2f* __restrict side = ws.face_points.data() + static_cast<std::size_t>(s) * quarter;
+    std::size_t m = 0;
+    double range = 0;
+    for (std::size_t i = *points.begin(); i < *points.end(); i += stride) {
+      const float x = xs[i], y = ys[i], z = zs[i];
+      const float qx = x - dcx, qy = y - dcy;
+      const float across = qx * nx + qy * ny;
+      if ((flags[i] & kMixed) || std::abs(across - hs) > kBand) continue;
+      const float h = ws.hm_height[static_cast<std::size_t>(g.iy(y - ny * kBand)) * g.nx + g.ix(x - nx * kBand)];
+      if (!(h == h) || z > h - kBelowTop || z < z_min) continue;
+      if (m >= quarter) break;
+      side[m++] = Eigen::Vector2f(across, qx * -ny + qy * nx);
+      const float rx = x - camx, ry = y - camy, rz = z - camz;
+      range += std::sqrt(rx * rx + ry * ry + rz * rz);
     }
+    count[s] = m;
+    range_sum[s] = range;
   }
   float extend[4] = {0, 0, 0, 0};
   for (int s = 0; s < 4; ++s) {
@@ -257,10 +345,8 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
     for (std::size_t k = 0; k < count[s]; ++k)
       if (std::abs(pts[k].x() - face) <= 0.5f * kBand) vals[e++] = pts[k].y();
     if (e < kMinPoints) continue;
-    std::nth_element(vals, vals + e / 500, vals + e);
-    const float q_lo = vals[e / 500];
-    std::nth_element(vals, vals + (e - 1 - e / 500), vals + e);
-    const float q_hi = vals[e - 1 - e / 500];
+    float q_lo, q_hi;
+    extreme_order_statistics(vals, e, e / 500, q_lo, q_hi);
     const float fx = static_cast<float>(geo.cameras[static_cast<std::size_t>(camera_of[s])].intrinsics.fx);
     const float pad = (lost_pixels + 0.5f) * static_cast<float>(range_sum[s] / static_cast<double>(count[s])) / fx;
     // "Along" is the side's normal turned +90°: +b, -b, -a, +a for the sides +a, -a, +b, -b, so
@@ -308,7 +394,7 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   Eigen::Vector2f centre = 0.5f * (ws.pallet_min + ws.pallet_max);
   if (!ws.pallet_found) {
     double sx = 0, sy = 0, k = 0;
-    for (const std::uint32_t i : ws.load_all(geo.camera_count)) sx += cl.x[i], sy += cl.y[i], ++k;
+    for (const std::size_t i : ws.load_all(geo.camera_count)) sx += cl.x[i], sy += cl.y[i], ++k;
     centre = k > 0 ? Eigen::Vector2f(static_cast<float>(sx / k), static_cast<float>(sy / k)) : Eigen::Vector2f::Zero();
   }
   std::array<Eigen::Vector2f, kMaxCameras> toward{};
@@ -320,19 +406,26 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   // The cells the load touches, so the grid work below runs on its box, not on the whole
   // working volume's footprint (a pallet covers a third of it).
   int bx0 = g.nx, bx1 = -1, by0 = g.ny, by1 = -1;
-  const float inv_cell = 1.0f / g.cell;
+  // Plain locals for the loop: the cells' stores could alias Eigen members, which would be
+  // reloaded for every point.
+  const float inv_cell = 1.0f / g.cell, gx = g.origin.x(), gy = g.origin.y(), ccx = centre.x(), ccy = centre.y();
+  const int nx = g.nx, ny = g.ny;
+  const float* __restrict xs = cl.x.data();
+  const float* __restrict ys = cl.y.data();
+  const float* __restrict zs = cl.z.data();
+  const std::uint8_t* __restrict flags = cl.flags.data();
   for (int ci = 0; ci < geo.camera_count; ++ci) {
     // Per camera, so its half-plane and whether it looks down are decided once.
-    const Eigen::Vector2f t = toward[static_cast<std::size_t>(ci)];
+    const float tx = toward[static_cast<std::size_t>(ci)].x(), ty = toward[static_cast<std::size_t>(ci)].y();
     const std::int32_t down = ws.cams[static_cast<std::size_t>(ci)].looks_down ? 1 : 0;
-    for (const std::uint32_t i : ws.load_of(ci)) {
-      if (cl.flags[i] & kMixed) continue;
-      if ((cl.x[i] - centre.x()) * t.x() + (cl.y[i] - centre.y()) * t.y() < 0) continue;
-      const int cx = std::min(std::max(static_cast<int>((cl.x[i] - g.origin.x()) * inv_cell), 0), g.nx - 1);
-      const int cy = std::min(std::max(static_cast<int>((cl.y[i] - g.origin.y()) * inv_cell), 0), g.ny - 1);
+    for (const std::size_t i : ws.load_of(ci)) {
+      const float x = xs[i], y = ys[i];
+      if ((flags[i] & kMixed) || (x - ccx) * tx + (y - ccy) * ty < 0) continue;
+      const int cx = std::min(std::max(static_cast<int>((x - gx) * inv_cell), 0), nx - 1);
+      const int cy = std::min(std::max(static_cast<int>((y - gy) * inv_cell), 0), ny - 1);
       bx0 = std::min(bx0, cx), bx1 = std::max(bx1, cx), by0 = std::min(by0, cy), by1 = std::max(by1, cy);
-      const float z = cl.z[i];
-      Pipeline::Workspace::HmCell& cell = cells[static_cast<std::size_t>(cy) * g.nx + cx];
+      const float z = zs[i];
+      Pipeline::Workspace::HmCell& cell = cells[static_cast<std::size_t>(cy) * nx + cx];
       cell.down += down;
       if (z > cell.max + kBand) {
         cell.max = z;

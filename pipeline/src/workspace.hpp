@@ -4,6 +4,7 @@
 #include "palvol/pipeline/pipeline.hpp"
 
 #include <array>
+#include <ranges>
 #include <span>
 #include <vector>
 
@@ -18,10 +19,11 @@ struct CameraWork {
   std::vector<PixelLabel> labels;
   std::vector<float> bottom_edge;  // per image column: lowest height of a vertical run (deck estimate)
   std::vector<float> bottom_x, bottom_y;  // where that lowest point is (the pallet's extent)
+  std::vector<std::int32_t> bottom_v;  // ... its image row
   std::vector<float> bottom_dz;  // height one image row spans there (for the edge correction)
   std::vector<std::uint8_t> run;   // per image column: length of the current run
   std::vector<float> row_x, row_y, row_z;  // one row's points (deprojection's first pass)
-  std::vector<std::int32_t> row_code;      // ... and whether each is inside the working volume
+  std::vector<std::uint8_t> row_keep;      // ... kKeep, kBand (width rounded up to 8, padding 0)
   float fy = 0;
   std::size_t begin = 0, end = 0;  // this camera's points in the cloud: [begin, end)
   bool mixed = false;              // its points may carry kMixed (a ToF camera with the test on)
@@ -30,8 +32,7 @@ struct CameraWork {
 // The points that survive ground removal and the working volume, structure of arrays.
 struct Cloud {
   std::vector<float> x, y, z;
-  std::vector<std::uint8_t> cam;
-  std::vector<std::uint32_t> pix;
+  std::vector<std::uint32_t> pix;  // pixel index in its camera's image (whose points are CameraWork::begin..end)
   std::vector<std::uint8_t> flags;  // kPalletCandidate, kRemoved, kLoad
   std::vector<std::int32_t> vox;    // index into the voxel grid's occupied list, -1 = none
   std::size_t size = 0;
@@ -71,16 +72,14 @@ struct Pipeline::Workspace {
   std::array<CameraWork, kMaxCameras> cams;
   Cloud cloud;
   VoxelGrid voxels;
-  // Indices of the load's points (kLoad), camera by camera: camera i's are
-  // load_idx[load_begin[i] .. load_begin[i + 1]).
-  std::vector<std::uint32_t> load_idx;
+  // After clustering the load's points (kLoad) are the cloud's first points, camera by camera:
+  // camera i's are [load_begin[i], load_begin[i + 1]). Only these are valid from then on.
   std::array<std::size_t, kMaxCameras + 1> load_begin{};
-  [[nodiscard]] std::span<const std::uint32_t> load_of(int camera) const {
-    return {load_idx.data() + load_begin[static_cast<std::size_t>(camera)],
-            load_begin[static_cast<std::size_t>(camera) + 1] - load_begin[static_cast<std::size_t>(camera)]};
+  [[nodiscard]] std::ranges::iota_view<std::size_t, std::size_t> load_of(int camera) const {
+    return {load_begin[static_cast<std::size_t>(camera)], load_begin[static_cast<std::size_t>(camera) + 1]};
   }
-  [[nodiscard]] std::span<const std::uint32_t> load_all(int cameras) const {
-    return {load_idx.data(), load_begin[static_cast<std::size_t>(cameras)]};
+  [[nodiscard]] std::ranges::iota_view<std::size_t, std::size_t> load_all(int cameras) const {
+    return {0, load_begin[static_cast<std::size_t>(cameras)]};
   }
   std::vector<float> deck_samples;
   // The pallet's footprint from its side faces (axis-aligned, floor frame); empty if not found.
