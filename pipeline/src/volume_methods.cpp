@@ -13,7 +13,6 @@ namespace {
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 
-imgproc::Mask mask_of(std::vector<std::uint8_t>& v, const Grid2& g) { return {v.data(), g.nx, g.ny, g.nx}; }
 
 // Height of the ToF (top) camera above the floor, for its ground sampling distance.
 float top_camera_height(const ArchGeometry& g, const Pipeline::Workspace& ws, float& f_px) {
@@ -197,23 +196,39 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   // Step 3: ordered by distance to the camera, i.e. highest first.
   std::sort(heights.begin(), heights.begin() + planes, std::greater<float>());
   const Grid2& g = ws.pimg;
-  imgproc::Mask raw = mask_of(ws.plane_mask, g), closed = mask_of(ws.plane_closed, g), scratch = mask_of(ws.plane_scratch, g);
-  std::fill(ws.plane_mask.begin(), ws.plane_mask.end(), std::uint8_t{0});
+  // The closing bridges the camera's sample spacing at each plane's height (a plane's points are
+  // thinned by the tolerance band, so a full spacing); each sample also stands for its pixel's
+  // footprint, half a spacing around it (without that the outline runs through the outermost
+  // samples' centres and the area comes out short).
+  auto spacing_at = [&](float h) { return (cam_z - h) / fx; };
+  auto closing_radius = [&](float h) { return std::max(1, static_cast<int>(std::ceil(spacing_at(h) / g.cell))); };
+  auto footprint_radius = [&](float h) { return static_cast<int>(std::lround(spacing_at(h) / (2.0f * g.cell))); };
+  // The image work runs on the top points' box, grown beyond the reach of the widest closing
+  // (at the lowest plane) and dilation: a closing's dilated foreground stays more than its radius
+  // from the box's edge, so the box gives the whole grid's result.
+  int bx0 = g.nx, bx1 = -1, by0 = g.ny, by1 = -1;
+  for_top_points([&](std::size_t i) {
+    const int x = g.ix(cl.x[i]), y = g.iy(cl.y[i]);
+    bx0 = std::min(bx0, x), bx1 = std::max(bx1, x), by0 = std::min(by0, y), by1 = std::max(by1, y);
+  });
+  const float lowest = heights[static_cast<std::size_t>(planes - 1)];
+  const int pad = 2 * closing_radius(lowest) + std::max(0, footprint_radius(lowest)) + 2;
+  const int rx0 = std::max(0, bx0 - pad), rx1 = std::min(g.nx, bx1 + pad + 1);
+  const int ry0 = std::max(0, by0 - pad), ry1 = std::min(g.ny, by1 + pad + 1);
+  const int rw = rx1 - rx0, rh = ry1 - ry0;
+  const std::size_t roi0 = static_cast<std::size_t>(ry0) * g.nx + rx0;
+  auto sub = [&](std::vector<std::uint8_t>& v) { return imgproc::Mask{v.data() + roi0, rw, rh, g.nx}; };
+  imgproc::Mask raw = sub(ws.plane_mask), closed = sub(ws.plane_closed), scratch = sub(ws.plane_scratch);
+  for (int y = 0; y < rh; ++y) std::fill_n(raw.row(y), rw, std::uint8_t{0});
   double volume = 0;
   const float tol = cfg.planes_tolerance_m;
   for (int p = 0; p < planes; ++p) {
     const float rph = heights[static_cast<std::size_t>(p)];
     for_top_points([&](std::size_t i) {
-      if (std::abs(cl.z[i] - rph) <= tol) raw.at(g.ix(cl.x[i]), g.iy(cl.y[i])) = 1;
+      if (std::abs(cl.z[i] - rph) <= tol) raw.at(g.ix(cl.x[i]) - rx0, g.iy(cl.y[i]) - ry0) = 1;
     });
-    // The closing must bridge the camera's sample spacing at this plane's height (a plane's
-    // points are thinned by the tolerance band, so a full spacing).
-    const float spacing = (cam_z - rph) / fx;
-    const int radius = std::max(1, static_cast<int>(std::ceil(spacing / g.cell)));
-    imgproc::close(raw, closed, radius, scratch);
-    // Each sample stands for its pixel's footprint, half a spacing around it: without this the
-    // outline runs through the outermost samples' centres and the area comes out short.
-    const int footprint_px = static_cast<int>(std::lround(spacing / (2.0f * g.cell)));
+    imgproc::close(raw, closed, closing_radius(rph), scratch);
+    const int footprint_px = footprint_radius(rph);
     if (footprint_px > 0) imgproc::dilate(closed, closed, footprint_px, scratch);
     const double area = static_cast<double>(imgproc::green_area(closed)) * g.cell * g.cell;
     const float below = p + 1 < planes ? heights[static_cast<std::size_t>(p + 1)] : min_dist;
@@ -221,7 +236,8 @@ void planes_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline:
   }
   out.computed = true;
   out.volume_m3 = volume;
-  out.dims = footprint_dimensions(closed, g, ws);
+  out.dims = footprint_dimensions(closed, g.origin + Eigen::Vector2f(static_cast<float>(rx0), static_cast<float>(ry0)) * g.cell,
+                                  g.cell, ws);
   out.dims.height_m = heights[0] - min_dist;
 }
 
@@ -405,27 +421,38 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   }
   // The cells the load touches, so the grid work below runs on its box, not on the whole
   // working volume's footprint (a pallet covers a third of it).
-  int bx0 = g.nx, bx1 = -1, by0 = g.ny, by1 = -1;
-  // Plain locals for the loop: the cells' stores could alias Eigen members, which would be
-  // reloaded for every point.
+  // Per camera, two passes over its load points: each point's cell, or -1 for a mixed pixel or
+  // one on the far half (vectorised; clamped in floats, the cell index in floats, below 2^24:
+  // SSE2 has no 32-bit min, max or multiply), into the points' spare voxel field; then the
+  // accumulation, which visits the cells in the points' order.
+  std::int32_t bx0 = g.nx, bx1 = -1, by0 = g.ny, by1 = -1;
   const float inv_cell = 1.0f / g.cell, gx = g.origin.x(), gy = g.origin.y(), ccx = centre.x(), ccy = centre.y();
-  const int nx = g.nx, ny = g.ny;
+  const float mx = static_cast<float>(g.nx - 1), my = static_cast<float>(g.ny - 1), fnx = static_cast<float>(g.nx);
   const float* __restrict xs = cl.x.data();
   const float* __restrict ys = cl.y.data();
   const float* __restrict zs = cl.z.data();
   const std::uint8_t* __restrict flags = cl.flags.data();
+  std::int32_t* __restrict cell_of = ws.cloud.vox.data();
   for (int ci = 0; ci < geo.camera_count; ++ci) {
     // Per camera, so its half-plane and whether it looks down are decided once.
     const float tx = toward[static_cast<std::size_t>(ci)].x(), ty = toward[static_cast<std::size_t>(ci)].y();
     const std::int32_t down = ws.cams[static_cast<std::size_t>(ci)].looks_down ? 1 : 0;
-    for (const std::size_t i : ws.load_of(ci)) {
+    const std::size_t first = ws.load_begin[static_cast<std::size_t>(ci)], last = ws.load_begin[static_cast<std::size_t>(ci) + 1];
+    for (std::size_t i = first; i < last; ++i) {
       const float x = xs[i], y = ys[i];
-      if ((flags[i] & kMixed) || (x - ccx) * tx + (y - ccy) * ty < 0) continue;
-      const int cx = std::min(std::max(static_cast<int>((x - gx) * inv_cell), 0), nx - 1);
-      const int cy = std::min(std::max(static_cast<int>((y - gy) * inv_cell), 0), ny - 1);
-      bx0 = std::min(bx0, cx), bx1 = std::max(bx1, cx), by0 = std::min(by0, cy), by1 = std::max(by1, cy);
+      const std::int32_t skip = ((flags[i] & kMixed) != 0) | ((x - ccx) * tx + (y - ccy) * ty < 0);
+      const auto cx = static_cast<std::int32_t>(std::min(std::max((x - gx) * inv_cell, 0.0f), mx));
+      const auto cy = static_cast<std::int32_t>(std::min(std::max((y - gy) * inv_cell, 0.0f), my));
+      cell_of[i] = static_cast<std::int32_t>(static_cast<float>(cy) * fnx + static_cast<float>(cx)) | -skip;
+      // The box of the kept points: a skipped point moves no bound.
+      bx0 = std::min(bx0, cx | (skip * 0x3FFFFFFF)), bx1 = std::max(bx1, cx | -skip);
+      by0 = std::min(by0, cy | (skip * 0x3FFFFFFF)), by1 = std::max(by1, cy | -skip);
+    }
+    for (std::size_t i = first; i < last; ++i) {
+      const std::int32_t c = cell_of[i];
+      if (c < 0) continue;
       const float z = zs[i];
-      Pipeline::Workspace::HmCell& cell = cells[static_cast<std::size_t>(cy) * nx + cx];
+      Pipeline::Workspace::HmCell& cell = cells[static_cast<std::size_t>(c)];
       cell.down += down;
       if (z > cell.max + kBand) {
         cell.max = z;
