@@ -247,14 +247,29 @@ struct RowPass {
   int width;
   const float* xn;                  // (u - cx) / fx
   float *X, *Y, *Z;                 // the row's points
-  std::uint8_t* keep;               // kKeep | kBand per pixel
+  std::uint8_t* keep;               // 1 where the pixel's point is kept
   std::uint8_t* run;                // per column: length of the current run of band pixels
+  float *edge, *edge_x, *edge_y;    // per column: the pallet's bottom edge so far, where it is
+  std::int32_t* edge_v;             // ... and its image row
 };
 struct RowCounts {
   int valid = 0, grounded = 0, outside = 0;
 };
-constexpr std::uint8_t kKeep = 1;  // a point of the cloud
-constexpr std::uint8_t kBand = 2;  // above the floor, below the top of the pallet band
+constexpr std::uint64_t kLowBits = 0x0101010101010101u;  // bit 0 of each of eight bytes
+
+// §3.2 colour filter: the brightest channel at most `dark` -> a pallet candidate.
+inline std::uint8_t dark_colour(Rgb8 c, int dark) {
+  return static_cast<std::uint8_t>(((c.r <= dark) & (c.g <= dark) & (c.b <= dark)) * kPalletCandidate);
+}
+
+// A column's new lowest bottom-edge pixel (deprojection's first pass found it).
+inline void lower_edge(const RowPass& k, int u, int v) {
+  const auto uc = static_cast<std::size_t>(u);
+  k.edge[uc] = k.Z[uc];
+  k.edge_x[uc] = k.X[uc];
+  k.edge_y[uc] = k.Y[uc];
+  k.edge_v[uc] = v;
+}
 
 // Four lanes of GCC's portable vector extension: SSE2 on x86-64, NEON on aarch64.
 using f32x4 = float __attribute__((vector_size(16)));
@@ -287,14 +302,18 @@ inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
 }
 
 // Deprojection's first pass over one image row, sixteen pixels at a time, without a branch but
-// one: sixteen pixels without depth (structured light's shadows, out of range) are labelled and
-// skipped. Otherwise, in four groups of four float lanes, each pixel's point and whether it has
-// depth, is on the floor, in the pallet band and in the working volume, as lane masks; then, on
+// two: sixteen pixels without depth (structured light's shadows, out of range) are labelled and
+// skipped, and the rare new bottom edges are written one by one. Otherwise, in four groups of
+// four float lanes, each pixel's point and whether it has depth, is on the floor, in the pallet
+// band, in the working volume and below its column's bottom edge so far, as lane masks; then, on
 // sixteen byte lanes at once, its label (NoData 0, Ground 1, Outside 2, provisionally Load 6),
-// its keep byte, and the end of its column's run: a pixel with depth on the floor or above the
-// pallet band ends it (the second pass extends the runs over band pixels; pixels without depth do
-// neither). The row's last width % 16 pixels go one at a time, with the same arithmetic.
-[[gnu::noinline]] void first_pass(const RowPass& k, float bx, float by, float bz, const std::uint16_t* drow,
+// its keep byte, and its column's run of band pixels (ours, for the deck estimate): a pixel with
+// depth on the floor or above the band ends it, a band pixel above the floor extends it (to at
+// most 255), a pixel without depth does neither. Down the column the heights fall along the
+// pallet's side face, so the lowest pixel of a run of kEdgeRunPixels or more is the pallet's
+// bottom edge (the first such pixel at that height). The row's last width % 16 pixels go one at
+// a time, with the same arithmetic.
+[[gnu::noinline]] void first_pass(const RowPass& k, int v, float bx, float by, float bz, const std::uint16_t* drow,
                                   std::uint8_t* lrow, RowCounts& counts) {
   // Locals, not k's fields: the stores below could alias those, and the compiler would reload them.
   const float c0x = k.c0x, c0y = k.c0y, c0z = k.c0z, tx = k.tx, ty = k.ty, tz = k.tz;
@@ -303,24 +322,28 @@ inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
   float* const X = k.X;
   float* const Y = k.Y;
   float* const Z = k.Z;
+  const float* const edge = k.edge;
   std::uint8_t* const keep = k.keep;
   std::uint8_t* const run = k.run;
   const int w = k.width;
   struct Masks {
-    i32x4 has, floor, band, box;
+    i32x4 has, floor, band, box, below_edge;
   };
   auto group = [&](int u) {
     u16x4 d16;
     std::memcpy(&d16, drow + u, sizeof d16);
     const i32x4 d = __builtin_convertvector(d16, i32x4);
-    f32x4 xv;
+    f32x4 xv, ev;
     std::memcpy(&xv, xn + u, sizeof xv);
+    std::memcpy(&ev, edge + u, sizeof ev);
     const f32x4 z = __builtin_convertvector(d, f32x4) * 0.001f;
     const f32x4 px = (bx + c0x * xv) * z + tx, py = (by + c0y * xv) * z + ty, pz = (bz + c0z * xv) * z + tz;
     std::memcpy(X + u, &px, sizeof px);
     std::memcpy(Y + u, &py, sizeof py);
     std::memcpy(Z + u, &pz, sizeof pz);
-    return Masks{d != 0, pz < ground, pz < band_top, (px >= x0) & (px < x1) & (py >= y0) & (py < y1) & (pz >= z0) & (pz < z1)};
+    // "Below the edge so far" is !(edge <= pz): a column without an edge yet holds NaN.
+    return Masks{d != 0, pz < ground, pz < band_top, (px >= x0) & (px < x1) & (py >= y0) & (py < y1) & (pz >= z0) & (pz < z1),
+                 ~(ev <= pz)};
   };
   int nv = 0, ng = 0, no = 0;
   int u = 0;
@@ -344,14 +367,22 @@ inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
       valid += has & 1;
       grounded += has & floor & 1;
       outside += up & ~box & 1;
-      const u8x16 kb = (up & box & kKeep) | (up & band & kBand);
+      const u8x16 kb = up & box & 1;
       const u8x16 lb = has & ((floor & 1) | (~floor & (2 | (box & 4))));
+      const u8x16 grow = up & band;
       u8x16 rb;
       std::memcpy(&rb, run + u, sizeof rb);
-      rb &= ~(has & (floor | ~band));
+      rb = (rb + (grow & reinterpret_cast<u8x16>(rb != 255) & 1)) & ~(has & (floor | ~band));
+      const u8x16 lower =
+          grow & reinterpret_cast<u8x16>(rb >= kEdgeRunPixels) & narrow_masks(a.below_edge, b.below_edge, c.below_edge, d.below_edge);
       std::memcpy(keep + u, &kb, sizeof kb);
       std::memcpy(lrow + u, &lb, sizeof lb);
       std::memcpy(run + u, &rb, sizeof rb);
+      std::uint64_t lw[2];
+      std::memcpy(lw, &lower, sizeof lw);
+      for (int half = 0; half < 2; ++half)
+        for (std::uint64_t bits = lw[half] & kLowBits; bits != 0; bits &= bits - 1)
+          lower_edge(k, u + 8 * half + (std::countr_zero(bits) >> 3), v);
     }
     for (int l = 0; l < 16; ++l) nv += valid[l], ng += grounded[l], no += outside[l];
   }
@@ -368,9 +399,14 @@ inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
     nv += has;
     ng += has & floor;
     no += up & (box ^ 1);
-    if (has & (floor | (band ^ 1))) run[u] = 0;
-    keep[u] = static_cast<std::uint8_t>((up & box) * kKeep | (up & band) * kBand);
+    keep[u] = static_cast<std::uint8_t>(up & box);
     lrow[u] = static_cast<std::uint8_t>(!has ? 0 : floor ? 1 : box ? 6 : 2);
+    if (up & band) {
+      run[u] = static_cast<std::uint8_t>(run[u] + (run[u] < 255));
+      if (run[u] >= kEdgeRunPixels && !(edge[u] <= pz)) lower_edge(k, u, v);
+    } else if (has) {
+      run[u] = 0;
+    }
   }
   counts.valid += nv;
   counts.grounded += ng;
@@ -395,8 +431,8 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
   k.X = cw.row_x.data(), k.Y = cw.row_y.data(), k.Z = cw.row_z.data();
   k.keep = cw.row_keep.data();  // padded to whole 8-byte words, padding 0
   k.run = cw.run.data();
-  float* __restrict edge = cw.bottom_edge.data();
-  std::uint8_t* __restrict run = cw.run.data();
+  k.edge = cw.bottom_edge.data(), k.edge_x = cw.bottom_x.data(), k.edge_y = cw.bottom_y.data(), k.edge_v = cw.bottom_v.data();
+  const float* edge = k.edge;
   const int dark = cfg.color_max_value;
   const auto min_intensity = static_cast<std::uint16_t>(std::clamp(cfg.intensity_min, 0, 65535));
   const int jump = static_cast<int>(cfg.flying_pixel_jump_m * 1000.0f);
@@ -421,32 +457,19 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
   for (int v = 0; v < h; ++v) {
     const Eigen::Vector3f base = c1 * cw.yn[static_cast<std::size_t>(v)] + c2;
     const std::uint16_t* drow = f.depth.row(v);
-    first_pass(k, base.x(), base.y(), base.z(), drow,
+    first_pass(k, v, base.x(), base.y(), base.z(), drow,
                reinterpret_cast<std::uint8_t*>(cw.labels.data() + static_cast<std::size_t>(v) * w), counts);
     const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
     for (int u0 = 0; u0 < w; u0 += 8) {
       std::uint64_t word;
       std::memcpy(&word, keep + u0, sizeof word);
-      // One bit at a time: kKeep is bit 0 and kBand bit 1 of each pixel's byte.
-      while (word != 0) {
-        const int bit = std::countr_zero(word);
-        word &= word - 1;
-        const int u = u0 + (bit >> 3);
-        if (bit & 1) {
-          // Down the column the heights fall along the pallet's side face; the last pixel of a
-          // run of kEdgeRunPixels or more before the floor is the pallet's bottom edge.
-          run[u] = static_cast<std::uint8_t>(run[u] + (run[u] < 255));
-          if (run[u] >= kEdgeRunPixels && !(edge[u] <= Z[u])) {
-            const auto uc = static_cast<std::size_t>(u);
-            edge[u] = Z[u];
-            cw.bottom_x[uc] = X[u];
-            cw.bottom_y[uc] = Y[u];
-            cw.bottom_v[uc] = v;
-          }
-          continue;
-        }
-        std::uint8_t flags = 0;
-        if constexpr (kTof) {
+      if (word == 0) continue;
+      if constexpr (kTof) {
+        // A ToF camera's kept pixels one at a time: they are few, and the mixed-pixel test is
+        // the costly part.
+        for (std::uint64_t kept = word; kept != 0; kept &= kept - 1) {
+          const int u = u0 + (std::countr_zero(kept) >> 3);
+          std::uint8_t flags = 0;
           if (u > 0 && v > 0 && u + 1 < w && v + 1 < h) {
             const int d = drow[u];
             const std::uint16_t* above = f.depth.row(v - 1);
@@ -455,20 +478,33 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
                 between(above[u - 1], d, below[u + 1]) | between(above[u + 1], d, below[u - 1]))
               flags = kMixed;
           }
+          if constexpr (kColor) flags |= dark_colour(f.color.at(u, v), dark);
+          if constexpr (kIntensity) flags |= static_cast<std::uint8_t>((f.intensity.at(u, v) < min_intensity) * kPalletCandidate);
+          cx[n] = X[u];
+          cy[n] = Y[u];
+          cz[n] = Z[u];
+          cpix[n] = row_pix + static_cast<std::uint32_t>(u);
+          cflags[n] = flags;
+          ++n;
         }
-        if constexpr (kColor) {
-          const Rgb8 c = f.color.at(u, v);
-          if (std::max({c.r, c.g, c.b}) <= dark) flags |= kPalletCandidate;  // §3.2 colour filter
+      } else {
+        // A structured-light camera's: all eight pixels written, the kept ones kept. No branch
+        // per pixel: whether a pixel is kept changes at every ragged edge of the load, and the
+        // mispredictions cost more than the stores (the write position never passes the pixel,
+        // so the cloud has room).
+        const int count = std::min(8, w - u0);
+        for (int b = 0; b < count; ++b) {
+          const int u = u0 + b;
+          std::uint8_t flags = 0;
+          if constexpr (kColor) flags |= dark_colour(f.color.at(u, v), dark);
+          if constexpr (kIntensity) flags |= static_cast<std::uint8_t>((f.intensity.at(u, v) < min_intensity) * kPalletCandidate);
+          cx[n] = X[u];
+          cy[n] = Y[u];
+          cz[n] = Z[u];
+          cpix[n] = row_pix + static_cast<std::uint32_t>(u);
+          cflags[n] = flags;
+          n += keep[u];
         }
-        if constexpr (kIntensity) {
-          if (f.intensity.at(u, v) < min_intensity) flags |= kPalletCandidate;  // §3.2 intensity filter
-        }
-        cx[n] = X[u];
-        cy[n] = Y[u];
-        cz[n] = Z[u];
-        cpix[n] = row_pix + static_cast<std::uint32_t>(u);
-        cflags[n] = flags;
-        ++n;
       }
     }
   }

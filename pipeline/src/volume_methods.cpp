@@ -578,7 +578,13 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
     std::fill_n(ws.hm_labels.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + rx0), rw, 0);
   int regions = 0;
   float top = deck;
-  for (std::size_t seed = roi0; seed < static_cast<std::size_t>(ry1 - 1) * g.nx + rx1; ++seed) {
+  // Seeds in raster order over the box (outside it the mask is empty).
+  for (std::size_t seed = roi0, row_end = roi0 + static_cast<std::size_t>(rw); seed < static_cast<std::size_t>(ry1 - 1) * g.nx + rx1;
+       ++seed) {
+    if (seed == row_end) {  // on to the next row of the box
+      seed += static_cast<std::size_t>(g.nx - rw);
+      row_end += static_cast<std::size_t>(g.nx);
+    }
     if (!ws.hm_mask[seed] || ws.hm_labels[seed] || !(ws.hm_height[seed] == ws.hm_height[seed])) continue;
     const int label = ++regions;
     std::size_t head = 0, tail = 0, count = 0;
