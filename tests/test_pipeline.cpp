@@ -231,6 +231,66 @@ TEST(Deprojection, FlatRectangleAtKnownDepthBecomesALoadOfTheHandComputedFootpri
   EXPECT_NEAR(hm.volume_m3, a * 0.8, perim * cell * 0.8);
 }
 
+// The first pass takes sixteen pixels at a time and the row's rest one by one; the
+// structured-light compaction eight at a time, the ToF one pixel by pixel. Every pixel of images
+// whose widths are not multiples of 16 or 8, with a no-depth stretch of 16 and more, floor,
+// points under the deck, above it, and outside the working volume on every side, gets the label
+// of its hand-computed point, for both kinds of camera.
+TEST(Deprojection, EveryPixelOfOddSizedImagesGetsTheLabelOfItsHandComputedPoint) {
+  struct Size {
+    int w, h;
+  };
+  for (const Technology tech : {Technology::StructuredLight, Technology::TimeOfFlight})
+    for (const Size size : {Size{37, 23}, Size{16, 5}, Size{5, 3}, Size{200, 11}}) {
+      SCOPED_TRACE(std::string(tech == Technology::StructuredLight ? "structured light " : "ToF ") + std::to_string(size.w) +
+                   "x" + std::to_string(size.h));
+      DownCamera cam;
+      cam.w = size.w, cam.h = size.h;
+      cam.f = 10.37;  // wide: the sides reach beyond the working volume; no point falls on its faces
+      PipelineConfig cfg;
+      cfg.flying_pixel_jump_m = 0;  // no mixed-pixel test: labels follow from each pixel alone
+      Pipeline p = make_pipeline(geometry_of(cam.model(tech)), cfg);
+      Image img(cam.w, cam.h, 0);
+      // Depths by a fixed pattern: none (a run of 19 per row), floor, 5 cm up (under the 0.2 m
+      // fallback deck), 1 m up, 2.2 m up (above the working volume's 2 m top).
+      const std::uint16_t kinds[] = {0, 2500, 2450, 1500, 300};
+      for (int v = 0; v < cam.h; ++v)
+        for (int u = 0; u < cam.w; ++u)
+          img.at(u, v) = (u + 3 * v) % 29 >= 10 ? std::uint16_t{0} : kinds[static_cast<std::size_t>((u * 7 + v * 3) % 5)];
+      const Measurement m = measure(p, img);
+      const Box3& wv = cfg.working_volume;
+      int valid = 0, ground = 0, outside = 0;
+      for (int v = 0; v < cam.h; ++v)
+        for (int u = 0; u < cam.w; ++u) {
+          const std::uint16_t d = img.at(u, v);
+          const double dm = d / 1000.0, x = cam.x_of(u, dm), y = cam.y_of(v, dm), z = cam.H - dm;
+          const PixelLabel got = label(p, u, v);
+          SCOPED_TRACE("pixel (" + std::to_string(u) + ", " + std::to_string(v) + ") depth " + std::to_string(d));
+          if (d == 0) {
+            ASSERT_EQ(got, PixelLabel::NoData);
+            continue;
+          }
+          ++valid;
+          if (z < cfg.ground_tolerance_m) {
+            ASSERT_EQ(got, PixelLabel::Ground);
+            ++ground;
+          } else if (x < wv.min.x() || x >= wv.max.x() || y < wv.min.y() || y >= wv.max.y() || z >= wv.max.z()) {
+            ASSERT_EQ(got, PixelLabel::Outside) << "at (" << x << ", " << y << ", " << z << ")";
+            ++outside;
+          } else if (z < cfg.deck_fallback_m + cfg.deck_margin_m) {
+            ASSERT_EQ(got, PixelLabel::Pallet);  // under the deck cut
+          } else {
+            ASSERT_TRUE(got == PixelLabel::Load || got == PixelLabel::Clutter) << static_cast<int>(got);
+          }
+        }
+      EXPECT_EQ(m.cameras[0].valid, valid);
+      EXPECT_EQ(m.cameras[0].ground, ground);
+      EXPECT_EQ(m.cameras[0].outside, outside);
+      EXPECT_GT(valid - ground - outside, 0) << "the pattern must leave points in the working volume";
+      EXPECT_GT(outside, 0) << "the pattern must reach beyond the working volume";
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Step 2 with a calibrated, tilted floor (§3.1).
 
