@@ -778,14 +778,24 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
     // Union by the smaller root: a set's root is its smallest index, whatever the order of the
     // unions, so `a` stays this voxel's root after each one.
     std::int32_t a = find(static_cast<std::int32_t>(k));
-    for (const Step& st : steps) {
+    // The occupied neighbours as a bit set first, without a branch (whether a neighbour is
+    // occupied is a coin toss; thirteen mispredicted branches per voxel were most of the
+    // clustering's time), then the unions over its bits.
+    std::array<std::int32_t, 13> neighbour{};
+    std::uint32_t occupied = 0;
+    for (std::size_t j = 0; j < steps.size(); ++j) {
+      const Step& st = steps[j];
+      bool inside = true;
       if (!interior) {
         const int x = ix + st.dx, y = iy + st.dy, z = iz + st.dz;
-        if (x < 0 || y < 0 || z < 0 || x >= vg.nx || y >= vg.ny) continue;
+        inside = x >= 0 && y >= 0 && z >= 0 && x < vg.nx && y < vg.ny;
       }
-      const std::int32_t o = vg.slot[static_cast<std::size_t>(lin + st.lin)];
-      if (o < 0) continue;
-      const std::int32_t b = find(o);
+      const std::int32_t o = inside ? vg.slot[static_cast<std::size_t>(lin + st.lin)] : -1;
+      neighbour[j] = o;
+      occupied |= static_cast<std::uint32_t>(o >= 0) << j;
+    }
+    for (; occupied != 0; occupied &= occupied - 1) {
+      const std::int32_t b = find(neighbour[static_cast<std::size_t>(std::countr_zero(occupied))]);
       if (a == b) continue;
       vg.parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
       a = std::min(a, b);
