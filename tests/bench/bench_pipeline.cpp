@@ -254,6 +254,7 @@ struct Sample {
 };
 std::vector<Sample> g_samples;
 std::array<std::vector<float>, kMethodCount> g_method_samples;  // BM_MeasureMethod: the method's own time
+std::array<std::vector<float>, kMethodCount> g_method_totals;   // ... and the whole measurement's
 constexpr std::size_t kMaxSamples = 200'000;
 
 std::uint64_t g_counted_allocations = 0;   // after warm-up
@@ -313,8 +314,10 @@ void run_measurements(benchmark::State& state, MethodMask methods, bool record_a
     for (std::size_t k = 0; k < static_cast<std::size_t>(kMethodCount); ++k) msum[k] += m.methods[k].time_ms;
     if (record_all && g_samples.size() < kMaxSamples)
       g_samples.push_back({m.times, {m.methods[0].time_ms, m.methods[1].time_ms, m.methods[2].time_ms}, m.valid()});
-    if (single_method >= 0 && g_method_samples[static_cast<std::size_t>(single_method)].size() < kMaxSamples)
+    if (single_method >= 0 && g_method_samples[static_cast<std::size_t>(single_method)].size() < kMaxSamples) {
       g_method_samples[static_cast<std::size_t>(single_method)].push_back(m.methods[static_cast<std::size_t>(single_method)].time_ms);
+      g_method_totals[static_cast<std::size_t>(single_method)].push_back(m.times.total_ms);
+    }
   }
   g_counted_allocations += allocs;
   g_counted_measurements += static_cast<std::uint64_t>(state.iterations());
@@ -519,6 +522,7 @@ int main(int argc, char** argv) {
   }
   g_samples.reserve(kMaxSamples);
   for (auto& v : g_method_samples) v.reserve(kMaxSamples);
+  for (auto& v : g_method_totals) v.reserve(kMaxSamples);
 
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
@@ -555,8 +559,10 @@ int main(int argc, char** argv) {
   }
   for (int k = 0; k < kMethodCount; ++k)
     if (!g_method_samples[static_cast<std::size_t>(k)].empty())
-      std::printf("  %s alone: median %.3f ms for the method (%zu measurements)\n", method_name(static_cast<VolumeMethod>(k)),
-                  static_cast<double>(median_of(g_method_samples[static_cast<std::size_t>(k)])),
+      std::printf("  %s alone: median %.3f ms for the method, %.3f ms end to end (p99 %.3f) (%zu measurements)\n",
+                  method_name(static_cast<VolumeMethod>(k)), static_cast<double>(median_of(g_method_samples[static_cast<std::size_t>(k)])),
+                  static_cast<double>(median_of(g_method_totals[static_cast<std::size_t>(k)])),
+                  static_cast<double>(quantile_of(g_method_totals[static_cast<std::size_t>(k)], 0.99)),
                   g_method_samples[static_cast<std::size_t>(k)].size());
   const double per = g_counted_measurements ? static_cast<double>(g_counted_allocations) / static_cast<double>(g_counted_measurements) : 0.0;
   std::printf("\nallocations per measurement after warm-up: %g (%llu allocations in %llu measurements; "
