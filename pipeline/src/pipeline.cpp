@@ -460,6 +460,17 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
     first_pass(k, v, base.x(), base.y(), base.z(), drow,
                reinterpret_cast<std::uint8_t*>(cw.labels.data() + static_cast<std::size_t>(v) * w), counts);
     const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
+    // Pixel u's point at the cloud's write position, with its flags and the colour/intensity
+    // filters' verdict (§3.2).
+    auto put = [&](int u, std::uint8_t flags) {
+      if constexpr (kColor) flags |= dark_colour(f.color.at(u, v), dark);
+      if constexpr (kIntensity) flags |= static_cast<std::uint8_t>((f.intensity.at(u, v) < min_intensity) * kPalletCandidate);
+      cx[n] = X[u];
+      cy[n] = Y[u];
+      cz[n] = Z[u];
+      cpix[n] = row_pix + static_cast<std::uint32_t>(u);
+      cflags[n] = flags;
+    };
     for (int u0 = 0; u0 < w; u0 += 8) {
       std::uint64_t word;
       std::memcpy(&word, keep + u0, sizeof word);
@@ -478,13 +489,7 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
                 between(above[u - 1], d, below[u + 1]) | between(above[u + 1], d, below[u - 1]))
               flags = kMixed;
           }
-          if constexpr (kColor) flags |= dark_colour(f.color.at(u, v), dark);
-          if constexpr (kIntensity) flags |= static_cast<std::uint8_t>((f.intensity.at(u, v) < min_intensity) * kPalletCandidate);
-          cx[n] = X[u];
-          cy[n] = Y[u];
-          cz[n] = Z[u];
-          cpix[n] = row_pix + static_cast<std::uint32_t>(u);
-          cflags[n] = flags;
+          put(u, flags);
           ++n;
         }
       } else {
@@ -495,14 +500,7 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
         const int count = std::min(8, w - u0);
         for (int b = 0; b < count; ++b) {
           const int u = u0 + b;
-          std::uint8_t flags = 0;
-          if constexpr (kColor) flags |= dark_colour(f.color.at(u, v), dark);
-          if constexpr (kIntensity) flags |= static_cast<std::uint8_t>((f.intensity.at(u, v) < min_intensity) * kPalletCandidate);
-          cx[n] = X[u];
-          cy[n] = Y[u];
-          cz[n] = Z[u];
-          cpix[n] = row_pix + static_cast<std::uint32_t>(u);
-          cflags[n] = flags;
+          put(u, 0);
           n += keep[u];
         }
       }
