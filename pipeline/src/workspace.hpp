@@ -30,6 +30,9 @@ struct CameraWork {
 };
 
 // The points that survive ground removal and the working volume, structure of arrays.
+// After clustering only x, y, z and flags of the load's points (moved to the front, see
+// Workspace::load_begin) are kept; the volume methods use pix and vox of those entries as
+// per-point scratch (a cell or a layer index).
 struct Cloud {
   std::vector<float> x, y, z;
   std::vector<std::uint32_t> pix;  // pixel index in its camera's image (whose points are CameraWork::begin..end)
