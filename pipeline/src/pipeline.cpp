@@ -413,6 +413,12 @@ inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
   counts.outside += no;
 }
 
+// Steps 1-2 for one camera (§4, §3.1): depth -> floor-frame points with the camera's calibrated
+// pose; floor points and points outside the working volume are dropped. The ray of pixel (u, v)
+// is R·[xn(u), yn(v), 1], built from a per-row base plus a per-column step. Per row, the first
+// pass (vectorised, above) labels every pixel and marks the kept ones; the second appends the
+// kept points to the cloud with their pallet-candidate (§3.2 colour/intensity filters) and
+// mixed-pixel flags. One instantiation per camera kind, so the per-pixel loops test neither.
 template <bool kTof, bool kColor, bool kIntensity>
 void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& f, Cloud& cl, CameraStats& st) {
   static_assert(std::endian::native == std::endian::little, "the keep bytes are read eight at a time, lowest first");

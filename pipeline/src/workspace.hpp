@@ -23,7 +23,7 @@ struct CameraWork {
   std::vector<float> bottom_dz;  // height one image row spans there (for the edge correction)
   std::vector<std::uint8_t> run;   // per image column: length of the current run
   std::vector<float> row_x, row_y, row_z;  // one row's points (deprojection's first pass)
-  std::vector<std::uint8_t> row_keep;      // ... kKeep, kBand (width rounded up to 8, padding 0)
+  std::vector<std::uint8_t> row_keep;      // ... 1 where the point is kept (width rounded up to 8, padding 0)
   float fy = 0;
   std::size_t begin = 0, end = 0;  // this camera's points in the cloud: [begin, end)
   bool mixed = false;              // its points may carry kMixed (a ToF camera with the test on)
