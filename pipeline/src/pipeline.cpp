@@ -256,6 +256,9 @@ struct RowCounts {
   int valid = 0, grounded = 0, outside = 0;
 };
 constexpr std::uint64_t kLowBits = 0x0101010101010101u;  // bit 0 of each of eight bytes
+// The first pass writes labels as byte arithmetic on these values.
+static_assert(static_cast<int>(PixelLabel::NoData) == 0 && static_cast<int>(PixelLabel::Ground) == 1 &&
+              static_cast<int>(PixelLabel::Outside) == 2 && static_cast<int>(PixelLabel::Load) == 6);
 
 // §3.2 colour filter: the brightest channel at most `dark` -> a pallet candidate.
 inline std::uint8_t dark_colour(Rgb8 c, int dark) {
@@ -783,8 +786,8 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
     // unions, so `a` stays this voxel's root after each one.
     std::int32_t a = find(static_cast<std::int32_t>(k));
     // The occupied neighbours as a bit set first, without a branch (whether a neighbour is
-    // occupied is a coin toss; thirteen mispredicted branches per voxel were most of the
-    // clustering's time), then the unions over its bits.
+    // occupied is close to a coin toss, so a branch per neighbour mispredicts often), then the
+    // unions over its bits.
     std::array<std::int32_t, 13> neighbour{};
     std::uint32_t occupied = 0;
     for (std::size_t j = 0; j < steps.size(); ++j) {
