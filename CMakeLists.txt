@@ -41,6 +41,7 @@ find_package(PNG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 
+add_subdirectory(base)
 add_subdirectory(platform)
 add_subdirectory(pipeline)
 add_subdirectory(hal)

@@ -6,7 +6,7 @@ add_library(palvol_pipeline
   src/volume_methods.cpp
 )
 target_include_directories(palvol_pipeline PUBLIC include)
-target_link_libraries(palvol_pipeline PUBLIC Eigen3::Eigen palvol_platform PRIVATE palvol_warnings)
+target_link_libraries(palvol_pipeline PUBLIC Eigen3::Eigen palvol_base PRIVATE palvol_warnings)
 add_subdirectory(calibration)  # the PCL part only in host builds (docs/building.md)
 # The per-pixel and per-cell loops are written for the vectoriser (docs/performance.md): -O3
 # turns it on with its full cost model whatever the build type says (-O2 only vectorises the

@@ -7,4 +7,4 @@ add_library(palvol_platform
   src/realtime.cpp
 )
 target_include_directories(palvol_platform PUBLIC include)
-target_link_libraries(palvol_platform PRIVATE palvol_warnings PkgConfig::TOMLPP)
+target_link_libraries(palvol_platform PUBLIC palvol_base PRIVATE palvol_warnings PkgConfig::TOMLPP)

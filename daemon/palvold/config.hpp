@@ -6,7 +6,7 @@
 #include "palvol/hal/gpiod_trigger.hpp"
 #include "palvol/hal/usb_devices.hpp"
 #include "palvol/pipeline/pipeline.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <cstdint>
 #include <filesystem>

@@ -5,7 +5,7 @@
 // after a damaged record and let a torn tail (power cut mid-write) be cut off exactly.
 #pragma once
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <array>
 #include <cstddef>

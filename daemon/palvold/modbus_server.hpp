@@ -6,7 +6,7 @@
 
 #include "config.hpp"
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <sys/select.h>
 

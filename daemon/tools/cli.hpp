@@ -4,7 +4,7 @@
 #include "palvol/hal/capture.hpp"
 #include "palvol/hal/sim/arch.hpp"
 #include "palvol/pipeline/pipeline.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <filesystem>
 #include <map>

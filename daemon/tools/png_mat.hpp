@@ -3,7 +3,7 @@
 #pragma once
 
 #include "palvol/hal/png.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <opencv2/core.hpp>
 

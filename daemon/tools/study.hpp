@@ -7,7 +7,7 @@
 #include "palvol/hal/capture.hpp"
 #include "palvol/hal/sim/arch.hpp"
 #include "palvol/hal/sim/scene.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <Eigen/Core>
 

@@ -2,7 +2,7 @@
 // compiled once (docs: /work notes, ~15 s and 1 GB per translation unit with ICP).
 #pragma once
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <Eigen/Geometry>
 

@@ -5,7 +5,7 @@
 
 #include "palvol/hal/device_locator.hpp"
 #include "palvol/pipeline/types.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <chrono>
 #include <cstdint>

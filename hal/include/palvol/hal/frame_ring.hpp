@@ -12,7 +12,7 @@
 #pragma once
 
 #include "palvol/hal/depth_camera.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <atomic>
 #include <cstddef>

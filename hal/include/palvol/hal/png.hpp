@@ -6,7 +6,7 @@
 // 64 MiB budget). The report tools adapt their cv::Mat images (daemon/tools/png_mat.hpp).
 #pragma once
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <cstddef>
 #include <cstdint>

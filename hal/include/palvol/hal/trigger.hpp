@@ -4,7 +4,7 @@
 // wait() then never allocates, never throws and waits at most its timeout.
 #pragma once
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <atomic>
 #include <chrono>

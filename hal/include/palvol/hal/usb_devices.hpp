@@ -6,7 +6,7 @@
 #pragma once
 
 #include "palvol/hal/device_locator.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <chrono>
 #include <cstdint>

@@ -11,7 +11,7 @@
 
 #include "palvol/pipeline/imgproc.hpp"
 #include "palvol/pipeline/types.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <array>
 #include <cstdint>

@@ -4,7 +4,7 @@
 // config_reader.cpp so its heavy headers compile once.
 #pragma once
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <cstdint>
 #include <filesystem>

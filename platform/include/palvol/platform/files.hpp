@@ -1,7 +1,7 @@
 // File helpers for tools and start-up code (never on the real-time path).
 #pragma once
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <filesystem>
 #include <string>

@@ -2,7 +2,7 @@
 // measurement, and optionally a SCHED_FIFO priority and a CPU for a thread. Start-up only.
 #pragma once
 
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <pthread.h>
 

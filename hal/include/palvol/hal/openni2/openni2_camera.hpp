@@ -6,7 +6,7 @@
 
 #include "palvol/hal/depth_camera.hpp"
 #include "palvol/hal/sync/clock_mapper.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <atomic>
 #include <memory>

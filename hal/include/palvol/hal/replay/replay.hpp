@@ -7,7 +7,7 @@
 
 #include "palvol/hal/capture.hpp"
 #include "palvol/hal/depth_camera.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <atomic>
 #include <chrono>

@@ -3,7 +3,7 @@
 #pragma once
 
 #include "palvol/pipeline/types.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <filesystem>
 #include <string>

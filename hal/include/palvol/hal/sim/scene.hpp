@@ -3,7 +3,7 @@
 #pragma once
 
 #include "palvol/hal/capture.hpp"
-#include "palvol/platform/error.hpp"
+#include "palvol/base/result.hpp"
 
 #include <Eigen/Geometry>
 
