@@ -5,14 +5,16 @@ add_library(palvold_core STATIC
   palvold/cycle.cpp
   palvold/journal.cpp
   palvold/modbus_server.cpp
-  palvold/sim_source.cpp
-  palvold/device_source.cpp
+  palvold/registers.cpp
+  palvold/arch_source.cpp
+  palvold/assembly.cpp
+  palvold/evidence.cpp
   palvold/calibration_watch.cpp
 )
 target_include_directories(palvold_core PUBLIC palvold)
 target_link_libraries(palvold_core
   PUBLIC palvol_sim palvol_pipeline palvol_platform palvol_usb palvol_gpiod palvol_v4l2 palvol_sync palvol_replay
-         palvol_calibration_file PkgConfig::MODBUS
+         palvol_arch PkgConfig::MODBUS
   PRIVATE palvol_warnings)
 if(TARGET palvol_openni2)
   target_link_libraries(palvold_core PUBLIC palvol_openni2)
@@ -40,7 +42,7 @@ add_library(palvol_cli STATIC
 target_include_directories(palvol_cli PUBLIC tools)
 target_compile_definitions(palvol_cli PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
 target_link_libraries(palvol_cli
-  PUBLIC palvol_calibration_file palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core palvol_usb
+  PUBLIC palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core palvol_usb
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json opencv_core opencv_imgproc)
 # Commissioning needs PCL, which only the host build has (docs/building.md).
 if(PALVOL_WITH_PCL)

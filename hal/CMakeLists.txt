@@ -18,15 +18,23 @@ add_library(palvol_hal depth_camera.cpp trigger.cpp)
 target_include_directories(palvol_hal PUBLIC include)
 target_link_libraries(palvol_hal PUBLIC palvol_pipeline palvol_platform PRIVATE palvol_warnings)
 
+# The arch as files describe it (docs/arch-format.md, docs/calibration.md): the cameras' kinds,
+# intrinsics and poses, the working volume, and the calibration and commissioning files. Every
+# backend's cameras and the simulator are built from it.
+add_library(palvol_arch arch/arch.cpp arch/calibration_file.cpp)
+target_include_directories(palvol_arch PUBLIC include)
+target_link_libraries(palvol_arch
+  PUBLIC palvol_pipeline palvol_platform
+  PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
+
 add_library(palvol_sim
-  sim/sim_camera.cpp
+  sim/sim_arch.cpp
   sim/scene.cpp
-  sim/arch.cpp
   sim/renderer.cpp
 )
 target_include_directories(palvol_sim PUBLIC include)
 target_link_libraries(palvol_sim
-  PUBLIC palvol_hal palvol_capture palvol_pipeline palvol_platform
+  PUBLIC palvol_hal palvol_arch palvol_capture palvol_pipeline palvol_platform
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
 
 # V4L2 depth cameras (Z16/Y16 over raw ioctls and mmap'ed buffers); docs/hardware.md.

@@ -1,6 +1,7 @@
 # The measuring pipeline: pure computation on frames. No I/O, no global state, no OpenCV.
 add_library(palvol_pipeline
   src/types.cpp
+  src/calibration.cpp
   src/imgproc.cpp
   src/pipeline.cpp
   src/volume_methods.cpp

@@ -42,7 +42,7 @@ palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_p
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
   LABEL integration)
-palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_pipeline)
+palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_sync palvol_pipeline)
 palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
 palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
@@ -148,5 +148,5 @@ endif()
 # link so the backends' calls bind to them. Host only, like the V4L2 emulation.
 if(NOT CMAKE_CROSSCOMPILING)
   palvol_unit_test(test_hardware_path SOURCES integration/test_hardware_path.cpp
-    LIBS palvol_fake_gpiod palvol_fake_v4l2 palvold_core palvol_sim palvol_calibration_file LABEL integration)
+    LIBS palvol_fake_gpiod palvol_fake_v4l2 palvold_core palvol_sim palvol_arch LABEL integration)
 endif()

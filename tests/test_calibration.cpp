@@ -4,6 +4,7 @@
 #include "commissioning.hpp"
 
 #include "palvol/calibration/calibration.hpp"
+#include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 
@@ -19,9 +20,9 @@ using namespace palvol::cli;
 
 namespace {
 
-sim::ArchConfig arch(bool noise) {
-  sim::ArchConfig a = sim::paper_arch();
-  if (!noise) a.effects = sim::SensorEffects::none();
+Arch arch(bool noise) {
+  Arch a = paper_arch();
+  if (!noise) a.effects = SensorEffects::none();
   return a;
 }
 
@@ -249,7 +250,7 @@ TEST(Check, OverlapResidualsCatchAKnockedCamera) {
 constexpr double kManualMargin = 0.5, kAutoMargin = 1.0;  // percentage points, see below
 
 TEST(Accuracy, RecoveredCalibrationMeasuresThePaperCasesLikeTruePoses) {
-  const sim::ArchConfig a = arch(true);
+  const Arch a = arch(true);
   ArchGeometry truth;
   truth.camera_count = static_cast<int>(a.cameras.size());
   for (std::size_t i = 0; i < a.cameras.size(); ++i) truth.cameras[i] = a.cameras[i].model;

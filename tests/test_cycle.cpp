@@ -42,13 +42,13 @@ class ScriptedSource final : public FrameSource {
 
 struct CycleTest : ::testing::Test {
   static void SetUpTestSuite() {
-    arch = new sim::ArchConfig(sim::paper_arch());
-    arch->effects = sim::SensorEffects::none();
+    arch = new Arch(paper_arch());
+    arch->effects = SensorEffects::none();
     auto scene = sim::load_scene(std::filesystem::path(PALVOL_SOURCE_DIR) / "etc/scenes/case09.json");
     ASSERT_TRUE(scene) << scene.error().message;
     capture = new Capture(sim::simulate(*arch, *scene, 1));
   }
-  static inline sim::ArchConfig* arch = nullptr;
+  static inline Arch* arch = nullptr;
   static inline Capture* capture = nullptr;
 
   void SetUp() override {

@@ -58,12 +58,12 @@ TEST(DaemonConfig, ShippedSiteExampleIsValid) {
   ASSERT_TRUE(palvol::write_file_atomic(dir / "palvold.toml", t));
   auto c = load_config(dir / "palvold.toml");
   ASSERT_TRUE(c) << c.error().message;
-  EXPECT_EQ(c->camera.backend, "devices");
+  EXPECT_EQ(c->camera.backend, CameraBackend::Devices);
   ASSERT_EQ(c->camera.devices.size(), 3u);
   EXPECT_EQ(c->camera.devices[0].usb.serial, "1206240116");
   EXPECT_EQ(c->camera.devices[1].usb.port_path, "1-1.3");
   EXPECT_EQ(c->camera.devices[0].formats, (std::vector<std::string>{"Z16", "Y16"}));
-  EXPECT_EQ(c->trigger.backend, "gpiod");
+  EXPECT_EQ(c->trigger.backend, TriggerBackend::Gpiod);
   EXPECT_TRUE(c->trigger.gpiod.barrier.active_low);
   ASSERT_TRUE(c->trigger.gpiod.second_barrier.has_value());
   EXPECT_EQ(c->trigger.gpiod.second_barrier->offset, 27u);
@@ -111,7 +111,8 @@ TEST(DaemonConfig, HardwareTableMistakes) {
 TEST(DaemonConfig, ShippedSimulatedExampleIsValid) {
   auto c = load_config(kSource / "etc/palvol-sim.toml");
   ASSERT_TRUE(c) << c.error().message;
-  EXPECT_EQ(c->camera.backend, "sim");
+  EXPECT_EQ(c->camera.backend, CameraBackend::Sim);
+  EXPECT_EQ(c->trigger.backend, TriggerBackend::Sim);  // the simulated arch brings its own barrier
   EXPECT_EQ(c->camera.pass_interval_s, 5.0);
   EXPECT_TRUE(std::filesystem::is_directory(c->camera.scenes_dir));
   EXPECT_EQ(c->calibration.file, kSource / "etc/arch/paper.toml");

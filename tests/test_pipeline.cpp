@@ -6,7 +6,7 @@
 //    checked against the scene's ground truth within quantisation bounds derived below.
 #include "palvol/pipeline/pipeline.hpp"
 
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
@@ -455,7 +455,7 @@ TEST(MeasureContract, WrongFrameSizeOrCountSetsFrameMismatchAndMeasuresNothing) 
 }
 
 TEST(MeasureContract, NoDepthAtAllGivesNoLoadAndCameraNoData) {
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   ArchGeometry g;
   for (const auto& c : arch.cameras) g.cameras[static_cast<std::size_t>(g.camera_count++)] = c.model;
   PipelineConfig cfg;
@@ -640,8 +640,8 @@ SceneRun run_scene(const std::string& boxes) {
     ADD_FAILURE() << scene.error().message;
     return {};
   }
-  sim::ArchConfig arch = sim::paper_arch();
-  arch.effects = sim::SensorEffects::none();
+  Arch arch = paper_arch();
+  arch.effects = SensorEffects::none();
   const Capture cap = sim::simulate(arch, *scene, 1);
   auto g = cap.geometry();
   if (!g) {
@@ -831,8 +831,8 @@ TEST(MeasureContract, MoreOccupiedVoxelsThanTheLimitIsFlaggedNotOverrun) {
       "boxes": [{"size": [0.8, 0.6, 0.5], "at": [0, 0, 0]}]})";
   auto scene = sim::parse_scene(json, "inline");
   ASSERT_TRUE(scene) << scene.error().message;
-  sim::ArchConfig arch = sim::paper_arch();
-  arch.effects = sim::SensorEffects::none();
+  Arch arch = paper_arch();
+  arch.effects = SensorEffects::none();
   const Capture cap = sim::simulate(arch, *scene, 1);
   auto g = cap.geometry();
   ASSERT_TRUE(g);

@@ -30,7 +30,7 @@ fs::path make_temp_dir() {
   return tmpl;
 }
 
-Capture render(const sim::ArchConfig& arch, const char* scene_file, std::uint64_t seed) {
+Capture render(const Arch& arch, const char* scene_file, std::uint64_t seed) {
   auto scene = sim::load_scene(kScenes / scene_file);
   EXPECT_TRUE(scene);
   return sim::simulate(arch, *scene, seed);
@@ -44,7 +44,7 @@ struct RecordedSet {
   RecordedSet() {
     const char* scenes[] = {"case09.json", "case01.json", "case14.json"};
     for (int i = 2; i >= 0; --i) {
-      Capture c = render(sim::paper_arch(), scenes[i], static_cast<std::uint64_t>(i + 1));
+      Capture c = render(paper_arch(), scenes[i], static_cast<std::uint64_t>(i + 1));
       EXPECT_TRUE(write_capture(c, root / ("c0" + std::to_string(i))));
       captures.insert(captures.begin(), std::move(c));
     }
@@ -220,7 +220,7 @@ TEST(ReplayArch, GeometryIsTheFirstCapturesArch) {
   s.path = recorded().root;
   auto a = ReplayArch::open(s);
   ASSERT_TRUE(a);
-  const ArchGeometry want = *sim::paper_arch().geometry();
+  const ArchGeometry want = *paper_arch().geometry();
   const ArchGeometry& g = (*a)->geometry();
   ASSERT_EQ(g.camera_count, want.camera_count);
   for (int i = 0; i < g.camera_count; ++i) {
@@ -249,10 +249,10 @@ TEST(ReplayArch, OneCaptureDirectoryIsASetOfOne) {
 
 TEST(ReplayRefusal, MismatchedCapturesNameTheFileAndTheCamera) {
   const fs::path dir = make_temp_dir();
-  ASSERT_TRUE(write_capture(render(sim::paper_arch(), "case01.json", 1), dir / "a"));
+  ASSERT_TRUE(write_capture(render(paper_arch(), "case01.json", 1), dir / "a"));
   // "top" at a quarter of the resolution in the second capture.
-  sim::ArchConfig smaller = sim::paper_arch();
-  smaller.cameras[2].model.intrinsics = sim::intrinsics_from_fov(88, 72, 43.6, 34.6);
+  Arch smaller = paper_arch();
+  smaller.cameras[2].model.intrinsics = intrinsics_from_fov(88, 72, 43.6, 34.6);
   ASSERT_TRUE(write_capture(render(smaller, "case01.json", 2), dir / "b"));
   ReplaySettings s;
   s.path = dir;
@@ -266,7 +266,7 @@ TEST(ReplayRefusal, MismatchedCapturesNameTheFileAndTheCamera) {
 
   // A camera missing by name.
   fs::remove_all(dir / "b");
-  Capture renamed = render(sim::paper_arch(), "case01.json", 3);
+  Capture renamed = render(paper_arch(), "case01.json", 3);
   renamed.cameras[1].model.name = "right2";
   ASSERT_TRUE(write_capture(renamed, dir / "b"));
   a = ReplayArch::open(s);

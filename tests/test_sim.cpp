@@ -1,7 +1,7 @@
 // Unit tests for the simulated arch (hal/sim): scene truth and validation, the arch file, and the
 // sensor models' documented contracts. Expected values come from geometry worked out by hand in
 // the comments (box corners, ray/plane intersections, shadow edges), not from the simulator.
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
@@ -210,13 +210,13 @@ TEST(SceneValidation, OtherMalformedScenesNameTheirField) {
 TEST(ArchFile, PaperTomlDescribesTheSameArchAsPaperArch) {
   const auto loaded = load_arch(fs::path(PALVOL_SOURCE_DIR) / "etc" / "arch" / "paper.toml");
   ASSERT_TRUE(loaded.has_value()) << loaded.error().message;
-  const ArchConfig code = paper_arch();
+  const Arch code = paper_arch();
   EXPECT_EQ(loaded->name, code.name);
   ASSERT_EQ(loaded->cameras.size(), code.cameras.size());
   for (std::size_t i = 0; i < code.cameras.size(); ++i) {
     SCOPED_TRACE("camera " + code.cameras[i].model.name);
-    const SimCamera& a = loaded->cameras[i];
-    const SimCamera& b = code.cameras[i];
+    const ArchCamera& a = loaded->cameras[i];
+    const ArchCamera& b = code.cameras[i];
     EXPECT_EQ(a.model.name, b.model.name);
     EXPECT_EQ(a.model.technology, b.model.technology);
     EXPECT_EQ(a.model.has_color, b.model.has_color);
@@ -251,7 +251,7 @@ TEST(ArchFile, PaperTomlDescribesTheSameArchAsPaperArch) {
 TEST(ArchFile, PaperArchCamerasAreWhereThePaperPutsThem) {
   // Independent of both descriptions: Table 1 resolutions and fields of view (fx = (w/2)/tan(hfov/2)),
   // side cameras at y = ∓1.5 m, the SR4000's optical axis straight down (paper §2.4, Fig. 12).
-  const ArchConfig a = paper_arch();
+  const Arch a = paper_arch();
   ASSERT_EQ(a.cameras.size(), 3u);
   const auto& top = a.cameras[2].model;
   EXPECT_EQ(top.technology, Technology::TimeOfFlight);
@@ -329,8 +329,8 @@ TEST(ArchFile, CameraLookingStraightDownWithoutImageDownIsRejected) {
 // ---------------------------------------------------------------------------------------------
 // Sensor models
 
-SimCamera make_camera(Technology t, const Eigen::Vector3d& pos, const Eigen::Vector3d& target, const Eigen::Vector3d& down) {
-  SimCamera c;
+ArchCamera make_camera(Technology t, const Eigen::Vector3d& pos, const Eigen::Vector3d& target, const Eigen::Vector3d& down) {
+  ArchCamera c;
   c.model.name = t == Technology::TimeOfFlight ? "tof" : "sl";
   c.model.technology = t;
   if (t == Technology::TimeOfFlight) {
@@ -347,7 +347,7 @@ SimCamera make_camera(Technology t, const Eigen::Vector3d& pos, const Eigen::Vec
 
 // The same camera's central w x h pixels: same focal length (so the same disparity step and pixel
 // pitch), principal point at the crop's centre. Renders in a fraction of the time.
-SimCamera cropped(SimCamera c, int w, int h) {
+ArchCamera cropped(ArchCamera c, int w, int h) {
   c.model.intrinsics.width = w;
   c.model.intrinsics.height = h;
   c.model.intrinsics.cx = (w - 1) / 2.0;
@@ -355,8 +355,8 @@ SimCamera cropped(SimCamera c, int w, int h) {
   return c;
 }
 
-ArchConfig one_camera(const SimCamera& c, SensorEffects fx) {
-  ArchConfig a;
+Arch one_camera(const ArchCamera& c, SensorEffects fx) {
+  Arch a;
   a.name = "one";
   a.cameras.push_back(c);
   a.effects = fx;
@@ -389,7 +389,7 @@ struct NoiseResult {
   int pixels = 0;
 };
 
-NoiseResult measure_noise(const ArchConfig& arch, const Scene& scene, int seeds, int half, bool range,
+NoiseResult measure_noise(const Arch& arch, const Scene& scene, int seeds, int half, bool range,
                           double (*predict)(double depth_m, double amplitude)) {
   const Intrinsics& k = arch.cameras[0].model.intrinsics;
   const std::size_t n = static_cast<std::size_t>(k.width) * k.height;
@@ -438,8 +438,8 @@ SensorEffects only_noise(bool quantisation) {
 // 1.5 m and 18 mm at 2.5 m, ~2x the pre-quantisation σ, so Sheppard's q²/12 holds to ~2 %.
 void expect_nguyen_sigma(double d) {
   // The Xtion's central 160 x 120 pixels (fx = 577.3 px as in the full image).
-  const SimCamera cam = cropped(make_camera(Technology::StructuredLight, {0, 0, 1.0}, {1, 0, 1.0}, {0, 0, -1}), 160, 120);
-  const ArchConfig arch = one_camera(cam, only_noise(true));
+  const ArchCamera cam = cropped(make_camera(Technology::StructuredLight, {0, 0, 1.0}, {1, 0, 1.0}, {0, 0, -1}), 160, 120);
+  const Arch arch = one_camera(cam, only_noise(true));
   const NoiseResult r = measure_noise(arch, wall_scene(d, "concrete"), 20, 32, false,
                                       [](double z, double) { return nguyen_sigma_z(z, 0.0); });
   ASSERT_GT(r.pixels, 3000);
@@ -459,8 +459,8 @@ TEST(SensorNoise, TimeOfFlightRangeSigmaFollowsTheReturnedAmplitude) {
   // 8000/6400 = 5 mm; cardboard (ρ 0.55) ~4400 counts and 7.3 mm. Checked per pixel against
   // tof_sigma_range(mean amplitude), and the amplitude against the ρ/r² law near the centre.
   // The SR4000's central 88 x 72 pixels (fx = 220 px as in the full image).
-  const SimCamera cam = cropped(make_camera(Technology::TimeOfFlight, {0, 0, 1.0}, {1, 0, 1.0}, {0, 0, -1}), 88, 72);
-  const ArchConfig arch = one_camera(cam, only_noise(false));
+  const ArchCamera cam = cropped(make_camera(Technology::TimeOfFlight, {0, 0, 1.0}, {1, 0, 1.0}, {0, 0, -1}), 88, 72);
+  const Arch arch = one_camera(cam, only_noise(false));
   struct Case {
     const char* name;
     MaterialId id;
@@ -506,7 +506,7 @@ TEST(SensorEffectsSwitch, NoiseFreeDepthIsTheExactGeometry) {
   // floor reads 1500 mm and the box top (0.5 m) 1000 mm in every pixel, for both technologies.
   const Scene scene = box_on_floor();
   for (Technology t : {Technology::StructuredLight, Technology::TimeOfFlight}) {
-    const SimCamera cam = make_camera(t, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
+    const ArchCamera cam = make_camera(t, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
     const Capture cap = simulate(one_camera(cam, SensorEffects::none()), scene, 7);
     const CameraCapture& c = cap.cameras[0];
     const Intrinsics& k = cam.model.intrinsics;
@@ -542,7 +542,7 @@ TEST(SensorEffectsSwitch, ProjectorShadowRemovesTheFloorStripTheProjectorCannotS
   // the camera itself sees the floor from x_floor < -0.15·1.5 = -0.225. So the shadow is the strip
   // x ∈ [-0.2625, -0.225] (|y| ≤ 0.225), about 14 px wide; nothing at +x or ±y.
   const Scene scene = box_on_floor();
-  const SimCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
+  const ArchCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
   const Capture off = simulate(one_camera(cam, SensorEffects::none()), scene, 3);
   SensorEffects fx = SensorEffects::none();
   fx.projector_shadow = true;
@@ -573,7 +573,7 @@ TEST(SensorEffectsSwitch, WithoutFlyingPixelsToFDepthIsEitherTheBoxTopOrTheFloor
   // happens to fall between two pixels' 2x2 sub-samples mixes nothing).
   const double yaw = deg(10);
   const Scene scene = box_on_floor("cardboard", 0.4, 0.5, 10);
-  const SimCamera cam = make_camera(Technology::TimeOfFlight, {0, 0, 2.5}, {0, 0, 0}, {0, -1, 0});
+  const ArchCamera cam = make_camera(Technology::TimeOfFlight, {0, 0, 2.5}, {0, 0, 0}, {0, -1, 0});
   const Intrinsics& k = cam.model.intrinsics;
   const Capture off = simulate(one_camera(cam, SensorEffects::none()), scene, 5);
   SensorEffects fx = SensorEffects::none();
@@ -605,7 +605,7 @@ TEST(SensorEffectsSwitch, EdgeDropoutRemovesDepthOnlyAtDepthJumps) {
   // Rule: no depth where a 4-neighbour's true depth differs by more than 3 %. Top 1000 mm vs floor
   // 1500 mm is a 50 % jump at the box's silhouette; the flat floor and top never jump.
   const Scene scene = box_on_floor();
-  const SimCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
+  const ArchCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
   const Intrinsics& k = cam.model.intrinsics;
   const Capture off = simulate(one_camera(cam, SensorEffects::none()), scene, 3);
   SensorEffects fx = SensorEffects::none();
@@ -636,7 +636,7 @@ TEST(SensorEffectsSwitch, MaterialDropoutLosesTheMaterialsFractionOfPixels) {
   // Black plastic's undecoded-pattern probability is 6 % per pixel, cardboard's 0.2 % (scene.cpp's
   // table; paper §2.1: the Xtion struggles with dark plastic). The box top (0.4 m at 1.0 m, ~53000
   // px) gives a binomial σ of ~0.1 %, so the observed fraction must be within 1 % of the rate.
-  const SimCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
+  const ArchCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
   SensorEffects fx = SensorEffects::none();
   fx.material_dropout = true;
   for (const auto& [name, id] : {std::pair{"black_plastic", MaterialId::BlackPlastic}, std::pair{"cardboard", MaterialId::Cardboard}}) {
@@ -657,7 +657,7 @@ TEST(SensorEffectsSwitch, MaterialDropoutLosesTheMaterialsFractionOfPixels) {
 
 TEST(SensorEffectsSwitch, QuantisationSnapsDepthToEighthPixelDisparity) {
   // Disparity = fx·b/z in 1/8 px steps: a wall at exactly 1.5 m reads fx·b / (round(8·fx·b/1.5)/8).
-  const SimCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.0}, {1, 0, 1.0}, {0, 0, -1});
+  const ArchCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.0}, {1, 0, 1.0}, {0, 0, -1});
   SensorEffects fx = SensorEffects::none();
   fx.quantisation = true;
   const Capture cap = simulate(one_camera(cam, fx), wall_scene(1.5, "concrete"), 1);
@@ -675,7 +675,7 @@ TEST(SensorEffectsSwitch, MultipathMakesTheFloorBesideAWallReadTooFar) {
   // Multipath adds up to 8 mm of range to upward-facing surfaces within a few pixels of a taller
   // face; it never shortens a range, and the floor far from the box is untouched.
   const Scene scene = box_on_floor("cardboard", 0.4, 0.5);
-  const SimCamera cam = make_camera(Technology::TimeOfFlight, {0, 0, 2.5}, {0, 0, 0}, {0, -1, 0});
+  const ArchCamera cam = make_camera(Technology::TimeOfFlight, {0, 0, 2.5}, {0, 0, 0}, {0, -1, 0});
   const Intrinsics& k = cam.model.intrinsics;
   const Capture off = simulate(one_camera(cam, SensorEffects::none()), scene, 5);
   SensorEffects fx = SensorEffects::none();
@@ -703,7 +703,7 @@ TEST(SensorEffectsSwitch, SpecularHighlightBrightensGlossyPlasticStraightBelowTh
   // Diffuse black plastic at 2 m returns 32000·0.04/4 = 320 counts; the mirror lobe adds
   // 1.2·32000/4 = 9600 at normal incidence, so the centre must be far above the intensity filter.
   const Scene scene = box_on_floor("black_plastic", 1.0, 0.5);
-  const SimCamera cam = make_camera(Technology::TimeOfFlight, {0, 0, 2.5}, {0, 0, 0}, {0, -1, 0});
+  const ArchCamera cam = make_camera(Technology::TimeOfFlight, {0, 0, 2.5}, {0, 0, 0}, {0, -1, 0});
   const Intrinsics& k = cam.model.intrinsics;
   const std::size_t centre = static_cast<std::size_t>(k.height / 2) * k.width + k.width / 2;
   const Capture off = simulate(one_camera(cam, SensorEffects::none()), scene, 2);
@@ -722,7 +722,7 @@ TEST(SensorEffectsSwitch, PlacementJitterShiftsTheLoadAndItsTruthTogetherWithinT
   // ±10 mm (y); truth box centres move with it. Checked on the rendered image: the centroid of the
   // box top's pixels (depth 1000 mm) from straight above, deprojected, is the truth centre.
   const Scene scene = box_on_floor();
-  const SimCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
+  const ArchCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
   const Intrinsics& k = cam.model.intrinsics;
   SensorEffects fx = SensorEffects::none();
   fx.placement_jitter = true;

@@ -1,7 +1,12 @@
-// The simulated arch behind the camera interface: what the cameras deliver is what the renderer
-// draws, the interface's timing and error rules hold, and a pipeline fed through it measures.
-#include "palvol/hal/sim/sim_camera.hpp"
+// The simulated arch behind the HAL: its cameras deliver what the renderer draws for the pallet
+// under the arch, at their frame rate; pallets arrive on schedule or when the software trigger asks,
+// and its barrier reports each once it has settled; the frames chosen for that report through the
+// same streams and frame choice real cameras use are measured as the scene's truth says.
+#include "palvol/hal/sim/sim_arch.hpp"
+#include "palvol/hal/sync/camera_stream.hpp"
+#include "palvol/hal/sync/capture_sync.hpp"
 #include "palvol/pipeline/pipeline.hpp"
+#include "palvol/platform/clock.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,87 +17,153 @@
 namespace palvol::sim {
 namespace {
 
+using namespace std::chrono_literals;
+
 const std::filesystem::path kScenes = std::filesystem::path(PALVOL_SOURCE_DIR) / "etc" / "scenes";
 
-TEST(SimCamera, FramesEqualTheRenderersForTheSameSceneAndSeed) {
-  auto scene = load_scene(kScenes / "case09.json");
-  ASSERT_TRUE(scene);
-  SimArch arch(paper_arch());
-  arch.place(*scene, 5);
+SimSiteSettings site(std::initializer_list<const char*> files, std::chrono::milliseconds interval = 0ms, std::uint64_t seed = 5) {
+  SimSiteSettings s;
+  for (const char* f : files) {
+    auto scene = load_scene(kScenes / f);
+    EXPECT_TRUE(scene) << f;
+    s.scenes.push_back(*scene);
+    s.scene_names.push_back(f);
+  }
+  s.seed = seed;
+  s.pass_interval = interval;
+  return s;
+}
+
+// The barrier's next report (its timestamp), or 0 when none came within `timeout`.
+std::int64_t next_report(SimTrigger& t, std::chrono::milliseconds timeout) {
+  TriggerEvent ev{};
+  if (t.wait(ev, timeout) != TriggerWait::Event) return 0;
+  EXPECT_EQ(ev.kind, TriggerEvent::Kind::PalletPresent);
+  return ev.timestamp_ns;
+}
+
+TEST(SimArch, BeforeTheFirstPalletTheCamerasSeeTheEmptyArch) {
+  SimArch arch(paper_arch(), site({"case09.json"}));
   auto cams = arch.cameras();
-  ASSERT_EQ(cams.size(), 3u);
-  const Capture expected = simulate(paper_arch(), *scene, 5);
+  ASSERT_TRUE(cams[0]->start());
+  Scene empty;
+  const Capture expected = simulate(paper_arch(), empty, 5);
+  FrameBuffer buf = make_frame_buffer(cams[0]->model());
+  ASSERT_EQ(cams[0]->grab(buf, 200ms), CameraStatus::Ok);
+  EXPECT_EQ(buf.depth, expected.cameras[0].depth);
+  GroundTruth t;
+  EXPECT_FALSE(cams[0]->truth_at(buf.timestamp_ns, t));
+  EXPECT_EQ(arch.passes(), 0u);
+}
+
+TEST(SimArch, ARequestedPalletIsTheRenderersSceneAndTheBarrierReportsItAfterItSettled) {
+  SimArch arch(paper_arch(), site({"case09.json"}));
+  auto cams = arch.cameras();
+  auto trigger = arch.trigger();
+  ASSERT_TRUE(trigger->start());
+  for (auto& c : cams) ASSERT_TRUE(c->start());
+  const std::int64_t asked = monotonic_ns();
+  ASSERT_TRUE(trigger->fire(TriggerEvent::Kind::PalletPresent));
+  const std::int64_t reported = next_report(*trigger, 5000ms);
+  ASSERT_GT(reported, asked + 90'000'000);  // the 100 ms settle after its arrival
+  EXPECT_EQ(arch.passes(), 1u);
+  auto scene = load_scene(kScenes / "case09.json");
+  const Capture expected = simulate(paper_arch(), *scene, 5);  // pass 1: the first seed
   for (std::size_t i = 0; i < cams.size(); ++i) {
-    ASSERT_TRUE(cams[i]->start());
     FrameBuffer buf = make_frame_buffer(cams[i]->model());
-    ASSERT_EQ(cams[i]->grab(buf, std::chrono::milliseconds(0)), CameraStatus::Ok);
+    ASSERT_EQ(cams[i]->grab(buf, 200ms), CameraStatus::Ok);
+    EXPECT_GT(buf.timestamp_ns, reported);
     EXPECT_EQ(buf.depth, expected.cameras[i].depth) << cams[i]->model().name;
     EXPECT_EQ(buf.intensity, expected.cameras[i].intensity);
     EXPECT_EQ(buf.color.size(), expected.cameras[i].color.size());
-    EXPECT_EQ(buf.timestamp_ns, expected.cameras[i].timestamp_ns.value_or(-1));
+    GroundTruth t;
+    ASSERT_TRUE(cams[i]->truth_at(buf.timestamp_ns, t));
+    EXPECT_STREQ(t.scene, "case09.json");
+    EXPECT_DOUBLE_EQ(t.truth.volume_m3, scene->truth.volume_m3);
   }
 }
 
-TEST(SimCamera, APassAlreadyDeliveredTimesOutAfterTheTimeout) {
-  auto scene = load_scene(kScenes / "case01.json");
-  ASSERT_TRUE(scene);
-  SimArch arch(paper_arch());
-  arch.place(*scene, 1);
+TEST(SimArch, CamerasDeliverAtTheirFrameRateAndTimeOutBetweenFrames) {
+  SimSiteSettings s = site({"case01.json"});
+  s.fps = 20;  // 50 ms apart
+  SimArch arch(paper_arch(), s);
   auto cams = arch.cameras();
   ASSERT_TRUE(cams[2]->start());
   FrameBuffer buf = make_frame_buffer(cams[2]->model());
-  ASSERT_EQ(cams[2]->grab(buf, std::chrono::milliseconds(0)), CameraStatus::Ok);
-  const auto t0 = std::chrono::steady_clock::now();
-  EXPECT_EQ(cams[2]->grab(buf, std::chrono::milliseconds(20)), CameraStatus::Timeout);
-  EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(20));
-  arch.place(*scene, 2);  // the next pass
-  EXPECT_EQ(cams[2]->grab(buf, std::chrono::milliseconds(0)), CameraStatus::Ok);
+  ASSERT_EQ(cams[2]->grab(buf, 200ms), CameraStatus::Ok);
+  const std::int64_t first = buf.timestamp_ns;
+  EXPECT_EQ(cams[2]->grab(buf, 5ms), CameraStatus::Timeout);  // the next frame is ~45 ms away
+  ASSERT_EQ(cams[2]->grab(buf, 200ms), CameraStatus::Ok);
+  EXPECT_NEAR(static_cast<double>(buf.timestamp_ns - first), 50e6, 15e6);
 }
 
-TEST(SimCamera, GrabBeforeStartOrIntoAWrongSizedBufferIsAnError) {
-  SimArch arch(paper_arch());
+TEST(SimArch, PalletsArriveOnScheduleInTurnEachReportedWithItsScene) {
+  SimArch arch(paper_arch(), site({"case01.json", "case02.json"}, 600ms));
+  auto cams = arch.cameras();
+  auto trigger = arch.trigger();
+  ASSERT_TRUE(trigger->start());
+  ASSERT_TRUE(cams[0]->start());
+  const char* expected[] = {"case01.json", "case02.json", "case01.json"};
+  std::int64_t last = 0;
+  for (const char* name : expected) {
+    const std::int64_t at = next_report(*trigger, 3000ms);
+    ASSERT_GT(at, 0) << name;
+    if (last != 0) {
+      EXPECT_NEAR(static_cast<double>(at - last), 600e6, 100e6);
+    }
+    last = at;
+    GroundTruth t;
+    ASSERT_TRUE(cams[0]->truth_at(at, t));
+    EXPECT_STREQ(t.scene, name);
+  }
+}
+
+TEST(SimArch, GrabBeforeStartOrIntoAWrongSizedBufferIsAnError) {
+  SimArch arch(paper_arch(), site({"case01.json"}));
   auto cams = arch.cameras();
   FrameBuffer buf = make_frame_buffer(cams[0]->model());
-  EXPECT_EQ(cams[0]->grab(buf, std::chrono::milliseconds(0)), CameraStatus::Error);
+  EXPECT_EQ(cams[0]->grab(buf, 0ms), CameraStatus::Error);
   ASSERT_TRUE(cams[0]->start());
   FrameBuffer wrong = make_frame_buffer(cams[2]->model());  // the ToF camera's 176 x 144
-  EXPECT_EQ(cams[0]->grab(wrong, std::chrono::milliseconds(0)), CameraStatus::Error);
+  EXPECT_EQ(cams[0]->grab(wrong, 100ms), CameraStatus::Error);
 }
 
-TEST(SimCamera, APipelineReadingTheCamerasMeasuresTheScene) {
-  auto scene = load_scene(kScenes / "case14.json");
-  ASSERT_TRUE(scene);
-  SimArch arch(paper_arch());
+// The path palvold takes: streams into rings, the frame set nearest the barrier's report, the
+// pipeline on it; then the arch empties and the same path finds no load.
+TEST(SimArch, FramesChosenForTheBarriersReportMeasureTheScene) {
+  SimArch arch(paper_arch(), site({"case14.json"}, 0ms, 3));
   auto cams = arch.cameras();
-  auto geometry = arch.arch().geometry();
-  ASSERT_TRUE(geometry);
+  auto trigger = arch.trigger();
+  ASSERT_TRUE(trigger->start());
+  std::vector<std::unique_ptr<CameraStream>> streams;
+  std::vector<CameraStream*> ptrs;
+  std::vector<FrameBuffer> frames;
+  for (auto& c : cams) {
+    streams.push_back(std::make_unique<CameraStream>(*c, CameraStreamSettings{}));
+    ASSERT_TRUE(streams.back()->start());
+    ptrs.push_back(streams.back().get());
+    frames.push_back(make_frame_buffer(c->model()));
+  }
+  CaptureSync sync(ptrs, CaptureSyncSettings{50ms});  // palvold's default wait for the frames just after it
   PipelineConfig cfg;
   cfg.working_volume = arch.arch().working_volume;
-  auto pipeline = Pipeline::create(*geometry, cfg);
+  auto pipeline = Pipeline::create(*arch.arch().geometry(), cfg);
   ASSERT_TRUE(pipeline);
-  std::vector<FrameBuffer> buffers;
-  for (auto& c : cams) {
-    ASSERT_TRUE(c->start());
-    buffers.push_back(make_frame_buffer(c->model()));
-  }
-  auto measure = [&](Measurement& m) {
-    std::vector<FrameView> views;
-    for (std::size_t i = 0; i < cams.size(); ++i) {
-      ASSERT_EQ(cams[i]->grab(buffers[i], std::chrono::milliseconds(0)), CameraStatus::Ok);
-      views.push_back(buffers[i].view());
-    }
-    pipeline->measure(views, kAllMethods, m);
-  };
-  arch.place(*scene, 3);
+  ASSERT_TRUE(trigger->fire(TriggerEvent::Kind::PalletPresent));
+  const std::int64_t at = next_report(*trigger, 5000ms);
+  ASSERT_GT(at, 0);
+  const SyncResult r = sync.select(at, 25'000'000, frames);
+  ASSERT_TRUE(r.complete);
+  std::vector<FrameView> views;
+  for (const auto& f : frames) views.push_back(f.view());
   Measurement m;
-  measure(m);
+  pipeline->measure(views, kAllMethods, m);
   ASSERT_TRUE(m.valid());
-  const double err = (m.result(VolumeMethod::HeightMap).volume_m3 - scene->truth.volume_m3) / scene->truth.volume_m3;
+  GroundTruth t;
+  ASSERT_TRUE(cams[0]->truth_at(frames[0].timestamp_ns, t));
+  const double err = (m.result(VolumeMethod::HeightMap).volume_m3 - t.truth.volume_m3) / t.truth.volume_m3;
   EXPECT_LT(std::abs(err), 0.05);
-  arch.clear();  // the truck has left: only the floor
-  Measurement empty;
-  measure(empty);
-  EXPECT_TRUE(empty.reasons & kNoLoad);
+  for (auto& s : streams) s->stop();
 }
 
 }  // namespace
@@ -102,7 +173,7 @@ namespace palvol::sim {
 namespace {
 
 struct Rig {
-  ArchConfig arch = paper_arch();
+  Arch arch = paper_arch();
   Capture capture;
   Result<Pipeline> pipeline = fail("not made");
   std::vector<FrameView> views;

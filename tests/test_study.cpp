@@ -125,10 +125,10 @@ TEST(StudySweep, TofSigmaRisesOnTheBlackPalletAsTheModelSays) {
 
 // --- Interference: two Xtions looking at one wall, side by side (paper Fig. 10) -------------
 
-sim::SimCamera xtion(const char* name, double x) {
-  sim::SimCamera c = sim::paper_arch().cameras[1];
+ArchCamera xtion(const char* name, double x) {
+  ArchCamera c = paper_arch().cameras[1];
   c.model.name = name;
-  c.model.camera_to_world = sim::look_at({x, -1.5, 1.2}, {x, 0.0, 1.2}, {0, 0, -1});
+  c.model.camera_to_world = look_at({x, -1.5, 1.2}, {x, 0.0, 1.2}, {0, 0, -1});
   return c;
 }
 
@@ -143,7 +143,7 @@ sim::Scene wall() {
   return s;
 }
 
-Precision study_of(const sim::ArchConfig& arch, std::uint64_t first_seed, int frames) {
+Precision study_of(const Arch& arch, std::uint64_t first_seed, int frames) {
   sim::ArchRenderer r(arch);
   PrecisionStudy st("a");
   Capture c;
@@ -159,9 +159,9 @@ Precision study_of(const sim::ArchConfig& arch, std::uint64_t first_seed, int fr
 }
 
 Interference interference(bool switch_on) {
-  sim::ArchConfig alone;
+  Arch alone;
   alone.cameras = {xtion("a", 0.0)};
-  sim::ArchConfig together = alone;
+  Arch together = alone;
   // B stands 0.8 m to the right: its pattern covers A's view from x = -0.04 m (its projector is
   // 7.5 cm further right and 10 % wider), i.e. from column 319.5 - 577.3 · 0.04 / 1.5 = 304 on.
   together.cameras.push_back(xtion("b", 0.8));
@@ -206,11 +206,11 @@ TEST(StudyInterference, FindsTheSecondXtionWhereItsPatternLands) {
 TEST(StudyInterference, AnXtionPatternOnTheSr4000) {
   // Paper Fig. 8: the Mesa's variability rises a little with an Asus running. The model: σ × 1.15
   // where an Xtion's pattern lands (docs/simulator.md). The SR4000 at A's place, the Xtion at B's.
-  sim::ArchConfig alone;
-  alone.cameras = {sim::paper_arch().cameras[2]};
+  Arch alone;
+  alone.cameras = {paper_arch().cameras[2]};
   alone.cameras[0].model.name = "a";
-  alone.cameras[0].model.camera_to_world = sim::look_at({0.0, -1.5, 1.2}, {0.0, 0.0, 1.2}, {0, 0, -1});
-  sim::ArchConfig together = alone;
+  alone.cameras[0].model.camera_to_world = look_at({0.0, -1.5, 1.2}, {0.0, 0.0, 1.2}, {0, 0, -1});
+  Arch together = alone;
   together.cameras.push_back(xtion("b", 0.8));
   auto r = compare(study_of(alone, 1, 12), study_of(together, 101, 12));
   ASSERT_TRUE(r) << r.error().message;
@@ -245,7 +245,7 @@ TEST(StudyInterference, FindsNothingWithTheSwitchOff) {
 CameraCapture frame(const char* name, int w, int h, std::uint16_t value) {
   CameraCapture c;
   c.model.name = name;
-  c.model.intrinsics = sim::intrinsics_from_fov(w, h, 60, 45);
+  c.model.intrinsics = intrinsics_from_fov(w, h, 60, 45);
   c.depth.assign(static_cast<std::size_t>(w) * h, value);
   return c;
 }

@@ -4,7 +4,6 @@
 // Each test places known cameras on known ports and nodes, then checks what the code finds.
 #include "palvol/hal/usb_devices.hpp"
 
-#include "palvol/platform/config_reader.hpp"
 
 #include <gtest/gtest.h>
 
@@ -386,34 +385,6 @@ TEST_F(UsbDevices, UnreadableStringsFallBackToSysfs) {
   EXPECT_TRUE((*denied)[0].strings_from_sysfs);
   auto loc = locator({"left", "SYSFS-SERIAL", "", 0});
   EXPECT_EQ(find(*loc), "/dev/video0");
-}
-
-TEST_F(UsbDevices, ReadsBindingsFromTheCameraTable) {
-  auto root = ConfigNode::parse_string(
-      "[camera]\n"
-      "[[camera.device]]\n"
-      "role = \"left\"\n"
-      "usb_serial = \"8271030\"\n"
-      "[[camera.device]]\n"
-      "role = \"top\"\n"
-      "usb_port = \"2-1\"\n"
-      "usb_node = 2\n",
-      "arch.toml");
-  ASSERT_TRUE(root.has_value()) << root.error().message;
-  auto bindings = read_usb_bindings(*root->table("camera"));
-  ASSERT_TRUE(bindings.has_value()) << bindings.error().message;
-  ASSERT_EQ(bindings->size(), 2u);
-  EXPECT_EQ((*bindings)[0].role, "left");
-  EXPECT_EQ((*bindings)[0].serial, "8271030");
-  EXPECT_EQ((*bindings)[1].port_path, "2-1");
-  EXPECT_EQ((*bindings)[1].node_index, 2);
-
-  auto bad = ConfigNode::parse_string("[camera]\n[[camera.device]]\nrole = \"left\"\nusb_port = \"1.2\"\n", "arch.toml");
-  ASSERT_TRUE(bad.has_value());
-  auto refused = read_usb_bindings(*bad->table("camera"));
-  ASSERT_FALSE(refused.has_value());
-  EXPECT_TRUE(contains(refused.error().message, "arch.toml"));
-  EXPECT_TRUE(contains(refused.error().message, "usb_port \"1.2\" is not a port path"));
 }
 
 TEST_F(UsbDevices, HotplugMonitorCountsArrivalsAndDeparturesWithEvents) {

@@ -12,6 +12,20 @@ namespace palvol::daemon {
 
 namespace {
 
+// The one table per enum that spells its values (docs/config.md).
+constexpr std::array<Named<CameraBackend>, 3> kCameraBackends{
+    {{"sim", CameraBackend::Sim}, {"devices", CameraBackend::Devices}, {"replay", CameraBackend::Replay}}};
+constexpr std::array<Named<CameraDriver>, 2> kCameraDrivers{{{"v4l2", CameraDriver::V4l2}, {"openni2", CameraDriver::OpenNi2}}};
+constexpr std::array<Named<TriggerBackend>, 3> kTriggerBackends{
+    {{"none", TriggerBackend::None}, {"gpiod", TriggerBackend::Gpiod}, {"sim", TriggerBackend::Sim}}};
+
+template <typename E, std::size_t N>
+const char* spelled(const std::array<Named<E>, N>& names, E v) {
+  for (const auto& n : names)
+    if (n.value == v) return n.name.data();
+  return "?";
+}
+
 std::filesystem::path resolve(const std::filesystem::path& base, const std::string& p) {
   if (p.empty()) return {};
   const std::filesystem::path path(p);
@@ -32,16 +46,16 @@ Result<> read_devices(const ConfigNode& t, std::vector<DeviceSettings>& out) {
     dev.role = role;
     for (const DeviceSettings& other : out)
       if (other.role == role) return fail(d.where("role") + "expected each role once, \"" + role + "\" is bound twice");
-    PALVOL_TRY(driver, d.choice_or("driver", "v4l2", {"v4l2", "openni2"}));
+    PALVOL_TRY(driver, d.choice_or("driver", CameraDriver::V4l2, kCameraDrivers));
     dev.driver = driver;
     PALVOL_TRY(node, d.string_or("node", ""));
     dev.node = node;
     PALVOL_TRY(uri, d.string_or("openni_uri", ""));
     dev.openni_uri = uri;
     const bool usb = d.has("usb_serial") || d.has("usb_port");
-    if (driver == "v4l2" && usb == !node.empty())
+    if (driver == CameraDriver::V4l2 && usb == !node.empty())
       return fail(d.where("node") + "expected exactly one of usb_serial, usb_port (a real arch) or node (a bench set-up)");
-    if (driver == "openni2" && !node.empty())
+    if (driver == CameraDriver::OpenNi2 && !node.empty())
       return fail(d.where("node") + "expected usb_serial or openni_uri for an openni2 camera, not a video node");
     dev.usb.role = role;
     if (usb) {
@@ -87,26 +101,27 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   PALVOL_TRY(t, root.table("camera"));
   PALVOL_CHECK(t.reject_unknown({"backend", "arch_file", "scenes_dir", "scenes", "pass_interval_s", "seed", "sensor_effects",
                                  "device", "replay_dir", "replay_fps", "replay_loop"}));
-  PALVOL_TRY(backend, t.choice("backend", {"sim", "devices", "replay"}));
+  PALVOL_TRY(backend, t.choice("backend", kCameraBackends));
   c.backend = backend;
   PALVOL_TRY(arch, t.string_or("arch_file", ""));
   c.arch_file = resolve(base, arch);
   if (!c.arch_file.empty() && !std::filesystem::is_regular_file(c.arch_file))
     return fail(t.where("arch_file") + "expected an existing arch file (docs/arch-format.md), got \"" + c.arch_file.string() + "\"");
-  auto only_for = [&](std::initializer_list<std::string_view> keys, std::string_view which) -> Result<> {
+  auto only_for = [&](std::initializer_list<std::string_view> keys, CameraBackend which) -> Result<> {
     for (std::string_view k : keys)
-      if (t.has(k)) return fail(t.where(k) + "only for backend = \"" + std::string(which) + "\", this is \"" + backend + "\"");
+      if (t.has(k))
+        return fail(t.where(k) + "only for backend = \"" + backend_name(which) + "\", this is \"" + backend_name(backend) + "\"");
     return {};
   };
-  if (backend == "devices") {
+  if (backend == CameraBackend::Devices) {
     if (c.arch_file.empty()) return fail(t.where("arch_file") + "expected the arch file: the cameras' names and intrinsics");
-    PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, "sim"));
-    PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, "replay"));
+    PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, CameraBackend::Sim));
+    PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, CameraBackend::Replay));
     PALVOL_CHECK(read_devices(t, c.devices));
   }
-  if (backend == "replay") {
-    PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, "sim"));
-    PALVOL_CHECK(only_for({"device"}, "devices"));
+  if (backend == CameraBackend::Replay) {
+    PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, CameraBackend::Sim));
+    PALVOL_CHECK(only_for({"device"}, CameraBackend::Devices));
     PALVOL_TRY(dir, t.string("replay_dir"));
     c.replay_dir = resolve(base, dir);
     if (!std::filesystem::is_directory(c.replay_dir))
@@ -116,15 +131,15 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_TRY(loop, t.boolean_or("replay_loop", true));
     c.replay_loop = loop;
   }
-  if (backend != "sim") {
+  if (backend != CameraBackend::Sim) {
     PALVOL_TRY(interval, t.number_or("pass_interval_s", 0.0, 0.0, 3600.0));
     if (interval > 0 && interval < 0.5)
       return fail(t.where("pass_interval_s") + "expected 0 (trigger only) or a number in [0.5, 3600], got " + std::to_string(interval));
     c.pass_interval_s = interval;
     return {};
   }
-  PALVOL_CHECK(only_for({"device"}, "devices"));
-  PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, "replay"));
+  PALVOL_CHECK(only_for({"device"}, CameraBackend::Devices));
+  PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, CameraBackend::Replay));
   PALVOL_TRY(scenes_dir, t.string("scenes_dir"));
   c.scenes_dir = resolve(base, scenes_dir);
   if (!std::filesystem::is_directory(c.scenes_dir))
@@ -188,15 +203,27 @@ Result<GpioLineSettings> read_line(const ConfigNode& t, const char* chip_key, co
   return l;
 }
 
-Result<> read_trigger(const ConfigNode& root, TriggerSettings& c) {
+// The simulated arch comes with its own barrier, and only it has one of that kind.
+Result<> read_trigger(const ConfigNode& root, CameraBackend camera, TriggerSettings& c) {
+  const bool sim = camera == CameraBackend::Sim;
+  c.backend = sim ? TriggerBackend::Sim : TriggerBackend::None;
   auto t = root.optional_table("trigger");
   if (!t) return {};
   PALVOL_CHECK(t->reject_unknown({"backend", "chip", "line", "active_low", "debounce_ms", "second_chip", "second_line",
                                   "second_active_low", "barrier_spacing_m", "second_timeout_ms", "output_chip", "output_line",
                                   "output_active_low", "output_pulse_ms"}));
-  PALVOL_TRY(backend, t->choice_or("backend", "none", {"none", "gpiod"}));
+  PALVOL_TRY(backend, t->choice_or("backend", c.backend, kTriggerBackends));
   c.backend = backend;
-  if (backend == "none") return {};
+  if (sim != (backend == TriggerBackend::Sim))
+    return fail(t->where("backend") + (sim ? "expected \"sim\" (or no [trigger] table): camera.backend = \"sim\" is reported by the simulated arch's own barrier"
+                                            : "\"sim\" is the simulated arch's barrier: only with camera.backend = \"sim\""));
+  if (backend != TriggerBackend::Gpiod) {
+    for (const char* k : {"chip", "line", "active_low", "debounce_ms", "second_chip", "second_line", "second_active_low",
+                          "barrier_spacing_m", "second_timeout_ms", "output_chip", "output_line", "output_active_low",
+                          "output_pulse_ms"})
+      if (t->has(k)) return fail(t->where(k) + "only for backend = \"gpiod\", this is \"" + backend_name(backend) + "\"");
+    return {};
+  }
   GpiodTriggerSettings& g = c.gpiod;
   PALVOL_TRY(barrier, read_line(*t, "chip", "line", "active_low"));
   g.barrier = barrier;
@@ -373,7 +400,7 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   const auto base = std::filesystem::absolute(path, ec).parent_path();
   PALVOL_CHECK(read_camera(root, base, c.camera));
   PALVOL_CHECK(read_capture(root, c.capture));
-  PALVOL_CHECK(read_trigger(root, c.trigger));
+  PALVOL_CHECK(read_trigger(root, c.camera.backend, c.trigger));
   PALVOL_CHECK(read_realtime(root, c.realtime));
   PALVOL_TRY(cal, root.table("calibration"));
   PALVOL_CHECK(cal.reject_unknown({"file"}));
@@ -405,5 +432,9 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   PALVOL_CHECK(read_modbus(root, base, c.modbus));
   return c;
 }
+
+const char* backend_name(CameraBackend b) { return spelled(kCameraBackends, b); }
+const char* driver_name(CameraDriver d) { return spelled(kCameraDrivers, d); }
+const char* backend_name(TriggerBackend b) { return spelled(kTriggerBackends, b); }
 
 }  // namespace palvol::daemon

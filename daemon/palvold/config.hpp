@@ -15,10 +15,31 @@
 
 namespace palvol::daemon {
 
+// The backends, parsed once from their names here at the config boundary (config.cpp); the
+// assembly (assembly.cpp) turns them into objects. No backend name is compared anywhere else.
+enum class CameraBackend : std::uint8_t {
+  Sim,      // "sim": the simulated arch (hal/sim)
+  Devices,  // "devices": real cameras, one [[camera.device]] each
+  Replay,   // "replay": recorded captures played back (hal/replay)
+};
+enum class CameraDriver : std::uint8_t {
+  V4l2,     // "v4l2" (hal/v4l2)
+  OpenNi2,  // "openni2" (hal/openni2)
+};
+enum class TriggerBackend : std::uint8_t {
+  None,   // "none": the PLC's trigger command (and pass_interval_s) only
+  Gpiod,  // "gpiod": a light barrier on a GPIO line (hal/gpiod)
+  Sim,    // "sim": the simulated arch's barrier (the default, and the only one, with camera backend "sim")
+};
+// The names as the file spells them, for messages.
+[[nodiscard]] const char* backend_name(CameraBackend b);
+[[nodiscard]] const char* driver_name(CameraDriver d);
+[[nodiscard]] const char* backend_name(TriggerBackend b);
+
 // One physical camera of a real arch ([[camera.device]], backend = "devices").
 struct DeviceSettings {
   std::string role;             // the camera of the arch file it is (its name: "left", "top", ...)
-  std::string driver = "v4l2";  // "v4l2" or "openni2"
+  CameraDriver driver = CameraDriver::V4l2;
   // Where it is: bound by USB serial or port path (hal/usb), or a fixed node for bench set-ups.
   UsbBinding usb;               // usb.serial / usb.port_path / usb.node_index; role copied
   std::string node;             // v4l2: fixed /dev/videoN instead of the USB binding
@@ -30,11 +51,12 @@ struct DeviceSettings {
 };
 
 struct CameraSettings {
-  std::string backend = "sim";            // "sim" (simulated arch), "devices" (real cameras), "replay"
+  CameraBackend backend = CameraBackend::Sim;
   std::filesystem::path arch_file;        // sim: empty = the built-in paper arch; devices: required
   std::filesystem::path scenes_dir;       // sim: the pallets that pass
   std::vector<std::string> scenes;        // sim: file names in scenes_dir; empty = every *.json, sorted
-  double pass_interval_s = 5.0;           // sim: a pallet every this many seconds; 0 = only on a trigger
+  double pass_interval_s = 5.0;           // sim: a pallet every this many seconds; devices, replay: a
+                                          // measurement every this many; 0 = only on a trigger
   std::uint64_t seed = 1;                 // sim: noise seed of the first pass (then +1 per pass)
   bool sensor_effects = true;             // sim: all sensor effects, or none (noise-free geometry)
   std::vector<DeviceSettings> devices;    // devices: one per camera of the arch file
@@ -55,7 +77,7 @@ struct CaptureSettings {
 
 // The pallet-present signal: none (Modbus command / automatic passes only) or a light barrier.
 struct TriggerSettings {
-  std::string backend = "none";   // "none" or "gpiod"
+  TriggerBackend backend = TriggerBackend::None;
   GpiodTriggerSettings gpiod;
 };
 

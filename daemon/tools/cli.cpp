@@ -86,9 +86,9 @@ Result<MethodMask> parse_methods(const std::string& s) {
   return fail("option --method: expected voxel, planes, heightmap or all, got \"" + s + "\"");
 }
 
-Result<sim::ArchConfig> arch_from(const Args& args) {
-  if (auto a = args.value("arch")) return sim::load_arch(*a);
-  return sim::paper_arch();
+Result<Arch> arch_from(const Args& args) {
+  if (auto a = args.value("arch")) return load_arch(*a);
+  return paper_arch();
 }
 
 TruthError error_against(const MethodResult& r, const Truth& t) {
@@ -100,7 +100,7 @@ TruthError error_against(const MethodResult& r, const Truth& t) {
   return e;
 }
 
-PipelineConfig pipeline_config_for(const sim::ArchConfig* arch) {
+PipelineConfig pipeline_config_for(const Arch* arch) {
   PipelineConfig c;
   if (arch) c.working_volume = arch->working_volume;
   return c;

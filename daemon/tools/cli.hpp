@@ -2,7 +2,7 @@
 #pragma once
 
 #include "palvol/hal/capture.hpp"
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 #include "palvol/base/result.hpp"
 
@@ -39,7 +39,7 @@ class Args {
 [[nodiscard]] Result<MethodMask> parse_methods(const std::string& s);
 
 // The arch named by --arch, else the paper's arch.
-[[nodiscard]] Result<sim::ArchConfig> arch_from(const Args& args);
+[[nodiscard]] Result<Arch> arch_from(const Args& args);
 
 // Error of a measurement against a capture's truth.
 struct TruthError {
@@ -49,7 +49,7 @@ struct TruthError {
 [[nodiscard]] TruthError error_against(const MethodResult& r, const Truth& t);
 
 // Pipeline configuration for a capture measured on its own: defaults plus the arch's working volume.
-[[nodiscard]] PipelineConfig pipeline_config_for(const sim::ArchConfig* arch);
+[[nodiscard]] PipelineConfig pipeline_config_for(const Arch* arch);
 
 int cmd_simulate(const std::vector<std::string>& argv);
 int cmd_measure(const std::vector<std::string>& argv);

@@ -38,7 +38,7 @@ struct Sample {
 };
 
 // One pipeline for every frame set the simulated arch renders.
-Result<Pipeline> sim_pipeline(const sim::ArchConfig& arch) {
+Result<Pipeline> sim_pipeline(const Arch& arch) {
   PALVOL_TRY(geometry, arch.geometry());
   return Pipeline::create(geometry, pipeline_config_for(&arch));
 }
@@ -70,7 +70,7 @@ int cmd_bench(const std::vector<std::string>& argv) {
       std::cerr << "palvol bench accuracy: " << e->message << "\n";
       return 2;
     }
-  if (auto e = args.value("effects"); e && *e == "none") arch->effects = sim::SensorEffects::none();
+  if (auto e = args.value("effects"); e && *e == "none") arch->effects = SensorEffects::none();
 
   sim::ArchRenderer renderer(*arch);
   auto pipeline = sim_pipeline(*arch);

@@ -4,6 +4,7 @@
 #include "commissioning.hpp"
 
 #include "palvol/hal/sim/renderer.hpp"
+#include "palvol/platform/clock.hpp"
 #include "palvol/platform/files.hpp"
 
 #include "png_mat.hpp"
@@ -70,6 +71,7 @@ void print_calibration(const calib::Calibration& c) {
 
 int finish(const Args& a, calib::Calibration c, const std::string& source) {
   c.sources = {source};
+  c.created = utc_now_iso8601();
   print_calibration(c);
   if (auto out = a.value("out")) {
     if (auto w = calib::write_calibration(*out, c); !w) {
@@ -136,7 +138,7 @@ Result<> write_check_report(const std::filesystem::path& dir, const std::vector<
 int cmd_demo_calibration(const Args& a) {
   auto arch = arch_from(a);
   if (!arch) return bad(arch.error().message);
-  if (auto e = a.value("effects"); e && *e == "none") arch->effects = sim::SensorEffects::none();
+  if (auto e = a.value("effects"); e && *e == "none") arch->effects = SensorEffects::none();
   auto seed = a.integer("seed", 1, 0, 1'000'000);
   if (!seed) return bad(seed.error().message);
   std::printf("palvol calibrate demo: arch %s, effects %s, poses perturbed by 30 mm and 2 deg (reference keeps its pose)\n",
@@ -237,7 +239,7 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
       return 3;
     }
     calib::Calibration cal;
-    cal.created = calib::utc_now_iso8601();
+    cal.created = utc_now_iso8601();
     cal.method = "ground";
     cal.reference = views[static_cast<std::size_t>(g->reference)].model.name;
     cal.ground = g->ground;

@@ -3,7 +3,7 @@
 #include "cli.hpp"
 
 #include "palvol/hal/usb_devices.hpp"
-#include "palvol/platform/config_reader.hpp"
+#include "config.hpp"
 
 #include <cstdio>
 #include <iostream>
@@ -22,22 +22,14 @@ int cmd_devices(const std::vector<std::string>& argv) {
 
   std::vector<UsbBinding> bindings;
   if (auto path = args.value("config")) {
-    auto root = ConfigNode::parse_file(*path);
-    if (!root) {
-      std::cerr << "palvol devices: " << root.error().message << "\n";
+    // The bindings as palvold reads them ([[camera.device]], docs/config.md).
+    auto config = daemon::load_config(*path);
+    if (!config) {
+      std::cerr << "palvol devices: " << config.error().message << "\n";
       return 2;
     }
-    auto camera = root->table("camera");
-    if (!camera) {
-      std::cerr << "palvol devices: " << camera.error().message << "\n";
-      return 2;
-    }
-    auto b = read_usb_bindings(*camera);
-    if (!b) {
-      std::cerr << "palvol devices: " << b.error().message << "\n";
-      return 2;
-    }
-    bindings = std::move(*b);
+    for (const daemon::DeviceSettings& d : config->camera.devices)
+      if (!d.usb.serial.empty() || !d.usb.port_path.empty()) bindings.push_back(d.usb);
   }
 
   auto devices = args.flag("all") ? list_usb_devices(env) : list_usb_cameras(env);

@@ -1,7 +1,7 @@
 // palvol simulate / palvol measure.
 #include "cli.hpp"
 
-#include "palvol/calibration/calibration.hpp"
+#include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
@@ -36,7 +36,7 @@ int cmd_simulate(const std::vector<std::string>& argv) {
   }
   if (auto e = args.value("effects")) {
     if (*e == "none") {
-      arch->effects = sim::SensorEffects::none();
+      arch->effects = SensorEffects::none();
     } else if (*e != "all") {
       std::cerr << "palvol simulate: option --effects: expected all or none, got \"" << *e << "\"\n";
       return 2;
@@ -155,7 +155,7 @@ int cmd_measure(const std::vector<std::string>& argv) {
     std::cerr << "palvol measure: " << methods.error().message << "\n";
     return 2;
   }
-  std::optional<sim::ArchConfig> arch;
+  std::optional<Arch> arch;
   if (args.value("arch")) {
     auto a = arch_from(args);
     if (!a) {

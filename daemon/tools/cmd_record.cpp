@@ -1,11 +1,11 @@
 // palvol record: captures from whatever cameras a palvold configuration names (real devices, a
 // replay, or the simulated arch), written as capture directories (docs/capture-format.md), for
 // commissioning, for bug reports, and for re-running a day through `[camera] backend = "replay"`.
+// The arch is assembled exactly as palvold assembles it; each set is taken by the software
+// trigger, through the same frame choice (on the simulated arch that brings the next pallet).
 #include "cli.hpp"
 
-#include "config.hpp"
-#include "device_source.hpp"
-#include "sim_source.hpp"
+#include "assembly.hpp"
 
 #include "palvol/hal/capture.hpp"
 #include "palvol/platform/clock.hpp"
@@ -15,6 +15,31 @@
 #include <thread>
 
 namespace palvol::cli {
+
+namespace {
+
+// Every camera must be streaming before the first set: wait up to 5 s, then say which is not.
+bool wait_for_cameras(daemon::ArchFrameSource& source) {
+  const std::int64_t until = monotonic_ns() + 5'000'000'000;
+  while (source.check() == daemon::FaultCode::CameraMissing && monotonic_ns() < until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  if (source.check() != daemon::FaultCode::CameraMissing) return true;
+  for (int i = 0; i < source.camera_count(); ++i)
+    std::cerr << "palvol record: camera " << source.stream(i).model().name << ": " << camera_status_name(source.stream(i).status())
+              << ", " << source.stream(i).counters().frames << " frames\n";
+  std::cerr << "palvol record: not every camera is streaming (palvol devices lists what is attached)\n";
+  return false;
+}
+
+// The software trigger's event: when the frame set is to be taken (at once with real cameras; on
+// the simulated arch once the pallet it brought is in place). 0 when none came within 10 s.
+std::int64_t triggered(SoftwareTrigger& trigger) {
+  if (!trigger.fire(TriggerEvent::Kind::PalletPresent)) return 0;
+  TriggerEvent ev{};
+  return trigger.wait(ev, std::chrono::seconds(10)) == TriggerWait::Event ? ev.timestamp_ns : 0;
+}
+
+}  // namespace
 
 int cmd_record(const std::vector<std::string>& argv) {
   Args args(argv, {"config", "out", "count", "interval-ms"}, {});
@@ -29,61 +54,37 @@ int cmd_record(const std::vector<std::string>& argv) {
     return 2;
   }
   const std::filesystem::path out = *args.value("out");
-  auto config = daemon::load_config(*args.value("config"));
-  if (!config) {
-    std::cerr << "palvol record: " << config.error().message << "\n";
+  auto a = daemon::assemble(std::filesystem::path(*args.value("config")));
+  if (!a) {
+    std::cerr << "palvol record: " << a.error().message << "\n";
     return 2;
   }
-  std::unique_ptr<daemon::SimFrameSource> sim;
-  std::unique_ptr<daemon::DeviceFrameSource> devices;
-  int cameras = 0;
-  if (config->camera.backend == "sim") {
-    auto s = daemon::SimFrameSource::create(config->camera, config->calibration);
-    if (!s) {
-      std::cerr << "palvol record: " << s.error().message << "\n";
-      return 2;
-    }
-    sim = std::make_unique<daemon::SimFrameSource>(std::move(*s));
-    cameras = sim->geometry().camera_count;
-  } else {
-    auto s = daemon::DeviceFrameSource::create(*config);
-    if (!s) {
-      std::cerr << "palvol record: " << s.error().message << "\n";
-      return 2;
-    }
-    devices = std::move(*s);
-    if (auto r = devices->start(); !r) {
-      std::cerr << "palvol record: " << r.error().message << "\n";
-      return 1;
-    }
-    cameras = devices->camera_count();
-    // Every camera must be streaming before the first set: wait up to 5 s, then say which is not.
-    const std::int64_t until = monotonic_ns() + 5'000'000'000;
-    while (devices->check() == daemon::FaultCode::CameraMissing && monotonic_ns() < until)
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    if (devices->check() == daemon::FaultCode::CameraMissing) {
-      for (int i = 0; i < cameras; ++i)
-        std::cerr << "palvol record: camera " << devices->stream(i).model().name << ": "
-                  << camera_status_name(devices->stream(i).status()) << ", " << devices->stream(i).counters().frames << " frames\n";
-      std::cerr << "palvol record: not every camera is streaming (palvol devices lists what is attached)\n";
-      return 1;
-    }
+  daemon::ArchFrameSource& source = *a->source;
+  if (auto r = a->software->start(); !r) {
+    std::cerr << "palvol record: " << r.error().message << "\n";
+    return 1;
   }
-  std::vector<FrameView> frames(static_cast<std::size_t>(cameras));
+  if (auto r = source.start(); !r) {
+    std::cerr << "palvol record: " << r.error().message << "\n";
+    return 1;
+  }
+  if (!wait_for_cameras(source)) return 1;
+  std::vector<FrameView> frames(static_cast<std::size_t>(source.camera_count()));
   for (long k = 1; k <= *count; ++k) {
-    const std::int64_t now = monotonic_ns();
-    const daemon::FaultCode f = sim ? sim->capture(frames, now) : devices->capture(frames, now);
+    const std::int64_t at = triggered(*a->software);
+    const daemon::FaultCode f = at == 0 ? daemon::FaultCode::CaptureIncomplete : source.capture(frames, at);
     if (f != daemon::FaultCode::None) {
       std::cerr << "palvol record: set " << k << ": " << daemon::fault_name(f)
-                << (devices && f == daemon::FaultCode::CaptureIncomplete ? std::string(" (no frame from ") + devices->last_missing() + ")" : "")
+                << (at == 0 ? " (the trigger brought nothing)"
+                            : f == daemon::FaultCode::CaptureIncomplete ? std::string(" (no frame from ") + source.last_missing() + ")" : "")
                 << "\n";
       return 1;
     }
     char name[32];
     std::snprintf(name, sizeof name, "seq-%04ld", k);
-    Capture c = sim ? sim->last_capture() : devices->last_capture();
-    c.timestamp_ns = now;
-    c.truth.reset();  // a recording knows no truth (the simulator's scene is not what was recorded)
+    Capture c = source.last_capture();
+    c.timestamp_ns = at;
+    c.truth.reset();  // a recording knows no truth (on the simulated arch, what was recorded is its frames)
     if (auto w = write_capture(c, out / name); !w) {
       std::cerr << "palvol record: " << w.error().message << "\n";
       return 1;
@@ -91,7 +92,8 @@ int cmd_record(const std::vector<std::string>& argv) {
     std::cout << (out / name).string() << "\n";
     if (k < *count) std::this_thread::sleep_for(std::chrono::milliseconds(*interval));
   }
-  if (devices) devices->stop();
+  source.stop();
+  a->software->stop();
   return 0;
 }
 

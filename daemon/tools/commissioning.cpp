@@ -90,7 +90,7 @@ std::vector<calib::CameraView> views_of(const Capture& c) {
   return v;
 }
 
-Result<SimulatedCalibration> simulated_calibration(const sim::ArchConfig& arch, const std::string& method, std::uint64_t seed,
+Result<SimulatedCalibration> simulated_calibration(const Arch& arch, const std::string& method, std::uint64_t seed,
                                                           const calib::ExtrinsicsOptions& opt) {
   const bool manual = method == "manual";
   if (!manual && method != "auto") return fail("calibration method: expected manual or auto, got \"" + method + "\"");

@@ -5,8 +5,9 @@
 #pragma once
 
 #include "palvol/calibration/calibration.hpp"
+#include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/capture.hpp"
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
 #include <cstdint>
@@ -39,7 +40,7 @@ struct SimulatedCalibration {
 };
 // Renders the method's scene ("manual" or "auto") under `arch`, perturbs the poses (3 cm, 2°) and
 // calibrates. The reference camera keeps its true pose: it defines the world frame.
-[[nodiscard]] Result<SimulatedCalibration> simulated_calibration(const sim::ArchConfig& arch, const std::string& method,
+[[nodiscard]] Result<SimulatedCalibration> simulated_calibration(const Arch& arch, const std::string& method,
                                                                  std::uint64_t seed, const calib::ExtrinsicsOptions& opt = {});
 
 }  // namespace palvol::cli

@@ -382,21 +382,21 @@ Result<Interference> compare(Precision alone, Precision together) {
   return r;
 }
 
-sim::ArchConfig target_arch(Technology technology, double distance_m) {
-  const sim::ArchConfig paper = sim::paper_arch();
-  sim::ArchConfig a;
+Arch target_arch(Technology technology, double distance_m) {
+  const Arch paper = paper_arch();
+  Arch a;
   a.name = "study-target";
   // The paper's own devices (Table 1): the Xtion Pro (no colour) and the SR4000, as simulated.
-  sim::SimCamera cam = paper.cameras[technology == Technology::StructuredLight ? 1 : 2];
+  ArchCamera cam = paper.cameras[technology == Technology::StructuredLight ? 1 : 2];
   cam.model.name = technology == Technology::StructuredLight ? "xtion" : "sr4000";
-  cam.model.camera_to_world = sim::look_at({0.0, -distance_m, 1.5}, {0.0, 0.0, 1.5}, {0.0, 0.0, -1.0});
+  cam.model.camera_to_world = look_at({0.0, -distance_m, 1.5}, {0.0, 0.0, 1.5}, {0.0, 0.0, -1.0});
   a.cameras.push_back(cam);
   a.working_volume.min = Eigen::Vector3f(-3.0f, -1.0f, 0.0f);
   a.working_volume.max = Eigen::Vector3f(3.0f, 1.0f, 3.0f);
   return a;
 }
 
-sim::Scene target_scene(const sim::ArchConfig& arch, sim::MaterialId material, double distance_m) {
+sim::Scene target_scene(const Arch& arch, sim::MaterialId material, double distance_m) {
   sim::Scene s;
   s.name = std::string("target ") + sim::material(material).name + " at " + fmt(distance_m, 2) + " m";
   const Intrinsics& k = arch.cameras.at(0).model.intrinsics;
@@ -420,7 +420,7 @@ SweepPoint sweep_point(Technology technology, sim::MaterialId material, double d
   pt.material = material;
   pt.distance_m = distance_m;
   pt.frames = frames;
-  const sim::ArchConfig arch = target_arch(technology, distance_m);
+  const Arch arch = target_arch(technology, distance_m);
   const sim::Scene scene = target_scene(arch, material, distance_m);
   sim::ArchRenderer renderer(arch);
   PrecisionStudy study;

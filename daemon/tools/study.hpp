@@ -5,7 +5,7 @@
 #pragma once
 
 #include "palvol/hal/capture.hpp"
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/base/result.hpp"
 
@@ -131,11 +131,11 @@ struct Interference {
 
 // --- The sweep on the simulator (Figs. 4 and 6) --------------------------------------------
 
-// One camera of the paper's kind (the Xtion's or the SR4000's model from sim::paper_arch())
+// One camera of the paper's kind (the Xtion's or the SR4000's model from paper_arch())
 // standing 1.5 m above the floor, looking horizontally at a flat box whose front face is
 // `distance_m` away and covers the central 60 % of the field of view (so there are contours).
-[[nodiscard]] sim::ArchConfig target_arch(Technology technology, double distance_m);
-[[nodiscard]] sim::Scene target_scene(const sim::ArchConfig& arch, sim::MaterialId material, double distance_m);
+[[nodiscard]] Arch target_arch(Technology technology, double distance_m);
+[[nodiscard]] sim::Scene target_scene(const Arch& arch, sim::MaterialId material, double distance_m);
 
 struct SweepPoint {
   Technology technology = Technology::StructuredLight;

@@ -191,7 +191,7 @@ struct EmitterMap {
   }
 };
 
-EmitterMap projector_map(const SimCamera& cam, const Scene& scene) {
+EmitterMap projector_map(const ArchCamera& cam, const Scene& scene) {
   EmitterMap m;
   // Half resolution, 10 % wider field than the camera so the offset projector covers its view.
   CameraModel pm = cam.model;
@@ -210,7 +210,7 @@ EmitterMap projector_map(const SimCamera& cam, const Scene& scene) {
 constexpr double kTofCountsAt1m = 32000.0;  // amplitude of a white diffuse target at 1 m, on axis
 constexpr double kTofMinAmplitude = 150.0;  // below this the camera flags the pixel as invalid
 
-void render_structured_light(const SimCamera& cam, int index, const Scene& scene, const SensorEffects& fx,
+void render_structured_light(const ArchCamera& cam, int index, const Scene& scene, const SensorEffects& fx,
                              const std::vector<EmitterMap>& emitters, Rng& rng, Rng& dither, CameraCapture& out) {
   const View v = view_of(cam.model);
   const std::size_t n = static_cast<std::size_t>(v.w) * v.h;
@@ -301,7 +301,7 @@ void render_structured_light(const SimCamera& cam, int index, const Scene& scene
     }
 }
 
-void render_tof(const SimCamera& cam, const Scene& scene, const SensorEffects& fx,
+void render_tof(const ArchCamera& cam, const Scene& scene, const SensorEffects& fx,
                 const std::vector<EmitterMap>& emitters, Rng& rng, CameraCapture& out) {
   const View v = view_of(cam.model);
   const View vs = view_of(cam.model, 2);
@@ -432,7 +432,7 @@ double tof_sigma_range(double amplitude_counts) {
   return std::clamp(0.004 * ref / std::max(amplitude_counts, 1.0), 0.0015, 0.5);
 }
 
-ArchRenderer::ArchRenderer(ArchConfig arch) : arch_(std::move(arch)) {}
+ArchRenderer::ArchRenderer(Arch arch) : arch_(std::move(arch)) {}
 
 void ArchRenderer::render(const Scene& nominal, std::uint64_t seed, Capture& out) {
   const SensorEffects& fx = arch_.effects;
@@ -450,14 +450,14 @@ void ArchRenderer::render(const Scene& nominal, std::uint64_t seed, Capture& out
   // co-located with it and casts no shadow it could see, so it gets none.
   std::vector<EmitterMap> emitters(arch_.cameras.size());
   for (std::size_t c = 0; c < arch_.cameras.size(); ++c) {
-    const SimCamera& cam = arch_.cameras[c];
+    const ArchCamera& cam = arch_.cameras[c];
     if (cam.model.technology == Technology::StructuredLight && (fx.projector_shadow || fx.interference))
       emitters[c] = projector_map(cam, scene);
   }
   out.timestamp_ns = 1'700'000'000'000'000'000ll + static_cast<std::int64_t>(seed % 1'000'000) * 1'000'000'000ll;
   out.cameras.resize(arch_.cameras.size());
   for (std::size_t c = 0; c < arch_.cameras.size(); ++c) {
-    const SimCamera& cam = arch_.cameras[c];
+    const ArchCamera& cam = arch_.cameras[c];
     CameraCapture& cc = out.cameras[c];
     cc.model = cam.model;
     cc.timestamp_ns = out.timestamp_ns + static_cast<std::int64_t>(c) * 1'000'000;
@@ -476,7 +476,7 @@ void ArchRenderer::render(const Scene& nominal, std::uint64_t seed, Capture& out
   out.truth = scene.truth;
 }
 
-Capture simulate(const ArchConfig& arch, const Scene& scene, std::uint64_t seed) {
+Capture simulate(const Arch& arch, const Scene& scene, std::uint64_t seed) {
   Capture c;
   ArchRenderer r(arch);
   r.render(scene, seed, c);

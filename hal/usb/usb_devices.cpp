@@ -3,7 +3,6 @@
 #include "palvol/hal/usb_devices.hpp"
 
 #include "palvol/platform/clock.hpp"
-#include "palvol/platform/config_reader.hpp"
 #include "palvol/platform/log.hpp"
 
 #include <libusb.h>
@@ -280,26 +279,6 @@ Result<> check_bindings(const std::vector<UsbBinding>& bindings, const std::vect
                   " video nodes");
   }
   return {};
-}
-
-Result<std::vector<UsbBinding>> read_usb_bindings(const ConfigNode& camera_table) {
-  std::vector<UsbBinding> out;
-  if (!camera_table.has("device")) return out;
-  PALVOL_TRY(entries, camera_table.tables("device"));
-  for (const ConfigNode& e : entries) {
-    UsbBinding b;
-    PALVOL_TRY(role, e.string("role"));
-    PALVOL_TRY(serial, e.string_or("usb_serial", ""));
-    PALVOL_TRY(port, e.string_or("usb_port", ""));
-    PALVOL_TRY(node, e.integer_or("usb_node", 0, 0, 63));
-    b.role = role;
-    b.serial = serial;
-    b.port_path = port;
-    b.node_index = static_cast<int>(node);
-    if (auto ok = validate(b); !ok) return fail(e.where("") + ok.error().message);
-    out.push_back(std::move(b));
-  }
-  return out;
 }
 
 // --- UsbLocator ---------------------------------------------------------------------------------

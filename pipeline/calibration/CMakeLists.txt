@@ -1,12 +1,4 @@
-# Commissioning an arch (docs/calibration.md).
-# The calibration file (read, write, apply to an arch) has no PCL and is built everywhere, so the
-# box reads the file the host's commissioning wrote.
-add_library(palvol_calibration_file src/calibration_file.cpp)
-target_include_directories(palvol_calibration_file PUBLIC include)
-target_link_libraries(palvol_calibration_file
-  PUBLIC palvol_pipeline palvol_platform Eigen3::Eigen
-  PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
-
+# Commissioning an arch (docs/calibration.md): the algorithms that compute a calibration.
 # The commissioning itself is offline, so PCL is allowed here, and only here, inside
 # src/pcl_backend.cpp; the public header has no PCL types. Host builds only.
 if(PALVOL_WITH_PCL)
@@ -15,9 +7,10 @@ if(PALVOL_WITH_PCL)
     src/calibration.cpp
     src/pcl_backend.cpp
   )
+  target_include_directories(palvol_calibration PUBLIC include)
   target_link_libraries(palvol_calibration
-    PUBLIC palvol_calibration_file palvol_pipeline palvol_platform Eigen3::Eigen
-    PRIVATE palvol_warnings nlohmann_json::nlohmann_json ${PCL_LIBRARIES})
+    PUBLIC palvol_pipeline Eigen3::Eigen
+    PRIVATE palvol_warnings ${PCL_LIBRARIES})
   # PCL's headers warn under our flags: SYSTEM, and only for the backend.
   target_include_directories(palvol_calibration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_compile_definitions(palvol_calibration PRIVATE ${PCL_DEFINITIONS})

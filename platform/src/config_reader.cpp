@@ -160,7 +160,7 @@ Result<std::string> ConfigNode::string_or(std::string_view key, std::string fall
 }
 
 namespace {
-std::string choices_text(std::initializer_list<std::string_view> choices) {
+std::string choices_text(std::span<const std::string_view> choices) {
   std::string s;
   for (auto c : choices) {
     if (!s.empty()) s += ", ";
@@ -172,15 +172,20 @@ std::string choices_text(std::initializer_list<std::string_view> choices) {
 }
 }  // namespace
 
-Result<std::string> ConfigNode::choice(std::string_view key, std::initializer_list<std::string_view> choices) const {
+Result<std::size_t> ConfigNode::choice_index(std::string_view key, std::span<const std::string_view> choices) const {
   const toml::node* n = as_table(table_).get(key);
   if (!n) return fail(where("") + "missing field '" + std::string(key) + "' (expected one of " + choices_text(choices) + ")");
-  auto s = n->as_string();
-  if (s) {
-    for (auto c : choices)
-      if (s->get() == c) return s->get();
+  if (auto s = n->as_string()) {
+    for (std::size_t i = 0; i < choices.size(); ++i)
+      if (s->get() == choices[i]) return i;
   }
   return fail(where(key) + "expected one of " + choices_text(choices) + ", got " + describe(*n));
+}
+
+Result<std::string> ConfigNode::choice(std::string_view key, std::initializer_list<std::string_view> choices) const {
+  const std::span<const std::string_view> names(choices.begin(), choices.size());
+  PALVOL_TRY(i, choice_index(key, names));
+  return std::string(names[i]);
 }
 
 Result<std::string> ConfigNode::choice_or(std::string_view key, std::string fallback,

@@ -7,7 +7,7 @@
 //
 //   bench_pcl_baseline [--cases N] [--repeats N]   (defaults: all 15 cases, 1 PCL run and 21
 //                                                  palvol runs per case)
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/pipeline/pipeline.hpp"
@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_pcl_baseline: no cases\n");
     return 1;
   }
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   std::printf("case    points  PCL: deproject  RANSAC  cluster  voxel   total ms | palvol median ms | ratio\n");
   std::vector<double> ratios, pcl_totals, ours_all;
   for (const auto& f : files) {

@@ -1,5 +1,5 @@
 // Benchmark of Pipeline::measure on the paper's 15 cases (etc/scenes/case*.json), each rendered
-// once by the simulated arch (sim::paper_arch(), seed 1). Reports per-stage times (from
+// once by the simulated arch (paper_arch(), seed 1). Reports per-stage times (from
 // Measurement::times) as counters and the heap allocations a measurement makes after the first
 // (warm-up) measurement: pipeline.hpp promises none.
 //
@@ -15,7 +15,7 @@
 //
 //   bench_pipeline [--benchmark_filter=...] [--benchmark_min_time=0.01] [--benchmark_repetitions=N]
 
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/pipeline/pipeline.hpp"
@@ -399,7 +399,7 @@ bool load_cases() {
     return false;
   }
   std::sort(files.begin(), files.end());
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   const auto t0 = std::chrono::steady_clock::now();
   g_cases.reserve(files.size());
   for (const auto& f : files) {

@@ -62,9 +62,12 @@ with open(devices, "w") as f:
     f.write("1d27:0601|1|1.2|7|PrimeSense|PrimeSense Device|1209230123|access\n")
     f.write("046d:c31c|1|1.1|3|Logitech|Keyboard|\n")
 
+# palvold's own configuration: `palvol devices --config` reads the bindings as the daemon does.
+SRC = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+HEAD = '[camera]\nbackend = "devices"\narch_file = "%s/etc/arch/paper.toml"\n' % SRC
+TAIL = '[calibration]\nfile = "cal.json"\n[journal]\npath = "%s/j.bin"\n[modbus.tcp]\nport = 0\n' % work
 config = os.path.join(work, "arch.toml")
-write(config, """[camera]
-[[camera.device]]
+write(config, HEAD + """[[camera.device]]
 role = "left"
 usb_serial = "1209230123"
 [[camera.device]]
@@ -74,7 +77,7 @@ usb_node = 2
 [[camera.device]]
 role = "right"
 usb_serial = "99999"
-""")
+""" + TAIL)
 
 env = dict(os.environ, LD_PRELOAD=fake_so, FAKE_LIBUSB_DEVICES=devices)
 
@@ -123,14 +126,14 @@ expect(t.get("046d:c31c", ("",))[0] == "1-1.1", "--all lists the keyboard: %s" %
 expect(p.returncode == 0, "--all without config exits 0, got %d" % p.returncode)
 
 dup = os.path.join(work, "dup.toml")
-write(dup, '[camera]\n[[camera.device]]\nrole = "left"\nusb_serial = "8271030"\n'
-           '[[camera.device]]\nrole = "right"\nusb_serial = "8271030"\n')
+write(dup, HEAD + '[[camera.device]]\nrole = "left"\nusb_serial = "8271030"\n'
+           '[[camera.device]]\nrole = "right"\nusb_serial = "8271030"\n' + TAIL)
 p = run("--config", dup)
 expect(p.returncode == 2, "duplicate binding refused with exit 2, got %d" % p.returncode)
 expect("'left' and 'right' are both bound to serial 8271030" in p.stderr, "duplicate names both roles")
 
 bad = os.path.join(work, "bad.toml")
-write(bad, '[camera]\n[[camera.device]]\nrole = "left"\nusb_port = "1.2"\n')
+write(bad, HEAD + '[[camera.device]]\nrole = "left"\nusb_port = "1.2"\n' + TAIL)
 p = run("--config", bad)
 expect(p.returncode == 2 and "bad.toml" in p.stderr and "usb_port" in p.stderr, "malformed port refused naming file and key")
 

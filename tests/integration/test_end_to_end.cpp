@@ -37,7 +37,7 @@ struct Outcome {
 
 class EndToEnd : public ::testing::Test {
  protected:
-  Outcome run(const std::filesystem::path& scene_file, const sim::ArchConfig& arch, std::uint64_t seed) {
+  Outcome run(const std::filesystem::path& scene_file, const Arch& arch, std::uint64_t seed) {
     // The pipeline corrects the deck for the silhouette pixel a structured-light camera loses;
     // the simulator loses it only with its edge-dropout effect on.
     const float lost = arch.effects.edge_dropout ? 1.0f : 0.0f;
@@ -66,8 +66,8 @@ double vol_err(const MethodResult& r, const Truth& t) { return (r.volume_m3 - t.
 // is found to within one cell, ±5 mm) and its model of the load (gaps narrower than the top
 // camera's sample spacing count as load: case05's 2-3 cm gaps cost up to 10 %).
 TEST_F(EndToEnd, NoiseFreeHeightMapIsWithinQuantisationOfTheTruth) {
-  sim::ArchConfig arch = sim::paper_arch();
-  arch.effects = sim::SensorEffects::none();
+  Arch arch = paper_arch();
+  arch.effects = SensorEffects::none();
   for (const auto& f : scenes(false)) {
     SCOPED_TRACE(f.filename().string());
     const Outcome r = run(f, arch, 1);
@@ -89,8 +89,8 @@ TEST_F(EndToEnd, NoiseFreeHeightMapIsWithinQuantisationOfTheTruth) {
 // Noise-free voxel method (Algorithm 2): 1 cm columns count whole at the footprint's border, so
 // it overestimates by up to perimeter x 1 cm; centroid heights lose up to half a voxel.
 TEST_F(EndToEnd, NoiseFreeVoxelMethodIsWithinItsColumnQuantisation) {
-  sim::ArchConfig arch = sim::paper_arch();
-  arch.effects = sim::SensorEffects::none();
+  Arch arch = paper_arch();
+  arch.effects = SensorEffects::none();
   for (const auto& f : scenes(true)) {
     SCOPED_TRACE(f.filename().string());
     const Outcome r = run(f, arch, 1);
@@ -108,7 +108,7 @@ TEST_F(EndToEnd, NoiseFreeVoxelMethodIsWithinItsColumnQuantisation) {
 
 // Sensor noise on: the accuracy the product claims on the paper's 15 cases (two seeds each).
 TEST_F(EndToEnd, NoisyPaperCasesMeetTheAccuracyTarget) {
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   double sum_abs = 0, sum_dl = 0, sum_dw = 0, sum_dh = 0, worst = 0;
   int n = 0;
   for (const auto& f : scenes(true))
@@ -138,7 +138,7 @@ TEST_F(EndToEnd, NoisyPaperCasesMeetTheAccuracyTarget) {
 // Table 2 shows (13 of 15 errors positive): every occupied column counts whole. Projecting planes
 // reaches the paper's 4.16 % within a point.
 TEST_F(EndToEnd, NoisyPaperMethodsBehaveAsThePaperReports) {
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   double voxel_signed = 0, voxel_abs = 0, planes_abs = 0;
   int n = 0, voxel_positive = 0;
   for (const auto& f : scenes(true)) {
@@ -159,7 +159,7 @@ TEST_F(EndToEnd, NoisyPaperMethodsBehaveAsThePaperReports) {
 // Harder scenes: the truck, the operator, a rack and a wall never become the load; the load is
 // found whole and measured within 8 % even when it leans or overhangs.
 TEST_F(EndToEnd, HardScenesKeepOnlyTheLoad) {
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   for (const auto& f : scenes(false)) {
     if (f.filename().string().rfind("hard", 0) != 0) continue;
     SCOPED_TRACE(f.filename().string());
@@ -175,7 +175,7 @@ TEST_F(EndToEnd, HardScenesKeepOnlyTheLoad) {
 
 // Through the capture format: what is written and read back measures the same as in memory.
 TEST_F(EndToEnd, CaptureOnDiskMeasuresLikeInMemory) {
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   auto scene = sim::load_scene(kScenes / "case09.json");
   ASSERT_TRUE(scene);
   const Capture c = sim::simulate(arch, *scene, 7);

@@ -1,5 +1,5 @@
 // The daemon's hardware path end to end, in one process, with every backend's own code running
-// against emulated boundaries: the configuration file -> DeviceFrameSource -> V4L2 backend over
+// against emulated boundaries: the configuration file -> assembly -> ArchFrameSource -> V4L2 backend over
 // the fake V4L2 devices (tests/emul/fake_v4l2.cpp, at the open/ioctl/mmap/poll layer) ->
 // streaming threads and rings -> trigger-time selection; the light barrier over the emulated
 // libgpiod (tests/emul/fake_gpiod.cpp) -> the cycle -> the pipeline. The simulator renders what the
@@ -7,15 +7,15 @@
 // every other frame, so a wrong choice of frame measures nothing.
 #include "config.hpp"
 #include "cycle.hpp"
-#include "device_source.hpp"
+#include "assembly.hpp"
 #include "journal.hpp"
 
 #include "fake_gpiod.h"
 #include "fake_v4l2.h"
 
-#include "palvol/calibration/calibration.hpp"
+#include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/gpiod_trigger.hpp"
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/platform/clock.hpp"
@@ -41,7 +41,7 @@ constexpr std::int64_t kMs = 1'000'000;
 
 struct HardwarePath : ::testing::Test {
   std::filesystem::path dir;
-  sim::ArchConfig arch = sim::paper_arch();
+  Arch arch = paper_arch();
   Capture loaded, empty;
   sim::Scene scene;
 
@@ -50,7 +50,7 @@ struct HardwarePath : ::testing::Test {
           ("palvol-hw-" + std::to_string(::getpid()) + ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir);
-    arch.effects = sim::SensorEffects::none();
+    arch.effects = SensorEffects::none();
     auto s = sim::load_scene(kSource / "etc/scenes/case09.json");
     ASSERT_TRUE(s) << s.error().message;
     scene = *s;
@@ -128,17 +128,16 @@ struct Feeder {
 
 TEST_F(HardwarePath, BarrierEdgeSelectsTheLoadedFramesAndTheCycleMeasuresThem) {
   const DaemonConfig cfg = config();
-  auto source = DeviceFrameSource::create(cfg);
+  auto source = assemble(cfg);
   ASSERT_TRUE(source) << source.error().message;
-  DeviceFrameSource& src = **source;
+  ArchFrameSource& src = *source->source;
   // V4L2 delivers depth only: the source must tell the pipeline so.
   EXPECT_FALSE(src.geometry().cameras[0].has_color);
   ASSERT_TRUE(src.start());
-  auto trigger = make_gpiod_trigger(cfg.trigger.gpiod);
-  ASSERT_TRUE(trigger->start());
+  Trigger& trigger = *source->barrier;  // the gpiod barrier the configuration names
+  ASSERT_TRUE(trigger.start());
 
-  PipelineConfig pc = cfg.pipeline;
-  pc.working_volume = src.working_volume();
+  PipelineConfig pc = pipeline_config(*source);
   pc.edge_lost_pixels = 0.0f;  // noise-free frames lose no silhouette pixels (docs/pipeline.md)
   auto pipeline = Pipeline::create(src.geometry(), pc);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
@@ -154,7 +153,7 @@ TEST_F(HardwarePath, BarrierEdgeSelectsTheLoadedFramesAndTheCycleMeasuresThem) {
   std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(edge)));
   ASSERT_EQ(fake_gpiod_set_line(0, 17, 1, edge), 1);
   TriggerEvent ev{};
-  ASSERT_EQ(trigger->wait(ev, 500ms), TriggerWait::Event);
+  ASSERT_EQ(trigger.wait(ev, 500ms), TriggerWait::Event);
   EXPECT_EQ(ev.kind, TriggerEvent::Kind::PalletPresent);
   EXPECT_EQ(ev.timestamp_ns, edge);  // the edge's own time, not when it was read
   cycle.trigger(ev.timestamp_ns);
@@ -188,15 +187,15 @@ TEST_F(HardwarePath, BarrierEdgeSelectsTheLoadedFramesAndTheCycleMeasuresThem) {
   EXPECT_NEAR(r.length_mm, scene.truth.length_mm, 15);
   EXPECT_NEAR(r.width_mm, scene.truth.width_mm, 15);
   EXPECT_NEAR(r.height_mm, scene.truth.height_mm, 15);
-  trigger->stop();
+  trigger.stop();
   src.stop();
 }
 
 TEST_F(HardwarePath, SilentCameraMakesTheCaptureIncompleteAndIsNamed) {
   const DaemonConfig cfg = config();
-  auto source = DeviceFrameSource::create(cfg);
+  auto source = assemble(cfg);
   ASSERT_TRUE(source) << source.error().message;
-  DeviceFrameSource& src = **source;
+  ArchFrameSource& src = *source->source;
   ASSERT_TRUE(src.start());
   const std::int64_t edge = monotonic_ns() + 300 * kMs;
   {
@@ -215,9 +214,9 @@ TEST_F(HardwarePath, SilentCameraMakesTheCaptureIncompleteAndIsNamed) {
 
 TEST_F(HardwarePath, UnpluggedCameraIsAFaultThatClearsWhenItReturns) {
   const DaemonConfig cfg = config();
-  auto source = DeviceFrameSource::create(cfg);
+  auto source = assemble(cfg);
   ASSERT_TRUE(source) << source.error().message;
-  DeviceFrameSource& src = **source;
+  ArchFrameSource& src = *source->source;
   ASSERT_TRUE(src.start());
   Feeder feeder(loaded, empty, 0, {0, 0, 0});
   std::this_thread::sleep_for(300ms);
@@ -245,7 +244,7 @@ TEST_F(HardwarePath, ConfigurationMistakesAreNamed) {
   }
   auto c = load_config(dir / "bad.toml");
   ASSERT_TRUE(c) << c.error().message;
-  auto s = DeviceFrameSource::create(*c);
+  auto s = assemble(*c);
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().message.find("role \"front\": expected a camera of"), std::string::npos) << s.error().message;
   // A camera of the arch without a device.
@@ -257,7 +256,7 @@ TEST_F(HardwarePath, ConfigurationMistakesAreNamed) {
   }
   c = load_config(dir / "bad2.toml");
   ASSERT_TRUE(c) << c.error().message;
-  s = DeviceFrameSource::create(*c);
+  s = assemble(*c);
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().message.find("with role = \"right\""), std::string::npos) << s.error().message;
   // Neither a USB identity nor a node: the reader says which keys it wants, with the line.
@@ -278,9 +277,9 @@ TEST_F(HardwarePath, ConfigurationMistakesAreNamed) {
 TEST_F(HardwarePath, CalibrationFileIsAppliedWhenItAppearsAndRefusedWhenBroken) {
   const auto cal_path = dir / "calibration.json";
   const DaemonConfig cfg = config("", cal_path.string());
-  auto source = DeviceFrameSource::create(cfg);
+  auto source = assemble(cfg);
   ASSERT_TRUE(source) << source.error().message;
-  DeviceFrameSource& src = **source;
+  ArchFrameSource& src = *source->source;
   ASSERT_TRUE(src.start());
   Feeder feeder(loaded, empty, 0, {0, 0, 0});
   std::this_thread::sleep_for(200ms);
@@ -318,7 +317,7 @@ TEST_F(HardwarePath, ACalibrationThatWouldNeverBeAppliedIsRefused) {
   auto other = dir / "site-calibration.toml";
   std::filesystem::copy_file(kSource / "etc/arch/paper.toml", other);
   const DaemonConfig cfg = config("", other.string());
-  auto s = DeviceFrameSource::create(cfg);
+  auto s = assemble(cfg);
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().message.find("calibration.file: expected the calibration `palvol calibrate` writes (.json)"),
             std::string::npos) << s.error().message;

@@ -5,9 +5,6 @@
 
 #include "pcl_backend.hpp"
 
-#include "palvol/platform/config_reader.hpp"
-#include "palvol/platform/files.hpp"
-
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 
@@ -163,7 +160,6 @@ Result<GroundPlane> fused_ground(std::span<const CameraView> views, const std::v
 
 Calibration start(std::span<const CameraView> views, int ref, const char* method) {
   Calibration cal;
-  cal.created = utc_now_iso8601();
   cal.method = method;
   cal.reference = views[static_cast<std::size_t>(ref)].model.name;
   for (std::size_t c = 0; c < views.size(); ++c) {
@@ -178,19 +174,6 @@ Calibration start(std::span<const CameraView> views, int ref, const char* method
 
 }  // namespace
 
-double rotation_deg(const Pose& a, const Pose& b) {
-  return Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle() * kDeg;
-}
-double translation_mm(const Pose& a, const Pose& b) { return (a.translation() - b.translation()).norm() * 1000.0; }
-
-std::string utc_now_iso8601() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return b;
-}
 
 double depth_noise_m(const CameraView& v) {
   const auto& d = v.frame.depth;
@@ -296,56 +279,6 @@ Result<GroundResult> calibrate_ground(std::span<const CameraView> views, const G
   return res;
 }
 
-// ---- keypoints -------------------------------------------------------------------------------
-
-Result<std::vector<Keypoint>> parse_keypoints(const std::string& text, const std::string& source) {
-  std::vector<Keypoint> out;
-  std::istringstream in(text);
-  std::string line;
-  int n = 0;
-  std::set<std::pair<std::string, std::string>> seen;
-  while (std::getline(in, line)) {
-    ++n;
-    if (auto h = line.find('#'); h != std::string::npos) line.resize(h);
-    std::istringstream ls(line);
-    std::vector<std::string> tok;
-    for (std::string t; ls >> t;) tok.push_back(t);
-    if (tok.empty()) continue;
-    const std::string where = source + ":" + std::to_string(n) + ": ";
-    if (tok.size() != 4) return fail(where + "expected \"ID CAMERA U V\", got " + std::to_string(tok.size()) + " fields");
-    Keypoint k;
-    k.id = tok[0];
-    k.camera = tok[1];
-    k.line = n;
-    for (int i = 0; i < 2; ++i) {
-      const std::string& s = tok[static_cast<std::size_t>(2 + i)];
-      char* end = nullptr;
-      const double val = std::strtod(s.c_str(), &end);
-      if (end == s.c_str() || *end != '\0' || !std::isfinite(val))
-        return fail(where + (i ? "V" : "U") + ": expected a pixel coordinate, got \"" + s + "\"");
-      (i ? k.v : k.u) = val;
-    }
-    if (!seen.insert({k.id, k.camera}).second)
-      return fail(where + "keypoint " + k.id + " is given twice for camera " + k.camera);
-    out.push_back(k);
-  }
-  return out;
-}
-
-Result<std::vector<Keypoint>> read_keypoints(const std::filesystem::path& path) {
-  PALVOL_TRY(text, read_text_file(path));
-  return parse_keypoints(text, path.string());
-}
-
-std::string format_keypoints(std::span<const Keypoint> points) {
-  std::string s = "# palvol keypoints (docs/calibration.md): ID CAMERA U V, pixels of the depth image\n";
-  char b[160];
-  for (const auto& k : points) {
-    std::snprintf(b, sizeof b, "%s %s %.2f %.2f\n", k.id.c_str(), k.camera.c_str(), k.u, k.v);
-    s += b;
-  }
-  return s;
-}
 
 namespace {
 
@@ -472,14 +405,6 @@ Result<Calibration> calibrate_extrinsics(std::span<const CameraView> views, std:
 
 // ---- automatic from a reference box ------------------------------------------------------------
 
-Result<Target> read_target(const std::filesystem::path& path) {
-  PALVOL_TRY(doc, ConfigNode::parse_file(path));
-  PALVOL_CHECK(doc.reject_unknown({"name", "size_m"}));
-  PALVOL_TRY(s, doc.numbers("size_m", 3, 0.05, 3.0));
-  Target t;
-  t.size = {std::max(s[0], s[1]), std::min(s[0], s[1]), s[2]};
-  return t;
-}
 
 namespace {
 

@@ -3,6 +3,7 @@
 // frame into a buffer sized at start-up, waits at most its timeout, never allocates or throws.
 #pragma once
 
+#include "palvol/hal/capture.hpp"
 #include "palvol/hal/device_locator.hpp"
 #include "palvol/pipeline/types.hpp"
 #include "palvol/base/result.hpp"
@@ -32,6 +33,12 @@ struct FrameBuffer {
 };
 [[nodiscard]] FrameBuffer make_frame_buffer(const CameraModel& model);
 
+// The truth a measurement of a simulated pass is compared with (the scene's load, capture format).
+struct GroundTruth {
+  Truth truth;
+  char scene[96] = {};  // the scene's name or file
+};
+
 class DepthCamera {
  public:
   virtual ~DepthCamera() = default;
@@ -44,6 +51,9 @@ class DepthCamera {
   [[nodiscard]] virtual CameraStatus grab(FrameBuffer& out, std::chrono::milliseconds timeout) = 0;
   // Frames, timeouts, disconnects, reconnects, resets since start (a snapshot; any thread).
   [[nodiscard]] virtual CameraHealth health() const { return {}; }
+  // What stood under the arch when the frame stamped `timestamp_ns` was taken, where the backend
+  // knows it (the simulated arch); real cameras know nothing: false.
+  [[nodiscard]] virtual bool truth_at(std::int64_t /*timestamp_ns*/, GroundTruth& /*out*/) const { return false; }
 };
 
 }  // namespace palvol

@@ -53,7 +53,7 @@ class Trigger {
 // A trigger fired by software: `palvol` commands and the PLC's Modbus command. fire() may be
 // called from any thread, and from a signal handler: it is one write(2) of a small record into a
 // non-blocking pipe (atomic below PIPE_BUF), whose read end is poll_fd().
-class SoftwareTrigger final : public Trigger {
+class SoftwareTrigger : public Trigger {
  public:
   SoftwareTrigger();
   ~SoftwareTrigger() override;
@@ -69,8 +69,9 @@ class SoftwareTrigger final : public Trigger {
   // Stamps the event with the monotonic clock now. False when stopped or when the pipe is full
   // (the reader has not drained it for a long time).
   bool fire(TriggerEvent::Kind kind);
-  // The same with a timestamp the caller measured (CLOCK_MONOTONIC ns).
-  bool fire(TriggerEvent::Kind kind, std::int64_t timestamp_ns);
+  // The same with a timestamp the caller measured (CLOCK_MONOTONIC ns). The simulated arch's
+  // barrier (hal/sim) overrides it: there a software trigger brings the next pallet.
+  virtual bool fire(TriggerEvent::Kind kind, std::int64_t timestamp_ns);
 
  private:
   int read_fd_ = -1;

@@ -20,7 +20,6 @@ struct libusb_context;
 
 namespace palvol {
 
-class ConfigNode;
 
 // Where sysfs and the device nodes are; tests point these at a tree they build.
 struct UsbEnvironment {
@@ -68,10 +67,6 @@ struct UsbBinding {
 // and a serial carried by two attached devices. A camera that is absent is not an error: it is
 // logged (the daemon starts, reports the camera missing, and binds it when it comes).
 [[nodiscard]] Result<> check_bindings(const std::vector<UsbBinding>& bindings, const std::vector<UsbDeviceInfo>& devices);
-
-// Reads `[[camera.device]]` entries from the [camera] table: role = "left", and usb_serial = "..." or
-// usb_port = "1-1.2", optionally usb_node = 0. Other keys of those tables are left to the caller.
-[[nodiscard]] Result<std::vector<UsbBinding>> read_usb_bindings(const ConfigNode& camera_table);
 
 // The locator of a camera bound by USB identity: each find() enumerates the bus again.
 // Not thread-safe: find(), reset() and describe() are called by the camera backend's thread.

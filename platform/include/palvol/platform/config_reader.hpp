@@ -6,16 +6,26 @@
 
 #include "palvol/base/result.hpp"
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <initializer_list>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
 
 namespace palvol {
+
+// One value of an enum field as the file spells it: the table of these is the only place the
+// name and the value meet (docs/config.md lists them).
+template <typename E>
+struct Named {
+  std::string_view name;
+  E value;
+};
 
 class ConfigNode {
  public:
@@ -38,6 +48,19 @@ class ConfigNode {
   [[nodiscard]] Result<std::string> choice(std::string_view key, std::initializer_list<std::string_view> choices) const;
   [[nodiscard]] Result<std::string> choice_or(std::string_view key, std::string fallback,
                                               std::initializer_list<std::string_view> choices) const;
+  // The same, read straight into the enum: `names` lists every value and how the file spells it.
+  template <typename E, std::size_t N>
+  [[nodiscard]] Result<E> choice(std::string_view key, const std::array<Named<E>, N>& names) const {
+    std::array<std::string_view, N> spelled;
+    for (std::size_t i = 0; i < N; ++i) spelled[i] = names[i].name;
+    PALVOL_TRY(i, choice_index(key, spelled));
+    return names[i].value;
+  }
+  template <typename E, std::size_t N>
+  [[nodiscard]] Result<E> choice_or(std::string_view key, E fallback, const std::array<Named<E>, N>& names) const {
+    if (!has(key)) return fallback;
+    return choice(key, names);
+  }
   // An array of exactly n numbers, each in [lo, hi].
   [[nodiscard]] Result<std::vector<double>> numbers(std::string_view key, std::size_t n, double lo, double hi) const;
 
@@ -57,6 +80,7 @@ class ConfigNode {
   ConfigNode(std::shared_ptr<const Document> doc, const void* table, std::string path)
       : doc_(std::move(doc)), table_(table), path_(std::move(path)) {}
   [[nodiscard]] std::string key_path(std::string_view key) const;
+  [[nodiscard]] Result<std::size_t> choice_index(std::string_view key, std::span<const std::string_view> choices) const;
 
   std::shared_ptr<const Document> doc_;
   const void* table_ = nullptr;  // const toml::table*

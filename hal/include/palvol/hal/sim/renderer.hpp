@@ -3,7 +3,7 @@
 #pragma once
 
 #include "palvol/hal/capture.hpp"
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
 #include <cstdint>
@@ -23,19 +23,19 @@ namespace palvol::sim {
 
 class ArchRenderer {
  public:
-  explicit ArchRenderer(ArchConfig arch);
+  explicit ArchRenderer(Arch arch);
 
   // Renders every camera into `out` (cameras, images, ground plane z = 0 and the scene's truth).
   // Buffers already in `out` are reused when their size matches.
   void render(const Scene& scene, std::uint64_t seed, Capture& out);
 
-  [[nodiscard]] const ArchConfig& arch() const { return arch_; }
+  [[nodiscard]] const Arch& arch() const { return arch_; }
 
  private:
-  ArchConfig arch_;
+  Arch arch_;
 };
 
 // One capture of `scene` as seen by `arch`.
-[[nodiscard]] Capture simulate(const ArchConfig& arch, const Scene& scene, std::uint64_t seed);
+[[nodiscard]] Capture simulate(const Arch& arch, const Scene& scene, std::uint64_t seed);
 
 }  // namespace palvol::sim

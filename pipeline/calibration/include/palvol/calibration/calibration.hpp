@@ -6,12 +6,12 @@
 // speaks Eigen and palvol types only, so users of the library do not compile PCL.
 #pragma once
 
+#include "palvol/pipeline/calibration.hpp"
 #include "palvol/pipeline/types.hpp"
 #include "palvol/base/result.hpp"
 
 #include <Eigen/Core>
 
-#include <filesystem>
 #include <span>
 #include <string>
 #include <vector>
@@ -69,17 +69,6 @@ struct GroundResult {
 [[nodiscard]] Result<GroundResult> calibrate_ground(std::span<const CameraView> views, const GroundOptions& opt = {});
 
 // ---- keypoints (§4: "the user will select some keypoints ... and define correspondences") -------
-struct Keypoint {
-  std::string id;
-  std::string camera;
-  double u = 0, v = 0;  // depth-image pixel; (0, 0) is the centre of the top-left pixel
-  int line = 0;
-};
-// The keypoint file format (docs/calibration.md): "ID CAMERA U V" per line, '#' comments.
-[[nodiscard]] Result<std::vector<Keypoint>> parse_keypoints(const std::string& text, const std::string& source);
-[[nodiscard]] Result<std::vector<Keypoint>> read_keypoints(const std::filesystem::path& path);
-// Serialises keypoints in the same format (used by the simulator's commissioning demo).
-[[nodiscard]] std::string format_keypoints(std::span<const Keypoint> points);
 
 // ---- extrinsics ----------------------------------------------------------------------------------
 struct IcpOptions {
@@ -103,27 +92,7 @@ struct ExtrinsicsOptions {
   GroundOptions ground;
 };
 
-struct CameraCalibration {
-  std::string name;
-  Pose camera_to_world = Pose::Identity();
-  bool reference = false;
-  int keypoints = 0;                 // manual: keypoints used; auto: box planes found
-  double residual_rms_mm = 0;        // manual: Arun keypoint residual; auto: box-plane fit RMS
-  bool icp_run = false;
-  std::string icp_partner;           // the camera it was registered to
-  double icp_fitness_mm = 0;         // RMS distance of ICP's final correspondences
-  double icp_change_mm = 0;          // how far ICP moved the camera centre
-  double icp_change_deg = 0;         // and turned it
-};
 
-struct Calibration {
-  std::string created;               // ISO 8601 UTC
-  std::string method;                // "ground", "manual", "auto"
-  std::vector<std::string> sources;  // the captures it came from
-  std::string reference;             // name of the reference camera
-  GroundPlane ground;
-  std::vector<CameraCalibration> cameras;
-};
 
 // Keypoints -> Arun's SVD per camera against the cameras already posed (starting from the
 // reference) -> ICP on the overlapping surfaces. Every refusal is an error naming its reason.
@@ -131,10 +100,6 @@ struct Calibration {
                                                        const ExtrinsicsOptions& opt = {});
 
 // ---- automatic, from a reference box (ours) -------------------------------------------------------
-struct Target {
-  Eigen::Vector3d size = Eigen::Vector3d::Zero();  // length (box x), width, height, metres; on the floor
-};
-[[nodiscard]] Result<Target> read_target(const std::filesystem::path& path);  // TOML, docs/calibration.md
 
 [[nodiscard]] Result<Calibration> calibrate_auto(std::span<const CameraView> views, const Target& target,
                                                  const ExtrinsicsOptions& opt = {});
@@ -150,19 +115,5 @@ struct PairResidual {
 [[nodiscard]] std::vector<PairResidual> overlap_residuals(std::span<const CameraView> views, std::span<const Pose> poses,
                                                           const IcpOptions& opt = {});
 
-// ---- the calibration file (docs/calibration.md) --------------------------------------------------
-inline constexpr const char* kCalibrationFormat = "palvol-calibration/1";
-[[nodiscard]] std::string to_json(const Calibration& c);
-[[nodiscard]] Result<Calibration> parse_calibration(const std::string& text, const std::string& source);
-[[nodiscard]] Result<Calibration> read_calibration(const std::filesystem::path& path);
-// Atomic (write_file_atomic): a power cut leaves the old file or the new one.
-[[nodiscard]] Result<> write_calibration(const std::filesystem::path& path, const Calibration& c);
-// Overrides the poses (matched by camera name) and the floor; every camera must be in `c`.
-[[nodiscard]] Result<> apply(const Calibration& c, std::span<CameraModel> cameras, GroundPlane& ground);
-
-// Angle of the rotation between two poses (degrees) and distance of their origins (mm).
-[[nodiscard]] double rotation_deg(const Pose& a, const Pose& b);
-[[nodiscard]] double translation_mm(const Pose& a, const Pose& b);
-[[nodiscard]] std::string utc_now_iso8601();
 
 }  // namespace palvol::calib

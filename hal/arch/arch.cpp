@@ -1,11 +1,11 @@
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 
 #include "palvol/platform/config_reader.hpp"
 
 #include <cmath>
 #include <numbers>
 
-namespace palvol::sim {
+namespace palvol {
 
 SensorEffects SensorEffects::none() {
   SensorEffects e;
@@ -14,7 +14,7 @@ SensorEffects SensorEffects::none() {
   return e;
 }
 
-Result<ArchGeometry> ArchConfig::geometry() const {
+Result<ArchGeometry> Arch::geometry() const {
   if (cameras.empty() || cameras.size() > static_cast<std::size_t>(kMaxCameras))
     return fail("arch " + name + ": expected 1 to " + std::to_string(kMaxCameras) + " cameras, got " +
                 std::to_string(cameras.size()));
@@ -51,10 +51,10 @@ Intrinsics intrinsics_from_fov(int width, int height, double hfov_deg, double vf
 }
 
 namespace {
-SimCamera make_camera(const char* name, Technology t, int w, int h, double hfov, double vfov, bool color,
+ArchCamera make_camera(const char* name, Technology t, int w, int h, double hfov, double vfov, bool color,
                       bool intensity, Eigen::Vector3d pos, Eigen::Vector3d target, Eigen::Vector3d down,
                       double rmin, double rmax) {
-  SimCamera c;
+  ArchCamera c;
   c.model.name = name;
   c.model.technology = t;
   c.model.intrinsics = intrinsics_from_fov(w, h, hfov, vfov);
@@ -67,8 +67,8 @@ SimCamera make_camera(const char* name, Technology t, int w, int h, double hfov,
 }
 }  // namespace
 
-ArchConfig paper_arch() {
-  ArchConfig a;
+Arch paper_arch() {
+  Arch a;
   a.name = "paper-fig12";
   // Side cameras 1.5 m from the centre line, 1.4 m up, looking down ~30° at the load's side:
   // the pallet's side face is 1.1-1.3 m away, the Xtion's best range (paper §2.1, §2.4).
@@ -85,10 +85,10 @@ ArchConfig paper_arch() {
 }
 
 
-Result<ArchConfig> load_arch(const std::filesystem::path& path) {
+Result<Arch> load_arch(const std::filesystem::path& path) {
   PALVOL_TRY(root, ConfigNode::parse_file(path));
   PALVOL_CHECK(root.reject_unknown({"name", "working_volume", "camera", "simulation"}));
-  ArchConfig a;
+  Arch a;
   PALVOL_TRY(name, root.string("name"));
   a.name = name;
   PALVOL_TRY(wv, root.table("working_volume"));
@@ -107,7 +107,7 @@ Result<ArchConfig> load_arch(const std::filesystem::path& path) {
   for (const auto& c : cams) {
     PALVOL_CHECK(c.reject_unknown({"name", "technology", "width", "height", "fov_deg", "color", "intensity",
                                       "position_m", "look_at_m", "image_down", "range_m", "baseline_m"}));
-    SimCamera sc;
+    ArchCamera sc;
     PALVOL_TRY(cname, c.string("name"));
     for (const auto& other : a.cameras)
       if (other.model.name == cname) return fail(c.where("name") + "duplicate camera name \"" + cname + "\"");
@@ -170,4 +170,4 @@ Result<ArchConfig> load_arch(const std::filesystem::path& path) {
   return a;
 }
 
-}  // namespace palvol::sim
+}  // namespace palvol

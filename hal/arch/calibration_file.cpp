@@ -1,7 +1,6 @@
-// The calibration file (docs/calibration.md): JSON, written atomically, validated on reading with
-// messages that name the file and the field.
-#include "palvol/calibration/calibration.hpp"
+#include "palvol/hal/calibration_file.hpp"
 
+#include "palvol/platform/config_reader.hpp"
 #include "palvol/platform/files.hpp"
 
 #include <nlohmann/json.hpp>
@@ -174,14 +173,62 @@ Result<> write_calibration(const std::filesystem::path& path, const Calibration&
   return write_file_atomic(path, to_json(c));
 }
 
-Result<> apply(const Calibration& c, std::span<CameraModel> cameras, GroundPlane& ground) {
-  for (auto& cam : cameras) {
-    auto it = std::find_if(c.cameras.begin(), c.cameras.end(), [&](const CameraCalibration& k) { return k.name == cam.name; });
-    if (it == c.cameras.end()) return fail("calibration has no camera \"" + cam.name + "\"");
-    cam.camera_to_world = it->camera_to_world;
+Result<std::vector<Keypoint>> parse_keypoints(const std::string& text, const std::string& source) {
+  std::vector<Keypoint> out;
+  std::istringstream in(text);
+  std::string line;
+  int n = 0;
+  std::set<std::pair<std::string, std::string>> seen;
+  while (std::getline(in, line)) {
+    ++n;
+    if (auto h = line.find('#'); h != std::string::npos) line.resize(h);
+    std::istringstream ls(line);
+    std::vector<std::string> tok;
+    for (std::string t; ls >> t;) tok.push_back(t);
+    if (tok.empty()) continue;
+    const std::string where = source + ":" + std::to_string(n) + ": ";
+    if (tok.size() != 4) return fail(where + "expected \"ID CAMERA U V\", got " + std::to_string(tok.size()) + " fields");
+    Keypoint k;
+    k.id = tok[0];
+    k.camera = tok[1];
+    k.line = n;
+    for (int i = 0; i < 2; ++i) {
+      const std::string& s = tok[static_cast<std::size_t>(2 + i)];
+      char* end = nullptr;
+      const double val = std::strtod(s.c_str(), &end);
+      if (end == s.c_str() || *end != '\0' || !std::isfinite(val))
+        return fail(where + (i ? "V" : "U") + ": expected a pixel coordinate, got \"" + s + "\"");
+      (i ? k.v : k.u) = val;
+    }
+    if (!seen.insert({k.id, k.camera}).second)
+      return fail(where + "keypoint " + k.id + " is given twice for camera " + k.camera);
+    out.push_back(k);
   }
-  ground = c.ground;
-  return {};
+  return out;
+}
+
+Result<std::vector<Keypoint>> read_keypoints(const std::filesystem::path& path) {
+  PALVOL_TRY(text, read_text_file(path));
+  return parse_keypoints(text, path.string());
+}
+
+std::string format_keypoints(std::span<const Keypoint> points) {
+  std::string s = "# palvol keypoints (docs/calibration.md): ID CAMERA U V, pixels of the depth image\n";
+  char b[160];
+  for (const auto& k : points) {
+    std::snprintf(b, sizeof b, "%s %s %.2f %.2f\n", k.id.c_str(), k.camera.c_str(), k.u, k.v);
+    s += b;
+  }
+  return s;
+}
+
+Result<Target> read_target(const std::filesystem::path& path) {
+  PALVOL_TRY(doc, ConfigNode::parse_file(path));
+  PALVOL_CHECK(doc.reject_unknown({"name", "size_m"}));
+  PALVOL_TRY(s, doc.numbers("size_m", 3, 0.05, 3.0));
+  Target t;
+  t.size = {std::max(s[0], s[1]), std::min(s[0], s[1]), s[2]};
+  return t;
 }
 
 }  // namespace palvol::calib

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-namespace palvol::sim {
+namespace palvol {
 
 // Each effect can be switched off on its own, so a test can isolate one (e.g. noise-free geometry).
 struct SensorEffects {
@@ -27,16 +27,16 @@ struct SensorEffects {
   static SensorEffects none();
 };
 
-struct SimCamera {
+struct ArchCamera {
   CameraModel model;
   double min_range_m = 0.8;
   double max_range_m = 3.5;
   double baseline_m = 0.075;  // SL: projector offset along the camera's +x axis
 };
 
-struct ArchConfig {
+struct Arch {
   std::string name;
-  std::vector<SimCamera> cameras;
+  std::vector<ArchCamera> cameras;
   Box3 working_volume;  // where the load may be, world frame (the pipeline's region of interest)
   SensorEffects effects;
 
@@ -46,9 +46,9 @@ struct ArchConfig {
 
 // The paper's arch (Fig. 12): Xtion Pro Live (colour) on the left, Xtion Pro on the right, SR4000
 // on top looking straight down. etc/arch/paper.toml holds the same; a test keeps them equal.
-[[nodiscard]] ArchConfig paper_arch();
+[[nodiscard]] Arch paper_arch();
 
-[[nodiscard]] Result<ArchConfig> load_arch(const std::filesystem::path& path);
+[[nodiscard]] Result<Arch> load_arch(const std::filesystem::path& path);
 
 // Camera-to-world pose of a camera at `position` looking at `target`; `image_down` is the world
 // direction that should appear downwards in the image (projected orthogonal to the view axis).
@@ -58,4 +58,4 @@ struct ArchConfig {
 // Pinhole intrinsics from a field of view, principal point at the image centre.
 [[nodiscard]] Intrinsics intrinsics_from_fov(int width, int height, double hfov_deg, double vfov_deg);
 
-}  // namespace palvol::sim
+}  // namespace palvol
