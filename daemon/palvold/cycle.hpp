@@ -33,7 +33,8 @@ enum class FaultCode : std::uint16_t {
 };
 [[nodiscard]] const char* fault_name(FaultCode f);
 
-// Where frames come from: the simulated arch today, camera drivers later.
+// Where frames come from: the arch's cameras, whatever their backend (arch_source.hpp), or a
+// test's stand-in.
 class FrameSource {
  public:
   virtual ~FrameSource() = default;
@@ -67,7 +68,7 @@ struct CycleOptions {
   VolumeMethod reported = VolumeMethod::HeightMap;
   std::chrono::nanoseconds compute_budget = std::chrono::seconds(2);
   std::chrono::nanoseconds fault_retry = std::chrono::seconds(1);
-  std::chrono::nanoseconds pass_interval{0};  // automatic trigger (simulated arch); 0 = none
+  std::chrono::nanoseconds pass_interval{0};  // a measurement this often without a trigger; 0 = none
 };
 
 class Cycle {
