@@ -19,7 +19,7 @@ endfunction()
 # The allocation counter the no-allocation tests share (tests/alloc_counter.hpp).
 add_library(palvol_alloc_counter STATIC alloc_counter.cpp)
 target_include_directories(palvol_alloc_counter PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(palvol_alloc_counter PRIVATE palvol_warnings)
+target_link_libraries(palvol_alloc_counter PUBLIC ${CMAKE_DL_LIBS} PRIVATE palvol_warnings)
 
 palvol_unit_test(test_imgproc SOURCES test_imgproc.cpp LIBS palvol_pipeline opencv_core opencv_imgproc)
 # test_capture writes and reads its PNGs with OpenCV's imgcodecs, independently of our libpng

@@ -1,8 +1,12 @@
-// Heap allocations counted in a test (the real-time paths promise none). Every allocation of the
-// process goes through malloc, calloc or realloc (libstdc++'s operator new calls malloc), which
-// tests/alloc_counter.cpp replaces, forwarding to glibc's. Link the `palvol_alloc_counter`
-// library to use it.
+// Heap allocations counted in tests and benchmarks (the real-time paths promise none). Every
+// allocation of the process goes through the C allocation functions (libstdc++'s operator new
+// calls malloc, aligned new calls aligned_alloc), which tests/alloc_counter.cpp replaces: malloc,
+// calloc, realloc, memalign, aligned_alloc, posix_memalign, valloc, pvalloc, each forwarding to
+// glibc's own (glibc 2.36 has no __malloc_hook), so the replacement changes nothing but the count.
+// Link the `palvol_alloc_counter` library to use it.
 #pragma once
+
+#include <cstdio>
 
 namespace palvol::testing {
 
@@ -21,5 +25,13 @@ class AllocationCounter {
   Threads threads_;
   long start_;
 };
+
+// Backtraces of the first allocations counted on this thread (a test or benchmark that finds
+// some can say where they came from). enable() loads the unwinder first (that allocates);
+// print() symbolises them with addr2line.
+inline constexpr int kMaxAllocationTraces = 8;
+void enable_allocation_traces();
+void clear_allocation_traces();
+void print_allocation_traces(std::FILE* to);
 
 }  // namespace palvol::testing

@@ -3,8 +3,7 @@
 find_package(benchmark REQUIRED)
 
 add_executable(bench_pipeline bench_pipeline.cpp)
-target_link_libraries(bench_pipeline PRIVATE palvol_pipeline palvol_sim benchmark::benchmark palvol_warnings
-  ${CMAKE_DL_LIBS})
+target_link_libraries(bench_pipeline PRIVATE palvol_pipeline palvol_sim palvol_alloc_counter benchmark::benchmark palvol_warnings)
 target_compile_definitions(bench_pipeline PRIVATE PALVOL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Export the executable's symbols so allocation traces (PALVOL_ALLOC_TRACE=1) name its functions.
 set_target_properties(bench_pipeline PROPERTIES ENABLE_EXPORTS ON)

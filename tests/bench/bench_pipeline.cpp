@@ -3,11 +3,8 @@
 // Measurement::times) as counters and the heap allocations a measurement makes after the first
 // (warm-up) measurement: pipeline.hpp promises none.
 //
-// Allocations are counted by replacing the global operator new/new[]/delete family and by
-// interposing the C allocation functions (malloc, calloc, realloc, memalign, posix_memalign,
-// aligned_alloc, valloc, pvalloc: Eigen and C code allocate with those). Everything forwards to
-// glibc's own allocator (__libc_malloc and friends; glibc 2.36 has no __malloc_hook), so the
-// replacements change nothing but the count. Only allocations made by the measuring thread while
+// Allocations are counted by the tests' counter (tests/alloc_counter.hpp: the C allocation
+// functions interposed, operator new included); only those the measuring thread makes while
 // measure() runs are counted.
 //
 // PALVOL_ALLOC_TRACE=1 records the backtraces of the first allocations counted after warm-up and
@@ -20,9 +17,9 @@
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 
+#include "alloc_counter.hpp"
+
 #include <benchmark/benchmark.h>
-#include <dlfcn.h>
-#include <execinfo.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -42,193 +39,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-// ---------------------------------------------------------------------------------------------
-// Allocation counting.
-
-extern "C" {
-void* __libc_malloc(std::size_t size);
-void* __libc_calloc(std::size_t count, std::size_t size);
-void* __libc_realloc(void* ptr, std::size_t size);
-void* __libc_memalign(std::size_t alignment, std::size_t size);
-void* __libc_valloc(std::size_t size);
-void* __libc_pvalloc(std::size_t size);
-void __libc_free(void* ptr);
-}
-
-namespace {
-
-// Counting is per thread and off by default: only measure() on the benchmark thread is counted.
-thread_local bool t_counting = false;
-thread_local bool t_in_hook = false;  // backtrace() may allocate: do not record that
-
-std::atomic<std::uint64_t> g_new_count{0};     // operator new / new[] (all variants)
-std::atomic<std::uint64_t> g_malloc_count{0};  // C allocation functions called directly
-bool g_trace = false;                         // PALVOL_ALLOC_TRACE=1
-
-enum class AllocKind : std::uint8_t { New, NewArray, NewAligned, Malloc, Calloc, Realloc, Memalign };
-const char* kind_name(AllocKind k) {
-  switch (k) {
-    case AllocKind::New: return "operator new";
-    case AllocKind::NewArray: return "operator new[]";
-    case AllocKind::NewAligned: return "operator new (aligned)";
-    case AllocKind::Malloc: return "malloc";
-    case AllocKind::Calloc: return "calloc";
-    case AllocKind::Realloc: return "realloc";
-    case AllocKind::Memalign: return "memalign/posix_memalign/aligned_alloc";
-  }
-  return "?";
-}
-
-struct TraceRecord {
-  AllocKind kind;
-  std::size_t size;
-  int frames;
-  std::array<void*, 48> pc;
-};
-constexpr int kMaxTraces = 8;
-std::array<TraceRecord, kMaxTraces> g_traces{};
-int g_trace_count = 0;
-
-inline void note_allocation(AllocKind kind, std::size_t size) {
-  if (!t_counting || t_in_hook) return;
-  if (kind == AllocKind::New || kind == AllocKind::NewArray || kind == AllocKind::NewAligned)
-    g_new_count.fetch_add(1, std::memory_order_relaxed);
-  else
-    g_malloc_count.fetch_add(1, std::memory_order_relaxed);
-  if (g_trace && g_trace_count < kMaxTraces) {
-    t_in_hook = true;
-    TraceRecord& r = g_traces[static_cast<std::size_t>(g_trace_count++)];
-    r.kind = kind;
-    r.size = size;
-    r.frames = backtrace(r.pc.data(), static_cast<int>(r.pc.size()));
-    t_in_hook = false;
-  }
-}
-
-std::uint64_t allocations() {
-  return g_new_count.load(std::memory_order_relaxed) + g_malloc_count.load(std::memory_order_relaxed);
-}
-
-// RAII: count the current thread's allocations while alive.
-struct CountScope {
-  CountScope() { t_counting = true; }
-  ~CountScope() { t_counting = false; }
-  CountScope(const CountScope&) = delete;
-  CountScope& operator=(const CountScope&) = delete;
-};
-
-void* new_impl(std::size_t size, AllocKind kind) {
-  note_allocation(kind, size);
-  if (size == 0) size = 1;
-  for (;;) {
-    if (void* p = __libc_malloc(size)) return p;
-    std::new_handler h = std::get_new_handler();
-    if (!h) throw std::bad_alloc();
-    h();
-  }
-}
-
-void* new_aligned_impl(std::size_t size, std::align_val_t al) {
-  note_allocation(AllocKind::NewAligned, size);
-  if (size == 0) size = 1;
-  const auto alignment = std::max(static_cast<std::size_t>(al), sizeof(void*));
-  for (;;) {
-    if (void* p = __libc_memalign(alignment, size)) return p;
-    std::new_handler h = std::get_new_handler();
-    if (!h) throw std::bad_alloc();
-    h();
-  }
-}
-
-}  // namespace
-
-// The replaceable global allocation functions ([new.delete]); all memory comes from glibc.
-void* operator new(std::size_t size) { return new_impl(size, AllocKind::New); }
-void* operator new[](std::size_t size) { return new_impl(size, AllocKind::NewArray); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return new_impl(size, AllocKind::New);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return new_impl(size, AllocKind::NewArray);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new(std::size_t size, std::align_val_t al) { return new_aligned_impl(size, al); }
-void* operator new[](std::size_t size, std::align_val_t al) { return new_aligned_impl(size, al); }
-void* operator new(std::size_t size, std::align_val_t al, const std::nothrow_t&) noexcept {
-  try {
-    return new_aligned_impl(size, al);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t size, std::align_val_t al, const std::nothrow_t&) noexcept {
-  try {
-    return new_aligned_impl(size, al);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void operator delete(void* p) noexcept { __libc_free(p); }
-void operator delete[](void* p) noexcept { __libc_free(p); }
-void operator delete(void* p, std::size_t) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::size_t) noexcept { __libc_free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { __libc_free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { __libc_free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { __libc_free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { __libc_free(p); }
-void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { __libc_free(p); }
-void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { __libc_free(p); }
-
-// The C allocation functions, interposed for the whole process (the executable's definitions win
-// over libc's); free() stays libc's, which owns all the memory.
-extern "C" {
-void* malloc(std::size_t size) noexcept {
-  note_allocation(AllocKind::Malloc, size);
-  return __libc_malloc(size);
-}
-void* calloc(std::size_t count, std::size_t size) noexcept {
-  note_allocation(AllocKind::Calloc, count * size);
-  return __libc_calloc(count, size);
-}
-void* realloc(void* ptr, std::size_t size) noexcept {
-  if (size > 0) note_allocation(AllocKind::Realloc, size);
-  return __libc_realloc(ptr, size);
-}
-void* memalign(std::size_t alignment, std::size_t size) noexcept {
-  note_allocation(AllocKind::Memalign, size);
-  return __libc_memalign(alignment, size);
-}
-void* aligned_alloc(std::size_t alignment, std::size_t size) noexcept {
-  note_allocation(AllocKind::Memalign, size);
-  return __libc_memalign(alignment, size);
-}
-int posix_memalign(void** out, std::size_t alignment, std::size_t size) noexcept {
-  if (alignment < sizeof(void*) || (alignment & (alignment - 1)) != 0) return EINVAL;
-  note_allocation(AllocKind::Memalign, size);
-  void* p = __libc_memalign(alignment, size);
-  if (!p) return ENOMEM;
-  *out = p;
-  return 0;
-}
-void* valloc(std::size_t size) noexcept {
-  note_allocation(AllocKind::Memalign, size);
-  return __libc_valloc(size);
-}
-void* pvalloc(std::size_t size) noexcept {
-  note_allocation(AllocKind::Memalign, size);
-  return __libc_pvalloc(size);
-}
-}
 
 // ---------------------------------------------------------------------------------------------
 // The cases and the pipeline.
@@ -260,16 +70,17 @@ constexpr std::size_t kMaxSamples = 200'000;
 std::uint64_t g_counted_allocations = 0;   // after warm-up
 std::uint64_t g_counted_measurements = 0;  // after warm-up
 std::uint64_t g_warmup_allocations = 0;
-std::uint64_t g_warmup_new = 0, g_warmup_malloc = 0;  // the split of the warm-up's allocations
+bool g_trace = false;  // PALVOL_ALLOC_TRACE=1
 
 // One measurement, with the allocations it makes counted.
 void measure_counted(const Case& c, MethodMask methods, Measurement& out, std::uint64_t& allocs) {
-  const std::uint64_t before = allocations();
+  long counted = 0;
   {
-    CountScope count;
+    const palvol::testing::AllocationCounter count;
     g_pipeline->measure(c.frames, methods, out);
+    counted = count.count();
   }
-  allocs += allocations() - before;
+  allocs += static_cast<std::uint64_t>(counted);
   benchmark::DoNotOptimize(out);
   benchmark::ClobberMemory();
 }
@@ -435,77 +246,27 @@ bool load_cases() {
   return true;
 }
 
-// "file:line" for each frame, from addr2line on the module that holds it.
-void print_traces() {
-  if (!g_trace) return;
-  if (g_trace_count == 0) {
-    std::printf("PALVOL_ALLOC_TRACE: no allocation after warm-up\n");
-    return;
-  }
-  char exe[4096] = {};
-  const ssize_t len = readlink("/proc/self/exe", exe, sizeof exe - 1);
-  if (len > 0) exe[len] = '\0';
-  Dl_info self{};
-  dladdr(reinterpret_cast<void*>(&print_traces), &self);
-  for (int t = 0; t < g_trace_count; ++t) {
-    const TraceRecord& r = g_traces[static_cast<std::size_t>(t)];
-    std::printf("\nPALVOL_ALLOC_TRACE: allocation %d after warm-up: %s of %zu bytes\n", t + 1, kind_name(r.kind), r.size);
-    for (int f = 0; f < r.frames; ++f) {
-      void* pc = r.pc[static_cast<std::size_t>(f)];
-      Dl_info info{};
-      std::string where;
-      if (dladdr(pc, &info) && info.dli_fbase) {
-        const bool main_exe = info.dli_fbase == self.dli_fbase;
-        const char* module = main_exe ? exe : info.dli_fname;
-        // A return address points after the call: look up the call itself.
-        const auto off = reinterpret_cast<std::uintptr_t>(pc) - reinterpret_cast<std::uintptr_t>(info.dli_fbase) - (f > 0 ? 1 : 0);
-        char cmd[8192];
-        std::snprintf(cmd, sizeof cmd, "addr2line -Cfip -e '%s' 0x%lx 2>/dev/null", module, static_cast<unsigned long>(off));
-        if (FILE* pipe = popen(cmd, "r")) {
-          char line[2048];
-          while (std::fgets(line, sizeof line, pipe)) where += line;
-          pclose(pipe);
-        }
-        while (!where.empty() && (where.back() == '\n' || where.back() == ' ')) where.pop_back();
-        if (where.empty() || where.rfind("??", 0) == 0)
-          where = std::string(info.dli_sname ? info.dli_sname : "?") + " in " + (info.dli_fname ? info.dli_fname : "?");
-      } else {
-        where.assign(1, '?');  // not = "?": g++ 12 -Wrestrict false positive
-      }
-      std::printf("  #%-2d %p %s\n", f, pc, where.c_str());
-    }
-  }
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
   const char* trace = std::getenv("PALVOL_ALLOC_TRACE");
   g_trace = trace && std::strcmp(trace, "1") == 0;
-  if (g_trace) {
-    // The first backtrace() loads the unwinder (and allocates): do it before anything is counted.
-    void* pcs[4];
-    benchmark::DoNotOptimize(backtrace(pcs, 4));
-  }
+  if (g_trace) palvol::testing::enable_allocation_traces();  // before anything is counted
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   if (!load_cases()) return 1;
 
   // The counter must see both kinds of allocation, or a count of 0 would mean nothing.
   {
-    const std::uint64_t before = allocations();
-    {
-      CountScope count;
-      int* p = new int(7);
-      benchmark::DoNotOptimize(p);
-      delete p;
-      void* q = std::malloc(16);
-      benchmark::DoNotOptimize(q);
-      std::free(q);
-    }
-    if (allocations() - before != 2) {
-      std::fprintf(stderr, "bench_pipeline: the allocation counter saw %llu of 2 test allocations\n",
-                   static_cast<unsigned long long>(allocations() - before));
+    const palvol::testing::AllocationCounter count;
+    int* p = new int(7);
+    benchmark::DoNotOptimize(p);
+    delete p;
+    void* q = std::malloc(16);
+    benchmark::DoNotOptimize(q);
+    std::free(q);
+    if (count.count() != 2) {
+      std::fprintf(stderr, "bench_pipeline: the allocation counter saw %ld of 2 test allocations\n", count.count());
       return 1;
     }
   }
@@ -514,9 +275,7 @@ int main(int argc, char** argv) {
   {
     Measurement m;
     measure_counted(g_cases.front(), kAllMethods, m, g_warmup_allocations);
-    g_trace_count = 0;
-    g_warmup_new = g_new_count.load();
-    g_warmup_malloc = g_malloc_count.load();
+    palvol::testing::clear_allocation_traces();
     std::printf("bench_pipeline: warm-up measurement (%s): %llu allocations\n", g_cases.front().name.c_str(),
                 static_cast<unsigned long long>(g_warmup_allocations));
   }
@@ -565,12 +324,8 @@ int main(int argc, char** argv) {
                   static_cast<double>(quantile_of(g_method_totals[static_cast<std::size_t>(k)], 0.99)),
                   g_method_samples[static_cast<std::size_t>(k)].size());
   const double per = g_counted_measurements ? static_cast<double>(g_counted_allocations) / static_cast<double>(g_counted_measurements) : 0.0;
-  std::printf("\nallocations per measurement after warm-up: %g (%llu allocations in %llu measurements; "
-              "operator new %llu, C malloc family %llu)\n",
-              per, static_cast<unsigned long long>(g_counted_allocations),
-              static_cast<unsigned long long>(g_counted_measurements),
-              static_cast<unsigned long long>(g_new_count.load() - g_warmup_new),
-              static_cast<unsigned long long>(g_malloc_count.load() - g_warmup_malloc));
+  std::printf("\nallocations per measurement after warm-up: %g (%llu allocations in %llu measurements)\n", per,
+              static_cast<unsigned long long>(g_counted_allocations), static_cast<unsigned long long>(g_counted_measurements));
   {
     // The limits: what a measurement must read, and what that costs at this machine's bandwidth.
     const double gbs = memcpy_bandwidth_gbs();
@@ -611,7 +366,7 @@ int main(int argc, char** argv) {
     }
   }
   if (g_counted_allocations > 0 && !g_trace)
-    std::printf("(run with PALVOL_ALLOC_TRACE=1 for the backtraces of the first %d)\n", kMaxTraces);
-  print_traces();
+    std::printf("(run with PALVOL_ALLOC_TRACE=1 for the backtraces of the first %d)\n", palvol::testing::kMaxAllocationTraces);
+  if (g_trace) palvol::testing::print_allocation_traces(stdout);
   return 0;
 }
