@@ -37,7 +37,12 @@ Result<> write_all(int fd, std::string_view content, const std::string& name) {
 
 Result<> write_file_atomic(const std::filesystem::path& path, std::string_view content) {
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
-  const std::string tmp = (dir / ("." + path.filename().string() + ".tmp")).string();
+  // Appended piece by piece: GCC 12 at -O3 reports a false -Wrestrict overlap inside
+  // `"." + std::string` (the inlined insert at position 0).
+  std::string tmp_name = ".";
+  tmp_name += path.filename().native();
+  tmp_name += ".tmp";
+  const std::string tmp = (dir / tmp_name).string();
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return fail(tmp + ": cannot create: " + std::strerror(errno));
   if (auto r = write_all(fd, content, tmp); !r) {
