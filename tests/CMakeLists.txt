@@ -47,6 +47,7 @@ palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
 palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
 palvol_unit_test(test_sd_notify SOURCES test_sd_notify.cpp LIBS palvol_platform)
+palvol_unit_test(test_log SOURCES test_log.cpp LIBS palvol_platform)
 palvol_unit_test(test_unique_fd SOURCES test_unique_fd.cpp LIBS palvol_platform)
 
 # The light barrier against an emulated libgpiod (tests/emul/fake_gpiod.cpp). The fake is linked
