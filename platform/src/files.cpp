@@ -1,5 +1,7 @@
 #include "palvol/platform/files.hpp"
 
+#include "palvol/platform/unique_fd.hpp"
+
 #include <cerrno>
 #include <cstring>
 #include <fcntl.h>
@@ -43,30 +45,28 @@ Result<> write_file_atomic(const std::filesystem::path& path, std::string_view c
   tmp_name += path.filename().native();
   tmp_name += ".tmp";
   const std::string tmp = (dir / tmp_name).string();
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return fail(tmp + ": cannot create: " + std::strerror(errno));
-  if (auto r = write_all(fd, content, tmp); !r) {
-    ::close(fd);
+  UniqueFd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
+  if (!fd) return fail(tmp + ": cannot create: " + std::strerror(errno));
+  if (auto r = write_all(fd.get(), content, tmp); !r) {
+    fd.reset();
     ::unlink(tmp.c_str());
     return r;
   }
-  if (::fsync(fd) != 0) {
+  if (::fsync(fd.get()) != 0) {
     const int e = errno;
-    ::close(fd);
+    fd.reset();
     ::unlink(tmp.c_str());
     return fail(tmp + ": fsync failed: " + std::strerror(e));
   }
-  ::close(fd);
+  fd.reset();
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
     const int e = errno;
     ::unlink(tmp.c_str());
     return fail(path.string() + ": rename failed: " + std::strerror(e));
   }
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
+  // The rename is durable once the directory is: best effort, the file itself is whole already.
+  if (const UniqueFd dir_fd(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)); dir_fd)
+    (void)::fsync(dir_fd.get());
   return {};
 }
 

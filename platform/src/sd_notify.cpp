@@ -7,7 +7,6 @@
 #include <cstddef>
 #include <cstdlib>
 #include <cstring>
-#include <utility>
 
 namespace palvol {
 
@@ -21,7 +20,7 @@ SystemdNotifier SystemdNotifier::from_environment() {
   // The abstract namespace is spelt with a leading NUL in sun_path and has no terminator.
   if (n.address_[0] == '@') n.address_[0] = '\0';
   n.address_len_ = static_cast<unsigned>(len);
-  n.fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  n.fd_.reset(::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0));
   if (const char* usec = std::getenv("WATCHDOG_USEC"); usec && *usec) {
     const char* pid = std::getenv("WATCHDOG_PID");
     // WATCHDOG_PID names the process meant to feed the watchdog; another one must not.
@@ -31,30 +30,13 @@ SystemdNotifier SystemdNotifier::from_environment() {
   return n;
 }
 
-SystemdNotifier::SystemdNotifier(SystemdNotifier&& o) noexcept { *this = std::move(o); }
-
-SystemdNotifier& SystemdNotifier::operator=(SystemdNotifier&& o) noexcept {
-  if (this != &o) {
-    if (fd_ >= 0) ::close(fd_);
-    fd_ = std::exchange(o.fd_, -1);
-    std::memcpy(address_, o.address_, sizeof address_);
-    address_len_ = o.address_len_;
-    watchdog_ = o.watchdog_;
-  }
-  return *this;
-}
-
-SystemdNotifier::~SystemdNotifier() {
-  if (fd_ >= 0) ::close(fd_);
-}
-
 bool SystemdNotifier::notify(std::string_view message) const {
-  if (fd_ < 0) return false;
+  if (!fd_) return false;
   sockaddr_un sa{};
   sa.sun_family = AF_UNIX;
   std::memcpy(sa.sun_path, address_, address_len_);
   const auto sa_len = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + address_len_);
-  const ssize_t n = ::sendto(fd_, message.data(), message.size(), MSG_DONTWAIT | MSG_NOSIGNAL,
+  const ssize_t n = ::sendto(fd_.get(), message.data(), message.size(), MSG_DONTWAIT | MSG_NOSIGNAL,
                              reinterpret_cast<const sockaddr*>(&sa), sa_len);
   return n == static_cast<ssize_t>(message.size());
 }

@@ -3,6 +3,8 @@
 // so the appliance needs no libsystemd. Without $NOTIFY_SOCKET every call is a no-op.
 #pragma once
 
+#include "palvol/platform/unique_fd.hpp"
+
 #include <chrono>
 #include <string_view>
 
@@ -14,13 +16,8 @@ class SystemdNotifier {
   static SystemdNotifier from_environment();
 
   SystemdNotifier() = default;
-  SystemdNotifier(SystemdNotifier&&) noexcept;
-  SystemdNotifier& operator=(SystemdNotifier&&) noexcept;
-  SystemdNotifier(const SystemdNotifier&) = delete;
-  SystemdNotifier& operator=(const SystemdNotifier&) = delete;
-  ~SystemdNotifier();
 
-  [[nodiscard]] bool enabled() const { return fd_ >= 0; }
+  [[nodiscard]] bool enabled() const { return fd_.valid(); }
   // The service's watchdog period (0 when none is configured); feed it at least twice per period.
   [[nodiscard]] std::chrono::microseconds watchdog_period() const { return watchdog_; }
 
@@ -29,7 +26,7 @@ class SystemdNotifier {
   bool notify(std::string_view message) const;
 
  private:
-  int fd_ = -1;
+  UniqueFd fd_;
   char address_[108] = {};  // sockaddr_un::sun_path
   unsigned address_len_ = 0;
   std::chrono::microseconds watchdog_{0};
