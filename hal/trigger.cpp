@@ -12,15 +12,6 @@
 
 namespace palvol {
 
-const char* trigger_wait_name(TriggerWait w) {
-  switch (w) {
-    case TriggerWait::Event: return "event";
-    case TriggerWait::Timeout: return "timeout";
-    case TriggerWait::Error: return "error";
-  }
-  return "?";
-}
-
 const char* trigger_kind_name(TriggerEvent::Kind k) {
   switch (k) {
     case TriggerEvent::Kind::PalletPresent: return "pallet-present";

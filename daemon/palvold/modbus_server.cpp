@@ -62,8 +62,6 @@ Result<ModbusServer> ModbusServer::open(const ModbusSettings& settings, Register
   return s;
 }
 
-int ModbusServer::client_count() const { return static_cast<int>(clients_.size()); }
-
 std::uint8_t ModbusServer::precheck(_modbus* ctx, const std::uint8_t* req, int len) {
   const int h = modbus_get_header_length(ctx);
   if (len < h + 1) return kExIllegalFunction;

@@ -60,7 +60,6 @@ class ModbusServer {
   bool serve(std::chrono::milliseconds timeout, int extra_fd);
 
   [[nodiscard]] int tcp_port() const { return tcp_port_; }
-  [[nodiscard]] int client_count() const;
   [[nodiscard]] const ServerStats& stats() const { return stats_; }
 
   ModbusServer(ModbusServer&&) noexcept;

@@ -31,7 +31,6 @@ enum class TriggerWait : std::uint8_t {
   Timeout,  // nothing within the timeout
   Error,    // not started, or the device failed (logged once, where it happened)
 };
-[[nodiscard]] const char* trigger_wait_name(TriggerWait w);
 [[nodiscard]] const char* trigger_kind_name(TriggerEvent::Kind k);
 
 class Trigger {

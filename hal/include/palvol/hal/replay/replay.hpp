@@ -44,7 +44,6 @@ class ReplayArch {
   // the daemon would otherwise need.
   [[nodiscard]] const ArchGeometry& geometry() const { return geometry_; }
   [[nodiscard]] std::size_t capture_count() const { return dirs_.size(); }
-  [[nodiscard]] const std::filesystem::path& capture_dir(std::size_t i) const { return dirs_[i]; }
   [[nodiscard]] bool preloaded() const { return preloaded_; }
   // Bytes of decoded frames held (all captures when preloaded, two when streamed).
   [[nodiscard]] std::size_t frame_bytes() const;

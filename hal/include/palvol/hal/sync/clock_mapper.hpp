@@ -52,7 +52,6 @@ class ClockMapper {
   // How fast the device clock runs against the monotonic one, in ppm (> 0: it gains); 0 with
   // drift off or before two buckets are filled.
   [[nodiscard]] double device_drift_ppm() const { return -slope_ * 1e6; }
-  [[nodiscard]] std::size_t buckets_filled() const { return count_; }
   void reset();
 
  private:
