@@ -1,6 +1,7 @@
-// The interface every depth camera backend implements (hal/sim today; V4L2, OpenNI2 and replay
-// backends follow it). Two phases: start() may allocate and fail loudly; grab() then copies a
-// frame into a buffer sized at start-up, waits at most its timeout, never allocates or throws.
+// The interface every depth camera backend implements: the simulated camera (hal/sim), V4L2
+// (hal/v4l2), OpenNI2 (hal/openni2) and replayed captures (hal/replay). Two phases: start() may
+// allocate and fail loudly; grab() then copies a frame into a buffer sized at start-up, waits at
+// most its timeout, never allocates or throws.
 #pragma once
 
 #include "palvol/hal/device_locator.hpp"

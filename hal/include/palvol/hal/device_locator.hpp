@@ -34,7 +34,8 @@ class FixedNodeLocator final : public DeviceLocator {
   char node_[128]{};
 };
 
-// Counters every camera backend keeps (status, log and counter on a hot-plug, issue 4).
+// What DepthCamera::health() reports. A disconnect is a status from grab(), one log line and a
+// count here; the simulated camera keeps none (all zero).
 struct CameraHealth {
   std::uint32_t frames = 0;
   std::uint32_t timeouts = 0;       // grab() found no frame within its timeout

@@ -1,4 +1,4 @@
-// Real-time hygiene for the daemon (issue 6): memory locked so a page fault never stalls a
+// Real-time hygiene for the daemon: memory locked so a page fault never stalls a
 // measurement, and optionally a SCHED_FIFO priority and a CPU for a thread. Start-up only.
 #pragma once
 
