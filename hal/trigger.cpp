@@ -39,20 +39,17 @@ SoftwareTrigger::SoftwareTrigger() {
     pipe_errno_ = errno;
     return;
   }
-  read_fd_ = fds[0];
-  write_fd_ = fds[1];
+  read_fd_.reset(fds[0]);
+  write_fd_.reset(fds[1]);
 }
 
-SoftwareTrigger::~SoftwareTrigger() {
-  if (read_fd_ >= 0) ::close(read_fd_);
-  if (write_fd_ >= 0) ::close(write_fd_);
-}
+SoftwareTrigger::~SoftwareTrigger() = default;
 
 Result<> SoftwareTrigger::start() {
-  if (read_fd_ < 0) return fail(std::string("software trigger: cannot create its pipe: ") + std::strerror(pipe_errno_));
+  if (!read_fd_) return fail(std::string("software trigger: cannot create its pipe: ") + std::strerror(pipe_errno_));
   // Records fired while stopped are refused, but drop anything left from before a restart.
   SoftwareRecord r{};
-  while (::read(read_fd_, &r, sizeof r) == static_cast<ssize_t>(sizeof r)) {
+  while (::read(read_fd_.get(), &r, sizeof r) == static_cast<ssize_t>(sizeof r)) {
   }
   present_.store(false, std::memory_order_relaxed);
   running_.store(true, std::memory_order_release);
@@ -61,15 +58,15 @@ Result<> SoftwareTrigger::start() {
 
 void SoftwareTrigger::stop() { running_.store(false, std::memory_order_release); }
 
-int SoftwareTrigger::poll_fd() const { return running_.load(std::memory_order_acquire) ? read_fd_ : -1; }
+int SoftwareTrigger::poll_fd() const { return running_.load(std::memory_order_acquire) ? read_fd_.get() : -1; }
 
 bool SoftwareTrigger::fire(TriggerEvent::Kind kind) { return fire(kind, monotonic_ns()); }
 
 bool SoftwareTrigger::fire(TriggerEvent::Kind kind, std::int64_t timestamp_ns) {
-  if (!running_.load(std::memory_order_acquire) || write_fd_ < 0) return false;
+  if (!running_.load(std::memory_order_acquire) || !write_fd_) return false;
   const SoftwareRecord r{timestamp_ns, static_cast<std::uint8_t>(kind)};
   const int saved = errno;  // async-signal safety: a handler must leave errno as it found it
-  const bool ok = ::write(write_fd_, &r, sizeof r) == static_cast<ssize_t>(sizeof r);
+  const bool ok = ::write(write_fd_.get(), &r, sizeof r) == static_cast<ssize_t>(sizeof r);
   errno = saved;
   return ok;
 }
@@ -79,7 +76,7 @@ TriggerWait SoftwareTrigger::wait(TriggerEvent& out, std::chrono::milliseconds t
   const std::int64_t deadline = monotonic_ns() + std::chrono::nanoseconds(timeout).count();
   for (;;) {
     SoftwareRecord r{};
-    const ssize_t n = ::read(read_fd_, &r, sizeof r);
+    const ssize_t n = ::read(read_fd_.get(), &r, sizeof r);
     if (n == static_cast<ssize_t>(sizeof r)) {
       out.kind = static_cast<TriggerEvent::Kind>(r.kind);
       out.timestamp_ns = r.timestamp_ns;
@@ -91,7 +88,7 @@ TriggerWait SoftwareTrigger::wait(TriggerEvent& out, std::chrono::milliseconds t
     if (n < 0 && errno != EAGAIN && errno != EINTR) return TriggerWait::Error;
     const std::int64_t left = deadline - monotonic_ns();
     if (left <= 0) return TriggerWait::Timeout;
-    pollfd p{read_fd_, POLLIN, 0};
+    pollfd p{read_fd_.get(), POLLIN, 0};
     const timespec ts{static_cast<time_t>(left / 1'000'000'000), static_cast<long>(left % 1'000'000'000)};
     if (::ppoll(&p, 1, &ts, nullptr) < 0 && errno != EINTR) return TriggerWait::Error;
   }

@@ -7,6 +7,7 @@
 
 #include "palvol/platform/clock.hpp"
 #include "palvol/platform/log.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <gpiod.h>
 #include <poll.h>
@@ -159,8 +160,8 @@ struct GpiodTrigger::State {
   std::int64_t debounce_ns = 0, pulse_ns = 0, second_timeout_ns = 0;
   double spacing_m = 0;
 
-  int epoll_fd = -1;
-  int timer_fd = -1;  // armed at the next confirmation, so poll_fd() wakes a caller that waits on it
+  UniqueFd epoll_fd;
+  UniqueFd timer_fd;  // armed at the next confirmation, so poll_fd() wakes a caller that waits on it
   std::int64_t timer_armed_ns = 0;
   std::array<pollfd, 3> fds{};
   nfds_t nfds = 0;
@@ -187,8 +188,6 @@ struct GpiodTrigger::State {
     barrier.release();
     second.release();
     output.release();
-    if (epoll_fd >= 0) ::close(epoll_fd);
-    if (timer_fd >= 0) ::close(timer_fd);
   }
 
   void push(const TriggerEvent& e) {
@@ -358,7 +357,7 @@ struct GpiodTrigger::State {
       const std::int64_t at = std::max<std::int64_t>(due, 1);
       spec.it_value = {static_cast<time_t>(at / 1'000'000'000), static_cast<long>(at % 1'000'000'000)};
     }
-    if (::timerfd_settime(timer_fd, TFD_TIMER_ABSTIME, &spec, nullptr) == 0) timer_armed_ns = due;
+    if (::timerfd_settime(timer_fd.get(), TFD_TIMER_ABSTIME, &spec, nullptr) == 0) timer_armed_ns = due;
   }
 
   void fail_once(const char* what) {
@@ -424,15 +423,15 @@ Result<> GpiodTrigger::start() {
     st->d2.stable = v2 == 1;
   }
 
-  st->timer_fd = ::timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-  st->epoll_fd = ::epoll_create1(EPOLL_CLOEXEC);
-  if (st->timer_fd < 0 || st->epoll_fd < 0) return fail(std::string("light barrier: timerfd/epoll: ") + std::strerror(errno));
-  for (int fd : {st->barrier.fd, st->has_second ? st->second.fd : -1, st->timer_fd}) {
+  st->timer_fd.reset(::timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC));
+  st->epoll_fd.reset(::epoll_create1(EPOLL_CLOEXEC));
+  if (!st->timer_fd || !st->epoll_fd) return fail(std::string("light barrier: timerfd/epoll: ") + std::strerror(errno));
+  for (int fd : {st->barrier.fd, st->has_second ? st->second.fd : -1, st->timer_fd.get()}) {
     if (fd < 0) continue;
     epoll_event ev{};
     ev.events = EPOLLIN;
     ev.data.fd = fd;
-    if (::epoll_ctl(st->epoll_fd, EPOLL_CTL_ADD, fd, &ev) != 0)
+    if (::epoll_ctl(st->epoll_fd.get(), EPOLL_CTL_ADD, fd, &ev) != 0)
       return fail(std::string("light barrier: epoll_ctl: ") + std::strerror(errno));
     st->fds[st->nfds++] = pollfd{fd, POLLIN, 0};
   }
@@ -446,7 +445,7 @@ Result<> GpiodTrigger::start() {
 
 void GpiodTrigger::stop() { state_.reset(); }
 
-int GpiodTrigger::poll_fd() const { return state_ ? state_->epoll_fd : -1; }
+int GpiodTrigger::poll_fd() const { return state_ ? state_->epoll_fd.get() : -1; }
 
 bool GpiodTrigger::pallet_present() const { return state_ && state_->present.load(std::memory_order_relaxed); }
 
@@ -472,9 +471,9 @@ TriggerWait GpiodTrigger::wait(TriggerEvent& out, std::chrono::milliseconds time
     for (nfds_t i = 0; i < s.nfds; ++i) {
       const short re = s.fds[i].revents;
       if (re == 0) continue;
-      if (s.fds[i].fd == s.timer_fd) {
+      if (s.fds[i].fd == s.timer_fd.get()) {
         std::uint64_t ticks = 0;
-        (void)!::read(s.timer_fd, &ticks, sizeof ticks);
+        (void)!::read(s.timer_fd.get(), &ticks, sizeof ticks);
         s.timer_armed_ns = 0;
         continue;
       }

@@ -18,6 +18,7 @@
 #include <cstring>
 #include <ctime>
 #include <span>
+#include <utility>
 
 namespace palvol {
 namespace {
@@ -138,14 +139,15 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
     return Open::NotAttached;
   }
   node_[sizeof node_ - 1] = '\0';
-  const int fd = ::open(node_, O_RDWR | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) {
+  UniqueFd opened(::open(node_, O_RDWR | O_NONBLOCK | O_CLOEXEC));
+  if (!opened) {
     const int e = errno;
     std::snprintf(why_, sizeof why_, "%s: cannot open (%s)%s", node_, errno_text(e),
                   e == EACCES ? "; is the service user in the group the udev rule gives the node (video, or palvol)?" : "");
     return (e == ENOENT || e == ENODEV || e == ENXIO) ? Open::NotAttached : Open::Failed;
   }
-  fd_ = fd;
+  fd_ = std::move(opened);
+  const int fd = fd_.get();
   // Every refusal below closes the node again; a node that vanishes meanwhile is "not attached".
   auto refuse = [this](int err) {
     close_device();
@@ -314,18 +316,17 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
 }
 
 void V4l2DepthCamera::close_device() {
-  if (fd_ < 0) return;
+  if (!fd_) return;
   // A vanished device answers ENODEV here; the unmap and close still release everything.
   int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-  (void)xioctl(fd_, VIDIOC_STREAMOFF, &type);
+  (void)xioctl(fd_.get(), VIDIOC_STREAMOFF, &type);
   for (int i = 0; i < buffer_count_; ++i) {
     Mapping& m = mappings_[static_cast<std::size_t>(i)];
     if (m.data != nullptr) ::munmap(m.data, m.length);
     m = {};
   }
   buffer_count_ = 0;
-  ::close(fd_);
-  fd_ = -1;
+  fd_.reset();
 }
 
 void V4l2DepthCamera::lose_device(const char* what, int err) {
@@ -385,7 +386,7 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
   }
   const std::int64_t deadline = monotonic_ns() + std::max<std::int64_t>(0, timeout.count()) * kNsPerMs;
 
-  if (fd_ < 0) {
+  if (!fd_) {
     std::int64_t now = monotonic_ns();
     if (now < next_reopen_ns_) {
       // Not due: wait out the caller's timeout (or until due), so a caller looping on grab()
@@ -401,7 +402,7 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
     const std::int64_t left = deadline - monotonic_ns();
     // Rounded up: poll() must not return before the deadline and make us call it a stall early.
     const int wait_ms = left <= 0 ? 0 : static_cast<int>(std::min<std::int64_t>((left + kNsPerMs - 1) / kNsPerMs, 1 << 30));
-    pollfd p{fd_, POLLIN, 0};
+    pollfd p{fd_.get(), POLLIN, 0};
     const int ready = ::poll(&p, 1, wait_ms);
     if (ready < 0) {
       const int e = errno;
@@ -445,7 +446,7 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
     v4l2_buffer buf{};
     buf.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     buf.memory = V4L2_MEMORY_MMAP;
-    if (xioctl(fd_, VIDIOC_DQBUF, &buf) < 0) {
+    if (xioctl(fd_.get(), VIDIOC_DQBUF, &buf) < 0) {
       const int e = errno;
       if (e == EAGAIN) continue;
       if (e == ENODEV) {
@@ -474,7 +475,7 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       // A damaged frame (USB packet loss): give the buffer back and wait for the next one.
       errors_.fetch_add(1, std::memory_order_relaxed);
     }
-    if (buf.index < static_cast<std::uint32_t>(buffer_count_) && xioctl(fd_, VIDIOC_QBUF, &buf) < 0) {
+    if (buf.index < static_cast<std::uint32_t>(buffer_count_) && xioctl(fd_.get(), VIDIOC_QBUF, &buf) < 0) {
       const int e = errno;
       lose_device("VIDIOC_QBUF", e);
       if (!good) return CameraStatus::Disconnected;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "palvol/base/result.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <atomic>
 #include <chrono>
@@ -72,8 +73,8 @@ class SoftwareTrigger final : public Trigger {
   bool fire(TriggerEvent::Kind kind, std::int64_t timestamp_ns);
 
  private:
-  int read_fd_ = -1;
-  int write_fd_ = -1;
+  UniqueFd read_fd_;
+  UniqueFd write_fd_;
   int pipe_errno_ = 0;
   std::atomic<bool> running_{false};
   std::atomic<bool> present_{false};

@@ -6,6 +6,7 @@
 
 #include "palvol/hal/depth_camera.hpp"
 #include "palvol/hal/device_locator.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <array>
 #include <atomic>
@@ -55,8 +56,8 @@ class V4l2DepthCamera final : public DepthCamera {
   [[nodiscard]] CameraHealth health() const override;
 
   // What was negotiated (0 / "" when not streaming): for logs and `palvol devices`.
-  [[nodiscard]] std::uint32_t pixel_format() const { return fd_ >= 0 ? pixel_format_ : 0; }
-  [[nodiscard]] const char* node() const { return fd_ >= 0 ? node_ : ""; }
+  [[nodiscard]] std::uint32_t pixel_format() const { return fd_ ? pixel_format_ : 0; }
+  [[nodiscard]] const char* node() const { return fd_ ? node_ : ""; }
 
  private:
   enum class Open : std::uint8_t { Ok, NotAttached, Failed };
@@ -77,7 +78,7 @@ class V4l2DepthCamera final : public DepthCamera {
   int wanted_count_ = 0;
 
   bool started_ = false;
-  int fd_ = -1;
+  UniqueFd fd_;
   char node_[128]{};
   char why_[384]{};  // the last open failure, for start()'s error and the reopen log
   std::uint32_t pixel_format_ = 0;
