@@ -193,7 +193,8 @@ struct GpiodTrigger::State {
   void push(const TriggerEvent& e) {
     if (count == queue.size()) {
       ++dropped;
-      log(LogLevel::Warning, "light barrier %s: event queue full, %s dropped (%u so far): wait() is not called often enough",
+      log(LogCategory::Trigger, LogLevel::Warning,
+          "light barrier %s: event queue full, %s dropped (%u so far): wait() is not called often enough",
           barrier.name.c_str(), trigger_kind_name(e.kind), dropped);
       return;
     }
@@ -216,7 +217,7 @@ struct GpiodTrigger::State {
       const std::int64_t real = realtime_ns();
       if (std::llabs(t - real) < std::llabs(t - mono)) {
         clock_offset_ns = real - mono;
-        log(LogLevel::Warning,
+        log(LogCategory::Trigger, LogLevel::Warning,
             "light barrier %s: the kernel stamps line events with CLOCK_REALTIME (Linux < 5.7); converting them "
             "to CLOCK_MONOTONIC (a clock step while running shifts them)",
             barrier.name.c_str());
@@ -234,7 +235,8 @@ struct GpiodTrigger::State {
   // pulse (at most 100 ms, checked at start), which keeps it exact without a thread or a timer.
   void pulse_camera() {
     if (gpiod_line_set_value(output.line, 1) != 0) {
-      log(LogLevel::Error, "camera trigger %s: cannot set the line: %s", output.name.c_str(), std::strerror(errno));
+      log(LogCategory::Trigger, LogLevel::Error, "camera trigger %s: cannot set the line: %s", output.name.c_str(),
+          std::strerror(errno));
       return;
     }
     const std::int64_t end = monotonic_ns() + pulse_ns;
@@ -242,14 +244,15 @@ struct GpiodTrigger::State {
     while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &until, nullptr) == EINTR) {
     }
     if (gpiod_line_set_value(output.line, 0) != 0)
-      log(LogLevel::Error, "camera trigger %s: cannot reset the line: %s", output.name.c_str(), std::strerror(errno));
+      log(LogCategory::Trigger, LogLevel::Error, "camera trigger %s: cannot reset the line: %s", output.name.c_str(),
+          std::strerror(errno));
   }
 
   void release_held() {
     if (!held) return;
     held = false;
-    log(LogLevel::Warning, "light barrier: the second barrier %s did not see the pallet in time: no speed",
-        second.name.c_str());
+    log(LogCategory::Trigger, LogLevel::Warning,
+        "light barrier: the second barrier %s did not see the pallet in time: no speed", second.name.c_str());
     push(held_event);
   }
 
@@ -298,7 +301,8 @@ struct GpiodTrigger::State {
     std::array<gpiod_line_event, kEventBatch> ev{};
     const int got = gpiod_line_event_read_multiple(l.line, ev.data(), kEventBatch);
     if (got < 0) {
-      log(LogLevel::Error, "light barrier %s: cannot read line events: %s", l.name.c_str(), std::strerror(errno));
+      log(LogCategory::Trigger, LogLevel::Error, "light barrier %s: cannot read line events: %s", l.name.c_str(),
+          std::strerror(errno));
       return false;
     }
     n = static_cast<unsigned>(got);
@@ -361,7 +365,7 @@ struct GpiodTrigger::State {
   }
 
   void fail_once(const char* what) {
-    if (!failed) log(LogLevel::Error, "light barrier %s: %s", barrier.name.c_str(), what);
+    if (!failed) log(LogCategory::Trigger, LogLevel::Error, "light barrier %s: %s", barrier.name.c_str(), what);
     failed = true;
   }
 };
@@ -435,8 +439,8 @@ Result<> GpiodTrigger::start() {
       return fail(std::string("light barrier: epoll_ctl: ") + std::strerror(errno));
     st->fds[st->nfds++] = pollfd{fd, POLLIN, 0};
   }
-  log(LogLevel::Info, "light barrier %s%s: started, %s; debounce %lld us%s%s", st->barrier.name.c_str(),
-      cfg.barrier.active_low ? " (active low)" : "", v1 == 1 ? "pallet present" : "no pallet",
+  log(LogCategory::Trigger, LogLevel::Info, "light barrier %s%s: started, %s; debounce %lld us%s%s",
+      st->barrier.name.c_str(), cfg.barrier.active_low ? " (active low)" : "", v1 == 1 ? "pallet present" : "no pallet",
       static_cast<long long>(cfg.debounce.count()), st->has_second ? ", second barrier " : "",
       st->has_second ? st->second.name.c_str() : "");
   state_ = std::move(st);

@@ -149,8 +149,9 @@ Result<> OpenNi2Camera::start() {
     return fail(who + ": colour stream does not start: " + extended_error());
   undo.p = nullptr;
   impl_ = std::move(impl);
-  log(LogLevel::Info, "%s: streaming %dx%d @ %d fps%s", who.c_str(), s_.model.intrinsics.width,
-      s_.model.intrinsics.height, s_.fps, s_.model.has_color ? " with registered colour" : "");
+  log(LogCategory::Camera, LogLevel::Info, "%s: streaming %dx%d @ %d fps from OpenNI2%s", s_.model.name.c_str(),
+      s_.model.intrinsics.width, s_.model.intrinsics.height, s_.fps,
+      s_.model.has_color ? " with registered colour" : "");
   return {};
 }
 

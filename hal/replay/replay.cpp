@@ -202,7 +202,7 @@ void ReplayArch::loader() {
       lock.unlock();
       const std::size_t index = static_cast<std::size_t>(todo % dirs_.size());
       auto r = fill(*free_set, index);
-      if (!r) log(LogLevel::Error, "replay: %s", r.error().message.c_str());
+      if (!r) log(LogCategory::Replay, LogLevel::Error, "%s", r.error().message.c_str());
       lock.lock();
       free_set->failed = !r;
       free_set->stamped_slot = kNone;

@@ -43,8 +43,9 @@ void CameraStream::stop() {
   while (!exited_.load() && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   if (!exited_.load())
-    log(LogLevel::Error, "camera '%s': streaming thread did not stop within %lld ms (grab overstays its timeout)",
-        camera_.model().name.c_str(), static_cast<long long>(s_.stop_timeout.count()));
+    log(LogCategory::Camera, LogLevel::Error,
+        "%s: streaming thread did not stop within %lld ms (grab overstays its timeout)", camera_.model().name.c_str(),
+        static_cast<long long>(s_.stop_timeout.count()));
   thread_.join();
   camera_.stop();
 }
@@ -66,8 +67,9 @@ void CameraStream::apply_realtime() {
     p.sched_priority = s_.sched_fifo_priority;
     if (const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p); rc != 0) {
       realtime_ok_.store(false);
-      log(LogLevel::Warning, "camera '%s': SCHED_FIFO priority %d not set: %s (needs CAP_SYS_NICE or an rtprio limit)",
-          name, s_.sched_fifo_priority, std::strerror(rc));
+      log(LogCategory::Camera, LogLevel::Warning,
+          "%s: SCHED_FIFO priority %d not set: %s (needs CAP_SYS_NICE or an rtprio limit)", name,
+          s_.sched_fifo_priority, std::strerror(rc));
     }
   }
   if (s_.cpu >= 0) {
@@ -76,7 +78,8 @@ void CameraStream::apply_realtime() {
     CPU_SET(static_cast<std::size_t>(s_.cpu), &set);
     if (const int rc = pthread_setaffinity_np(pthread_self(), sizeof set, &set); rc != 0) {
       realtime_ok_.store(false);
-      log(LogLevel::Warning, "camera '%s': affinity to CPU %d not set: %s", name, s_.cpu, std::strerror(rc));
+      log(LogCategory::Camera, LogLevel::Warning, "%s: affinity to CPU %d not set: %s", name, s_.cpu,
+          std::strerror(rc));
     }
   }
 }
@@ -108,9 +111,9 @@ void CameraStream::run() {
     status_.store(st, std::memory_order_relaxed);
     // Log state changes only. A timeout after frames is worth a line; repeated ones are counted.
     if (st != previous && st != CameraStatus::Ok)
-      log(LogLevel::Warning, "camera '%s': %s", name, camera_status_name(st));
+      log(LogCategory::Camera, LogLevel::Warning, "%s: %s", name, camera_status_name(st));
     else if (st == CameraStatus::Ok && previous != CameraStatus::Ok && frames_.load() > 1)
-      log(LogLevel::Info, "camera '%s': frames again", name);
+      log(LogCategory::Camera, LogLevel::Info, "%s: frames again", name);
     previous = st;
     // A backend that fails at once must not make this a busy loop: wait a timeout's length
     // (the backend reopens the device on its own), still stoppable at once.

@@ -271,8 +271,8 @@ Result<> check_bindings(const std::vector<UsbBinding>& bindings, const std::vect
                     " attached devices (ports " + ports + "): bind it by usb_port instead");
     }
     if (!where[i])
-      log(LogLevel::Warning, "usb: camera '%s' (%s) is not attached; it is bound when it comes", a.role.c_str(),
-          identity(a).c_str());
+      log(LogCategory::Usb, LogLevel::Warning, "camera '%s' (%s) is not attached; it is bound when it comes",
+          a.role.c_str(), identity(a).c_str());
     else if (static_cast<std::size_t>(a.node_index) >= devices[*where[i]].video_nodes.size() &&
              !devices[*where[i]].video_nodes.empty())
       return fail("camera role '" + a.role + "': usb_node " + std::to_string(a.node_index) + " but the camera at port " +
@@ -333,7 +333,7 @@ void UsbLocator::describe_as(const UsbDeviceInfo* found) {
 bool UsbLocator::find(std::span<char> node) {
   auto devices = enumerate(ctx_, env_);
   if (!devices) {
-    log(LogLevel::Error, "usb: %s: %s", binding_.role.c_str(), devices.error().message.c_str());
+    log(LogCategory::Usb, LogLevel::Error, "%s: %s", binding_.role.c_str(), devices.error().message.c_str());
     return false;
   }
   int hits = 0;
@@ -344,8 +344,8 @@ bool UsbLocator::find(std::span<char> node) {
       ++hits;
     }
   if (hits > 1) {
-    log(LogLevel::Error, "usb: %s: %d attached devices carry serial %s; bind this camera by port", binding_.role.c_str(), hits,
-        binding_.serial.c_str());
+    log(LogCategory::Usb, LogLevel::Error, "%s: %d attached devices carry serial %s; bind this camera by port",
+        binding_.role.c_str(), hits, binding_.serial.c_str());
     found = nullptr;
   }
   describe_as(found);
@@ -353,10 +353,10 @@ bool UsbLocator::find(std::span<char> node) {
   if (!has_node) {
     if (!reported_absent_) {  // once per departure, not on every reopen attempt
       if (found)
-        log(LogLevel::Warning, "usb: %s: attached, but without video node %d (it has %zu)", description_, binding_.node_index,
-            found->video_nodes.size());
+        log(LogCategory::Usb, LogLevel::Warning, "%s: attached, but without video node %d (it has %zu)", description_,
+            binding_.node_index, found->video_nodes.size());
       else
-        log(LogLevel::Warning, "usb: %s: not attached", description_);
+        log(LogCategory::Usb, LogLevel::Warning, "%s: not attached", description_);
       reported_absent_ = true;
     }
     last_node_[0] = '\0';
@@ -365,7 +365,7 @@ bool UsbLocator::find(std::span<char> node) {
   reported_absent_ = false;
   const std::string& path = found->video_nodes[static_cast<std::size_t>(binding_.node_index)];
   if (path != last_node_) {
-    log(LogLevel::Info, "usb: %s: %s", description_, path.c_str());
+    log(LogCategory::Usb, LogLevel::Info, "%s: %s", description_, path.c_str());
     std::snprintf(last_node_, sizeof last_node_, "%s", path.c_str());
   }
   if (node.empty() || path.size() >= node.size()) return false;
@@ -387,15 +387,15 @@ bool UsbLocator::reset() {
     return true;
   });
   if (!walked || !attached) {
-    log(LogLevel::Warning, "usb: %s: reset: not attached", description_);
+    log(LogCategory::Usb, LogLevel::Warning, "%s: reset: not attached", description_);
     return false;
   }
   // NOT_FOUND after a reset means the device re-enumerated: the reset happened, the handle is gone.
   if (rc != 0 && rc != LIBUSB_ERROR_NOT_FOUND) {
-    log(LogLevel::Error, "usb: %s: reset failed: %s", description_, libusb_error_name(rc));
+    log(LogCategory::Usb, LogLevel::Error, "%s: reset failed: %s", description_, libusb_error_name(rc));
     return false;
   }
-  log(LogLevel::Warning, "usb: %s: USB reset", description_);
+  log(LogCategory::Usb, LogLevel::Warning, "%s: USB reset", description_);
   return true;
 }
 
@@ -422,8 +422,8 @@ Result<std::unique_ptr<HotplugMonitor>> HotplugMonitor::create(std::vector<UsbBi
     if (rc == 0)
       m->hotplug_registered_ = true;
     else
-      log(LogLevel::Warning, "usb: hot-plug events unavailable (%s): re-enumerating every %lld ms", libusb_error_name(rc),
-          static_cast<long long>(period.count()));
+      log(LogCategory::Usb, LogLevel::Warning, "hot-plug events unavailable (%s): re-enumerating every %lld ms",
+          libusb_error_name(rc), static_cast<long long>(period.count()));
   }
   // The initial state is not an arrival: count only changes from here on.
   auto devices = enumerate(ctx, m->env_);
@@ -431,8 +431,8 @@ Result<std::unique_ptr<HotplugMonitor>> HotplugMonitor::create(std::vector<UsbBi
   const auto where = match_bindings(m->bindings_, *devices);
   for (std::size_t i = 0; i < m->roles_.size(); ++i) {
     m->roles_[i].present = where[i].has_value();
-    log(m->roles_[i].present ? LogLevel::Info : LogLevel::Warning, "usb: camera '%s' (%s) %s", m->roles_[i].role.c_str(),
-        identity(m->bindings_[i]).c_str(),
+    log(LogCategory::Usb, m->roles_[i].present ? LogLevel::Info : LogLevel::Warning, "camera '%s' (%s) %s",
+        m->roles_[i].role.c_str(), identity(m->bindings_[i]).c_str(),
         m->roles_[i].present ? ("attached at port " + (*devices)[*where[i]].port_path).c_str() : "not attached");
   }
   m->event_pending_ = false;
@@ -457,7 +457,8 @@ int HotplugMonitor::poll(std::chrono::milliseconds timeout) {
   if (hotplug_registered_) {
     timeval tv{static_cast<time_t>(wait_ns / 1'000'000'000), static_cast<suseconds_t>((wait_ns % 1'000'000'000) / 1000)};
     const int rc = libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
-    if (rc != 0 && rc != LIBUSB_ERROR_INTERRUPTED) log(LogLevel::Error, "usb: hot-plug events: %s", libusb_error_name(rc));
+    if (rc != 0 && rc != LIBUSB_ERROR_INTERRUPTED)
+      log(LogCategory::Usb, LogLevel::Error, "hot-plug events: %s", libusb_error_name(rc));
   } else if (!event_pending_ && wait_ns > 0) {
     std::this_thread::sleep_for(std::chrono::nanoseconds(wait_ns));
   }
@@ -472,7 +473,7 @@ int HotplugMonitor::poll(std::chrono::milliseconds timeout) {
 int HotplugMonitor::rescan() {
   auto devices = enumerate(ctx_, env_);
   if (!devices) {
-    log(LogLevel::Error, "usb: %s", devices.error().message.c_str());
+    log(LogCategory::Usb, LogLevel::Error, "%s", devices.error().message.c_str());
     return 0;
   }
   const auto where = match_bindings(bindings_, *devices);
@@ -485,12 +486,12 @@ int HotplugMonitor::rescan() {
     r.present = now_present;
     if (now_present) {
       ++r.arrivals;
-      log(LogLevel::Info, "usb: camera '%s' (%s) arrived at port %s (arrival %u)", r.role.c_str(), identity(bindings_[i]).c_str(),
-          (*devices)[*where[i]].port_path.c_str(), r.arrivals);
+      log(LogCategory::Usb, LogLevel::Info, "camera '%s' (%s) arrived at port %s (arrival %u)", r.role.c_str(),
+          identity(bindings_[i]).c_str(), (*devices)[*where[i]].port_path.c_str(), r.arrivals);
     } else {
       ++r.departures;
-      log(LogLevel::Warning, "usb: camera '%s' (%s) went away (departure %u)", r.role.c_str(), identity(bindings_[i]).c_str(),
-          r.departures);
+      log(LogCategory::Usb, LogLevel::Warning, "camera '%s' (%s) went away (departure %u)", r.role.c_str(),
+          identity(bindings_[i]).c_str(), r.departures);
     }
   }
   return changed;

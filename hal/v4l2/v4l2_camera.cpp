@@ -121,8 +121,9 @@ Result<> V4l2DepthCamera::start() {
   if (open_device() != Open::Ok) return fail(who + why_);
   started_ = true;
   consecutive_stalls_ = 0;
-  log(LogLevel::Info, "camera %s: streaming %s %dx%d from %s (%s), %d buffers", settings_.model.name.c_str(),
-      fourcc_name(pixel_format_).text, in.width, in.height, node_, locator_.describe(), buffer_count_);
+  log(LogCategory::Camera, LogLevel::Info, "%s: streaming %s %dx%d from %s (%s), %d buffers",
+      settings_.model.name.c_str(), fourcc_name(pixel_format_).text, in.width, in.height, node_, locator_.describe(),
+      buffer_count_);
   return {};
 }
 
@@ -243,14 +244,16 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
       std::snprintf(why_, sizeof why_, "%s: went away while negotiating", node_);
       return refuse(e);
     }
-    log(LogLevel::Warning, "camera %s: %s refused %d fps (%s); it keeps its own rate", settings_.model.name.c_str(),
-        node_, settings_.fps, errno_text(e));
+    log(LogCategory::Camera, LogLevel::Warning, "%s: %s refused %d fps (%s); it keeps its own rate",
+        settings_.model.name.c_str(), node_, settings_.fps, errno_text(e));
   } else if ((parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME) == 0) {
-    log(LogLevel::Warning, "camera %s: %s cannot set its frame rate; it keeps its own", settings_.model.name.c_str(), node_);
+    log(LogCategory::Camera, LogLevel::Warning, "%s: %s cannot set its frame rate; it keeps its own",
+        settings_.model.name.c_str(), node_);
   } else if (parm.parm.capture.timeperframe.numerator * static_cast<std::uint32_t>(settings_.fps) !=
              parm.parm.capture.timeperframe.denominator) {
-    log(LogLevel::Info, "camera %s: %s runs at %u/%u s per frame (asked 1/%d)", settings_.model.name.c_str(), node_,
-        parm.parm.capture.timeperframe.numerator, parm.parm.capture.timeperframe.denominator, settings_.fps);
+    log(LogCategory::Camera, LogLevel::Info, "%s: %s runs at %u/%u s per frame (asked 1/%d)",
+        settings_.model.name.c_str(), node_, parm.parm.capture.timeperframe.numerator,
+        parm.parm.capture.timeperframe.denominator, settings_.fps);
   }
 
   v4l2_requestbuffers req{};
@@ -330,7 +333,7 @@ void V4l2DepthCamera::close_device() {
 }
 
 void V4l2DepthCamera::lose_device(const char* what, int err) {
-  log(LogLevel::Warning, "camera %s: %s went away (%s: %s); reopening at most every %lld ms",
+  log(LogCategory::Camera, LogLevel::Warning, "%s: %s went away (%s: %s); reopening at most every %lld ms",
       settings_.model.name.c_str(), node_, what, err != 0 ? errno_text(err) : "error condition",
       static_cast<long long>(settings_.reopen_interval.count()));
   close_device();
@@ -343,13 +346,14 @@ bool V4l2DepthCamera::try_reopen(std::int64_t now_ns) {
   next_reopen_ns_ = now_ns + settings_.reopen_interval.count() * kNsPerMs;
   if (open_device() != Open::Ok) {
     if (!logged_reopen_failure_)
-      log(LogLevel::Info, "camera %s: not back yet: %s", settings_.model.name.c_str(), why_);
+      log(LogCategory::Camera, LogLevel::Info, "%s: not back yet: %s", settings_.model.name.c_str(), why_);
     logged_reopen_failure_ = true;
     return false;
   }
   reconnects_.fetch_add(1, std::memory_order_relaxed);
-  log(LogLevel::Info, "camera %s: back on %s (%s %dx%d, %d buffers)", settings_.model.name.c_str(), node_,
-      fourcc_name(pixel_format_).text, settings_.model.intrinsics.width, settings_.model.intrinsics.height, buffer_count_);
+  log(LogCategory::Camera, LogLevel::Info, "%s: back on %s (%s %dx%d, %d buffers)", settings_.model.name.c_str(), node_,
+      fourcc_name(pixel_format_).text, settings_.model.intrinsics.width, settings_.model.intrinsics.height,
+      buffer_count_);
   return true;
 }
 
@@ -379,8 +383,8 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       out.depth.size() != static_cast<std::size_t>(in.width) * static_cast<std::size_t>(in.height)) {
     errors_.fetch_add(1, std::memory_order_relaxed);
     if (!logged_grab_error_)
-      log(LogLevel::Error, "camera %s: grab() into a %dx%d buffer, the camera delivers %dx%d", settings_.model.name.c_str(),
-          out.width, out.height, in.width, in.height);
+      log(LogCategory::Camera, LogLevel::Error, "%s: grab() into a %dx%d buffer, the camera delivers %dx%d",
+          settings_.model.name.c_str(), out.width, out.height, in.width, in.height);
     logged_grab_error_ = true;
     return CameraStatus::Error;
   }
@@ -408,7 +412,9 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       const int e = errno;
       if (e == EINTR) continue;
       errors_.fetch_add(1, std::memory_order_relaxed);
-      if (!logged_grab_error_) log(LogLevel::Error, "camera %s: poll on %s failed (%s)", settings_.model.name.c_str(), node_, errno_text(e));
+      if (!logged_grab_error_)
+        log(LogCategory::Camera, LogLevel::Error, "%s: poll on %s failed (%s)", settings_.model.name.c_str(), node_,
+            errno_text(e));
       logged_grab_error_ = true;
       return CameraStatus::Error;
     }
@@ -419,17 +425,20 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       if (settings_.stalls_before_reset > 0 && consecutive_stalls_ >= settings_.stalls_before_reset) {
         // Streaming but silent: a wedged camera (a UVC firmware stall) comes back after a port
         // reset and a fresh STREAMON, not by waiting.
-        log(LogLevel::Warning, "camera %s: no frame from %s in %d grabs; resetting %s", settings_.model.name.c_str(),
-            node_, consecutive_stalls_, locator_.describe());
+        log(LogCategory::Camera, LogLevel::Warning, "%s: no frame from %s in %d grabs; resetting %s",
+            settings_.model.name.c_str(), node_, consecutive_stalls_, locator_.describe());
         consecutive_stalls_ = 0;
         close_device();
         if (locator_.reset()) resets_.fetch_add(1, std::memory_order_relaxed);
-        else log(LogLevel::Warning, "camera %s: %s cannot be reset; reopening it", settings_.model.name.c_str(), locator_.describe());
+        else
+          log(LogCategory::Camera, LogLevel::Warning, "%s: %s cannot be reset; reopening it",
+              settings_.model.name.c_str(), locator_.describe());
         const std::int64_t now = monotonic_ns();
         if (open_device() != Open::Ok) {
           // Still away after the reset: a disconnect like any other, retried at the interval.
           disconnects_.fetch_add(1, std::memory_order_relaxed);
-          log(LogLevel::Warning, "camera %s: not back after the reset: %s", settings_.model.name.c_str(), why_);
+          log(LogCategory::Camera, LogLevel::Warning, "%s: not back after the reset: %s", settings_.model.name.c_str(),
+              why_);
           next_reopen_ns_ = now + settings_.reopen_interval.count() * kNsPerMs;
           logged_reopen_failure_ = true;
         }
@@ -455,7 +464,8 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       }
       errors_.fetch_add(1, std::memory_order_relaxed);
       if (!logged_grab_error_)
-        log(LogLevel::Error, "camera %s: VIDIOC_DQBUF on %s failed (%s)", settings_.model.name.c_str(), node_, errno_text(e));
+        log(LogCategory::Camera, LogLevel::Error, "%s: VIDIOC_DQBUF on %s failed (%s)", settings_.model.name.c_str(),
+            node_, errno_text(e));
       logged_grab_error_ = true;
       return CameraStatus::Error;
     }
