@@ -1,12 +1,15 @@
 #include "journal.hpp"
 
 #include "palvol/platform/crc32.hpp"
+#include "palvol/platform/log.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdarg>
+#include <cstdio>
 #include <cstring>
 #include <utility>
 
@@ -27,6 +30,12 @@ T get(const RecordBytes& b, std::size_t off) {
   T v;
   std::memcpy(&v, b.data() + off, sizeof v);
   return v;
+}
+
+// strerror() may format into a buffer it allocates; the description table does not.
+const char* errno_text(int err) {
+  const char* s = strerrordesc_np(err);
+  return s != nullptr ? s : "unknown error";
 }
 
 bool write_all(int fd, const std::byte* p, std::size_t n) {
@@ -85,8 +94,8 @@ bool decode(const RecordBytes& b, JournalRecord& r) {
 
 Result<JournalScan> scan_journal(const std::filesystem::path& path) {
   JournalScan scan;
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) {
+  const UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd) {
     if (errno == ENOENT) return scan;  // no journal yet: nothing measured
     return fail(path.string() + ": cannot open journal: " + std::strerror(errno));
   }
@@ -95,7 +104,7 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
   for (;;) {
     std::size_t got = 0;
     while (got < b.size()) {
-      const ssize_t n = ::read(fd, b.data() + got, b.size() - got);
+      const ssize_t n = ::read(fd.get(), b.data() + got, b.size() - got);
       if (n < 0 && errno == EINTR) continue;
       if (n <= 0) break;
       got += static_cast<std::size_t>(n);
@@ -115,7 +124,6 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
     offset += b.size();
     scan.good_bytes = offset;
   }
-  ::close(fd);
   return scan;
 }
 
@@ -151,47 +159,70 @@ Result<Journal> Journal::open(const std::filesystem::path& path, std::int64_t ma
   j.path_ = path.string();
   j.max_bytes_ = static_cast<std::uint64_t>(max_bytes);
   for (int k = 1; k <= keep_files; ++k) j.rotated_.push_back(j.path_ + "." + std::to_string(k));
-  j.fd_ = ::open(j.path_.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0640);
-  if (j.fd_ < 0) return fail(j.path_ + ": cannot open journal for writing: " + std::strerror(errno));
+  j.fd_.reset(::open(j.path_.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0640));
+  if (!j.fd_) return fail(j.path_ + ": cannot open journal for writing: " + std::strerror(errno));
   const auto dir = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
-  j.dir_fd_ = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (j.dir_fd_ < 0) return fail(dir.string() + ": cannot open journal directory: " + std::strerror(errno));
+  j.dir_fd_.reset(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+  if (!j.dir_fd_) return fail(dir.string() + ": cannot open journal directory: " + std::strerror(errno));
   // Cut a torn tail so that the next record starts on a record boundary.
-  if (::ftruncate(j.fd_, static_cast<off_t>(scan.good_bytes)) != 0 || ::fsync(j.fd_) != 0)
+  if (::ftruncate(j.fd_.get(), static_cast<off_t>(scan.good_bytes)) != 0 || ::fsync(j.fd_.get()) != 0)
     return fail(j.path_ + ": cannot cut the torn tail: " + std::strerror(errno));
-  if (::lseek(j.fd_, static_cast<off_t>(scan.good_bytes), SEEK_SET) < 0)
+  if (::lseek(j.fd_.get(), static_cast<off_t>(scan.good_bytes), SEEK_SET) < 0)
     return fail(j.path_ + ": seek: " + std::strerror(errno));
   j.size_ = scan.good_bytes;
   return j;
 }
 
+JournalStatus Journal::failure(JournalStatus status, int err, const char* fmt, ...) {
+  if (!failing_) {
+    char what[256];
+    va_list args;
+    va_start(args, fmt);
+    std::vsnprintf(what, sizeof what, fmt, args);
+    va_end(args);
+    log(LogCategory::Journal, LogLevel::Error, "%s: %s: %s (logged once until a record is written again)",
+        path_.c_str(), what, errno_text(err));
+  }
+  failing_ = true;
+  return status;
+}
+
 JournalStatus Journal::write_one(const JournalRecord& r) {
   RecordBytes b;
   encode(r, b);
-  if (!write_all(fd_, b.data(), b.size())) {
+  if (!write_all(fd_.get(), b.data(), b.size())) {
+    const int e = errno;
     // A partial record (disk full, file-size limit) would misalign every record after it: cut it
     // off so that the journal stays whole records and the next attempt starts on a boundary.
-    if (::ftruncate(fd_, static_cast<off_t>(size_)) == 0) (void)::lseek(fd_, static_cast<off_t>(size_), SEEK_SET);
-    return JournalStatus::WriteFailed;
+    if (::ftruncate(fd_.get(), static_cast<off_t>(size_)) == 0)
+      (void)::lseek(fd_.get(), static_cast<off_t>(size_), SEEK_SET);
+    return failure(JournalStatus::WriteFailed, e, "write failed");
   }
   // fdatasync would do for the data, but the size changes too: fsync covers both.
-  if (::fsync(fd_) != 0) return JournalStatus::SyncFailed;
+  if (::fsync(fd_.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "fsync failed");
   size_ += b.size();
+  if (failing_) log(LogCategory::Journal, LogLevel::Notice, "%s: records are written again", path_.c_str());
+  failing_ = false;
   return JournalStatus::Ok;
 }
 
 JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence,
                               std::uint32_t last_acked) {
   for (std::size_t k = rotated_.size(); k-- > 1;) {
-    if (::rename(rotated_[k - 1].c_str(), rotated_[k].c_str()) != 0 && errno != ENOENT) return JournalStatus::RotateFailed;
+    if (::rename(rotated_[k - 1].c_str(), rotated_[k].c_str()) != 0 && errno != ENOENT)
+      return failure(JournalStatus::RotateFailed, errno, "rotation: renaming %s to %s failed", rotated_[k - 1].c_str(),
+                     rotated_[k].c_str());
   }
-  if (::rename(path_.c_str(), rotated_[0].c_str()) != 0) return JournalStatus::RotateFailed;
-  const int fd = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
-  if (fd < 0) return JournalStatus::RotateFailed;
-  ::close(fd_);
-  fd_ = fd;
+  if (::rename(path_.c_str(), rotated_[0].c_str()) != 0)
+    return failure(JournalStatus::RotateFailed, errno, "rotation: renaming it to %s failed", rotated_[0].c_str());
+  UniqueFd fresh(::open(path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640));
+  if (!fresh) return failure(JournalStatus::RotateFailed, errno, "rotation: cannot create it again");
+  fd_ = std::move(fresh);
   size_ = 0;
-  if (::fsync(dir_fd_) != 0) return JournalStatus::SyncFailed;
+  if (::fsync(dir_fd_.get()) != 0)
+    return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of the directory failed");
+  log(LogCategory::Journal, LogLevel::Info, "%s: rotated, %zu unacknowledged results carried over", path_.c_str(),
+      pending.size());
   JournalRecord cp;
   cp.kind = RecordKind::Checkpoint;
   cp.sequence = last_sequence;
@@ -211,25 +242,10 @@ JournalStatus Journal::append(const JournalRecord& r, std::span<const JournalRec
   return write_one(r);
 }
 
-Journal::Journal(Journal&& o) noexcept { *this = std::move(o); }
-
-Journal& Journal::operator=(Journal&& o) noexcept {
-  if (this != &o) {
-    if (fd_ >= 0) ::close(fd_);
-    if (dir_fd_ >= 0) ::close(dir_fd_);
-    fd_ = std::exchange(o.fd_, -1);
-    dir_fd_ = std::exchange(o.dir_fd_, -1);
-    size_ = o.size_;
-    max_bytes_ = o.max_bytes_;
-    path_ = std::move(o.path_);
-    rotated_ = std::move(o.rotated_);
-  }
-  return *this;
-}
-
-Journal::~Journal() {
-  if (fd_ >= 0) ::close(fd_);
-  if (dir_fd_ >= 0) ::close(dir_fd_);
-}
+// Out of line: inlined into a caller's std::expected<Journal, Error>, they make GCC 12 report a
+// false -Wfree-nonheap-object (an unallocated object at address -1) in the Error's destructor.
+Journal::Journal(Journal&&) noexcept = default;
+Journal& Journal::operator=(Journal&&) noexcept = default;
+Journal::~Journal() = default;
 
 }  // namespace palvol::daemon

@@ -6,6 +6,7 @@
 #pragma once
 
 #include "palvol/base/result.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <array>
 #include <cstddef>
@@ -91,12 +92,15 @@ class Journal {
   [[nodiscard]] JournalStatus write_one(const JournalRecord& r);
   [[nodiscard]] JournalStatus rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence,
                                      std::uint32_t last_acked);
-  int fd_ = -1;
-  int dir_fd_ = -1;
+  // Logs the first failure of a run of them, with errno `err`'s text, and returns `status`.
+  JournalStatus failure(JournalStatus status, int err, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
+  UniqueFd fd_;
+  UniqueFd dir_fd_;
   std::uint64_t size_ = 0;
   std::uint64_t max_bytes_ = 0;
   std::string path_;
   std::vector<std::string> rotated_;  // path.1 ... path.keep, built once so rotation allocates nothing
+  bool failing_ = false;              // the last append failed (and was logged)
 };
 
 }  // namespace palvol::daemon
