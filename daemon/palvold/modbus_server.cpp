@@ -1,5 +1,7 @@
 #include "modbus_server.hpp"
 
+#include "palvol/platform/log.hpp"
+
 #include <modbus.h>
 
 #include <arpa/inet.h>
@@ -11,6 +13,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <utility>
 
@@ -18,6 +21,13 @@ namespace palvol::daemon {
 
 namespace {
 std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p[0] << 8) | p[1]); }
+
+// "10.0.0.5:50122" (modbus_new_tcp listens on IPv4 only).
+void peer_name(const sockaddr_in& sa, char (&out)[48]) {
+  char ip[INET_ADDRSTRLEN] = "?";
+  ::inet_ntop(AF_INET, &sa.sin_addr, ip, sizeof ip);
+  std::snprintf(out, sizeof out, "%s:%u", ip, static_cast<unsigned>(ntohs(sa.sin_port)));
+}
 
 void split_timeout(double s, std::uint32_t& sec, std::uint32_t& usec) {
   sec = static_cast<std::uint32_t>(s);
@@ -39,13 +49,14 @@ Result<ModbusServer> ModbusServer::open(const ModbusSettings& settings, Register
     if (!s.tcp_) return fail(std::string("modbus tcp: ") + modbus_strerror(errno));
     modbus_set_byte_timeout(s.tcp_, sec, usec);
     modbus_set_indication_timeout(s.tcp_, sec, usec);
-    s.listen_fd_ = modbus_tcp_listen(s.tcp_, t.max_clients);
-    if (s.listen_fd_ < 0)
+    s.listen_fd_.reset(modbus_tcp_listen(s.tcp_, t.max_clients));
+    if (!s.listen_fd_)
       return fail("modbus tcp: cannot listen on " + t.bind + ":" + std::to_string(t.port) + ": " + modbus_strerror(errno));
-    ::fcntl(s.listen_fd_, F_SETFD, FD_CLOEXEC);
+    ::fcntl(s.listen_fd_.get(), F_SETFD, FD_CLOEXEC);
     sockaddr_in sa{};
     socklen_t len = sizeof sa;
-    if (::getsockname(s.listen_fd_, reinterpret_cast<sockaddr*>(&sa), &len) == 0) s.tcp_port_ = ntohs(sa.sin_port);
+    if (::getsockname(s.listen_fd_.get(), reinterpret_cast<sockaddr*>(&sa), &len) == 0)
+      s.tcp_port_ = ntohs(sa.sin_port);
     s.max_clients_ = t.max_clients;
     s.clients_.reserve(static_cast<std::size_t>(t.max_clients));
   }
@@ -125,33 +136,42 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
     FD_SET(fd, &rd);
     maxfd = std::max(maxfd, fd);
   };
-  add(listen_fd_);
+  add(listen_fd_.get());
   add(rtu_fd_);
   add(extra_fd);
-  for (int fd : clients_) add(fd);
+  for (const Client& c : clients_) add(c.fd.get());
   timeval tv{};
   tv.tv_sec = static_cast<time_t>(timeout.count() / 1000);
   tv.tv_usec = static_cast<suseconds_t>((timeout.count() % 1000) * 1000);
   const int n = ::select(maxfd + 1, &rd, nullptr, nullptr, &tv);
   if (n <= 0) return false;  // timeout, or EINTR: the caller loops
 
-  if (listen_fd_ >= 0 && FD_ISSET(listen_fd_, &rd)) {
-    const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC);
-    if (fd >= 0) {
+  if (listen_fd_ && FD_ISSET(listen_fd_.get(), &rd)) {
+    sockaddr_in peer{};
+    socklen_t peer_len = sizeof peer;
+    UniqueFd fd(::accept4(listen_fd_.get(), reinterpret_cast<sockaddr*>(&peer), &peer_len, SOCK_CLOEXEC));
+    if (fd) {
+      Client c{};
+      peer_name(peer, c.peer);
       if (static_cast<int>(clients_.size()) >= max_clients_) {
-        ::close(fd);  // full: refusing is better than serving everyone late
+        // Full: refusing is better than serving everyone late. The descriptor closes here.
         ++stats_.clients_refused;
+        log(LogCategory::Modbus, LogLevel::Warning,
+            "client %s refused: %d clients are connected (modbus.tcp.max_clients)", c.peer, max_clients_);
       } else {
         // A client that stops reading must not block the loop on a full send buffer.
         timeval snd{1, 0};
-        ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &snd, sizeof snd);
-        clients_.push_back(fd);
+        ::setsockopt(fd.get(), SOL_SOCKET, SO_SNDTIMEO, &snd, sizeof snd);
+        c.fd = std::move(fd);
+        clients_.push_back(std::move(c));
         ++stats_.clients_accepted;
+        log(LogCategory::Modbus, LogLevel::Info, "client %s connected (%zu of %d)", clients_.back().peer,
+            clients_.size(), max_clients_);
       }
     }
   }
   for (std::size_t i = 0; i < clients_.size();) {
-    const int fd = clients_[i];
+    const int fd = clients_[i].fd.get();
     if (!FD_ISSET(fd, &rd)) {
       ++i;
       continue;
@@ -164,11 +184,16 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
     } else if (len == 0) {
       ++i;
     } else {
-      // Closed, stalled mid-request past the byte timeout, or bytes that are not Modbus: drop
-      // this client only; the others and the cycle carry on.
-      if (errno != ECONNRESET) ++stats_.dropped_requests;
-      ::close(fd);
-      clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));
+      // Closed (libmodbus reports ECONNRESET), stalled mid-request past the byte timeout, or bytes
+      // that are not Modbus: drop this client only; the others and the cycle carry on.
+      const int e = errno;
+      if (e == ECONNRESET) {
+        log(LogCategory::Modbus, LogLevel::Info, "client %s disconnected", clients_[i].peer);
+      } else {
+        ++stats_.dropped_requests;
+        log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped: %s", clients_[i].peer, modbus_strerror(e));
+      }
+      clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));  // closes it
     }
   }
   if (rtu_fd_ >= 0 && FD_ISSET(rtu_fd_, &rd)) {
@@ -177,6 +202,8 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
       handle(rtu_, query_.data(), len);
     } else if (len < 0) {
       ++stats_.dropped_requests;
+      // Line noise or a torn frame: counted; a line for each only when debugging.
+      log(LogCategory::Modbus, LogLevel::Debug, "rtu: request dropped: %s", modbus_strerror(errno));
       modbus_flush(rtu_);  // resynchronise on the next silent interval
     }
   }
@@ -184,10 +211,8 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
 }
 
 void ModbusServer::close_all() {
-  for (int fd : clients_) ::close(fd);
   clients_.clear();
-  if (listen_fd_ >= 0) ::close(listen_fd_);
-  listen_fd_ = -1;
+  listen_fd_.reset();
   if (tcp_) {
     modbus_set_socket(tcp_, -1);
     modbus_free(tcp_);
@@ -212,7 +237,7 @@ ModbusServer& ModbusServer::operator=(ModbusServer&& o) noexcept {
     tcp_ = std::exchange(o.tcp_, nullptr);
     rtu_ = std::exchange(o.rtu_, nullptr);
     mapping_ = std::exchange(o.mapping_, nullptr);
-    listen_fd_ = std::exchange(o.listen_fd_, -1);
+    listen_fd_ = std::move(o.listen_fd_);
     rtu_fd_ = std::exchange(o.rtu_fd_, -1);
     tcp_port_ = o.tcp_port_;
     max_clients_ = o.max_clients_;

@@ -7,6 +7,7 @@
 #include "config.hpp"
 
 #include "palvol/base/result.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <sys/select.h>
 
@@ -78,11 +79,15 @@ class ModbusServer {
   _modbus* tcp_ = nullptr;
   _modbus* rtu_ = nullptr;
   _modbus_mapping_t* mapping_ = nullptr;
-  int listen_fd_ = -1;
-  int rtu_fd_ = -1;
+  UniqueFd listen_fd_;  // ours: libmodbus made it, we close it
+  int rtu_fd_ = -1;     // libmodbus's: modbus_close() closes it
   int tcp_port_ = 0;
   int max_clients_ = 0;
-  std::vector<int> clients_;  // capacity max_clients, reserved at open
+  struct Client {
+    UniqueFd fd;    // accepted by us
+    char peer[48];  // "10.0.0.5:50122", for the log
+  };
+  std::vector<Client> clients_;  // capacity max_clients, reserved at open
   std::vector<std::uint8_t> query_;  // one request buffer (MODBUS_MAX_ADU_LENGTH)
   ServerStats stats_;
 };
