@@ -1,7 +1,7 @@
 // The calibration file as a frame source checks it before every capture (docs/config.md
 // [calibration]): there or not, and when it is new or changed, its contents and identity (the
 // CRC-32 recorded with every result). Reading happens only on a change, so a steady cycle reads
-// and allocates nothing.
+// and allocates nothing. Going missing is logged once, with the reason, and so is coming back.
 #pragma once
 
 #include <cstdint>
@@ -26,10 +26,14 @@ class CalibrationWatch {
   [[nodiscard]] const std::filesystem::path& file() const { return file_; }
 
  private:
+  State missing(const char* why, bool why_names_the_file = false);
+  State found(State s);
+
   std::filesystem::path file_;
   std::string text_;
   std::uint32_t id_ = 0, pending_id_ = 0;
   long mtime_ns_ = -1, pending_mtime_ns_ = -1;
+  bool missing_ = false;  // the last poll() found no readable file (and logged why)
 };
 
 }  // namespace palvol::daemon

@@ -1,5 +1,7 @@
 #include "cycle.hpp"
 
+#include "palvol/platform/log.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -136,6 +138,9 @@ CycleEvent Cycle::step(Clock::time_point now) {
         // The pallet passes unmeasured: the PLC has not taken the queued results.
         overrun_ = true;
         ++overruns_;
+        log(LogCategory::Cycle, LogLevel::Warning,
+            "overrun %u: a pallet passed unmeasured, %zu results wait for the PLC's acknowledgement", overruns_,
+            queue_.size());
         return CycleEvent::None;
       }
       const FaultCode f = source_.check();
@@ -145,6 +150,8 @@ CycleEvent Cycle::step(Clock::time_point now) {
         return CycleEvent::FaultRaised;
       }
       state_ = CycleState::PalletPresent;
+      log(LogCategory::Cycle, LogLevel::Debug, "trigger at %lld ns (monotonic): measuring",
+          static_cast<long long>(capture_ns_));
       return CycleEvent::None;
     }
     case CycleState::PalletPresent:
@@ -200,7 +207,11 @@ CycleEvent Cycle::step(Clock::time_point now) {
       state_ = CycleState::WaitingAck;
       return CycleEvent::Published;
     case CycleState::Fault: {
-      trigger_pending_ = false;  // a pallet that passes during a fault is not measured later
+      // A pallet that passes during a fault is not measured later.
+      if (trigger_pending_)
+        log(LogCategory::Cycle, LogLevel::Warning, "a pallet passed unmeasured during fault %u (%s)",
+            static_cast<unsigned>(fault_), fault_name(fault_));
+      trigger_pending_ = false;
       if (now < next_retry_) return CycleEvent::None;
       const FaultCode f = source_.check();
       calibration_ok_ = f != FaultCode::CalibrationMissing;
