@@ -7,6 +7,7 @@
 
 #include "palvol/platform/clock.hpp"
 #include "palvol/platform/log.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <gpiod.h>
 #include <poll.h>
@@ -159,8 +160,8 @@ struct GpiodTrigger::State {
   std::int64_t debounce_ns = 0, pulse_ns = 0, second_timeout_ns = 0;
   double spacing_m = 0;
 
-  int epoll_fd = -1;
-  int timer_fd = -1;  // armed at the next confirmation, so poll_fd() wakes a caller that waits on it
+  UniqueFd epoll_fd;
+  UniqueFd timer_fd;  // armed at the next confirmation, so poll_fd() wakes a caller that waits on it
   std::int64_t timer_armed_ns = 0;
   std::array<pollfd, 3> fds{};
   nfds_t nfds = 0;
@@ -187,14 +188,13 @@ struct GpiodTrigger::State {
     barrier.release();
     second.release();
     output.release();
-    if (epoll_fd >= 0) ::close(epoll_fd);
-    if (timer_fd >= 0) ::close(timer_fd);
   }
 
   void push(const TriggerEvent& e) {
     if (count == queue.size()) {
       ++dropped;
-      log(LogLevel::Warning, "light barrier %s: event queue full, %s dropped (%u so far): wait() is not called often enough",
+      log(LogCategory::Trigger, LogLevel::Warning,
+          "light barrier %s: event queue full, %s dropped (%u so far): wait() is not called often enough",
           barrier.name.c_str(), trigger_kind_name(e.kind), dropped);
       return;
     }
@@ -217,7 +217,7 @@ struct GpiodTrigger::State {
       const std::int64_t real = realtime_ns();
       if (std::llabs(t - real) < std::llabs(t - mono)) {
         clock_offset_ns = real - mono;
-        log(LogLevel::Warning,
+        log(LogCategory::Trigger, LogLevel::Warning,
             "light barrier %s: the kernel stamps line events with CLOCK_REALTIME (Linux < 5.7); converting them "
             "to CLOCK_MONOTONIC (a clock step while running shifts them)",
             barrier.name.c_str());
@@ -235,7 +235,8 @@ struct GpiodTrigger::State {
   // pulse (at most 100 ms, checked at start), which keeps it exact without a thread or a timer.
   void pulse_camera() {
     if (gpiod_line_set_value(output.line, 1) != 0) {
-      log(LogLevel::Error, "camera trigger %s: cannot set the line: %s", output.name.c_str(), std::strerror(errno));
+      log(LogCategory::Trigger, LogLevel::Error, "camera trigger %s: cannot set the line: %s", output.name.c_str(),
+          std::strerror(errno));
       return;
     }
     const std::int64_t end = monotonic_ns() + pulse_ns;
@@ -243,14 +244,15 @@ struct GpiodTrigger::State {
     while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &until, nullptr) == EINTR) {
     }
     if (gpiod_line_set_value(output.line, 0) != 0)
-      log(LogLevel::Error, "camera trigger %s: cannot reset the line: %s", output.name.c_str(), std::strerror(errno));
+      log(LogCategory::Trigger, LogLevel::Error, "camera trigger %s: cannot reset the line: %s", output.name.c_str(),
+          std::strerror(errno));
   }
 
   void release_held() {
     if (!held) return;
     held = false;
-    log(LogLevel::Warning, "light barrier: the second barrier %s did not see the pallet in time: no speed",
-        second.name.c_str());
+    log(LogCategory::Trigger, LogLevel::Warning,
+        "light barrier: the second barrier %s did not see the pallet in time: no speed", second.name.c_str());
     push(held_event);
   }
 
@@ -299,7 +301,8 @@ struct GpiodTrigger::State {
     std::array<gpiod_line_event, kEventBatch> ev{};
     const int got = gpiod_line_event_read_multiple(l.line, ev.data(), kEventBatch);
     if (got < 0) {
-      log(LogLevel::Error, "light barrier %s: cannot read line events: %s", l.name.c_str(), std::strerror(errno));
+      log(LogCategory::Trigger, LogLevel::Error, "light barrier %s: cannot read line events: %s", l.name.c_str(),
+          std::strerror(errno));
       return false;
     }
     n = static_cast<unsigned>(got);
@@ -358,11 +361,11 @@ struct GpiodTrigger::State {
       const std::int64_t at = std::max<std::int64_t>(due, 1);
       spec.it_value = {static_cast<time_t>(at / 1'000'000'000), static_cast<long>(at % 1'000'000'000)};
     }
-    if (::timerfd_settime(timer_fd, TFD_TIMER_ABSTIME, &spec, nullptr) == 0) timer_armed_ns = due;
+    if (::timerfd_settime(timer_fd.get(), TFD_TIMER_ABSTIME, &spec, nullptr) == 0) timer_armed_ns = due;
   }
 
   void fail_once(const char* what) {
-    if (!failed) log(LogLevel::Error, "light barrier %s: %s", barrier.name.c_str(), what);
+    if (!failed) log(LogCategory::Trigger, LogLevel::Error, "light barrier %s: %s", barrier.name.c_str(), what);
     failed = true;
   }
 };
@@ -424,20 +427,20 @@ Result<> GpiodTrigger::start() {
     st->d2.stable = v2 == 1;
   }
 
-  st->timer_fd = ::timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-  st->epoll_fd = ::epoll_create1(EPOLL_CLOEXEC);
-  if (st->timer_fd < 0 || st->epoll_fd < 0) return fail(std::string("light barrier: timerfd/epoll: ") + std::strerror(errno));
-  for (int fd : {st->barrier.fd, st->has_second ? st->second.fd : -1, st->timer_fd}) {
+  st->timer_fd.reset(::timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC));
+  st->epoll_fd.reset(::epoll_create1(EPOLL_CLOEXEC));
+  if (!st->timer_fd || !st->epoll_fd) return fail(std::string("light barrier: timerfd/epoll: ") + std::strerror(errno));
+  for (int fd : {st->barrier.fd, st->has_second ? st->second.fd : -1, st->timer_fd.get()}) {
     if (fd < 0) continue;
     epoll_event ev{};
     ev.events = EPOLLIN;
     ev.data.fd = fd;
-    if (::epoll_ctl(st->epoll_fd, EPOLL_CTL_ADD, fd, &ev) != 0)
+    if (::epoll_ctl(st->epoll_fd.get(), EPOLL_CTL_ADD, fd, &ev) != 0)
       return fail(std::string("light barrier: epoll_ctl: ") + std::strerror(errno));
     st->fds[st->nfds++] = pollfd{fd, POLLIN, 0};
   }
-  log(LogLevel::Info, "light barrier %s%s: started, %s; debounce %lld us%s%s", st->barrier.name.c_str(),
-      cfg.barrier.active_low ? " (active low)" : "", v1 == 1 ? "pallet present" : "no pallet",
+  log(LogCategory::Trigger, LogLevel::Info, "light barrier %s%s: started, %s; debounce %lld us%s%s",
+      st->barrier.name.c_str(), cfg.barrier.active_low ? " (active low)" : "", v1 == 1 ? "pallet present" : "no pallet",
       static_cast<long long>(cfg.debounce.count()), st->has_second ? ", second barrier " : "",
       st->has_second ? st->second.name.c_str() : "");
   state_ = std::move(st);
@@ -446,7 +449,7 @@ Result<> GpiodTrigger::start() {
 
 void GpiodTrigger::stop() { state_.reset(); }
 
-int GpiodTrigger::poll_fd() const { return state_ ? state_->epoll_fd : -1; }
+int GpiodTrigger::poll_fd() const { return state_ ? state_->epoll_fd.get() : -1; }
 
 bool GpiodTrigger::pallet_present() const { return state_ && state_->present.load(std::memory_order_relaxed); }
 
@@ -472,9 +475,9 @@ TriggerWait GpiodTrigger::wait(TriggerEvent& out, std::chrono::milliseconds time
     for (nfds_t i = 0; i < s.nfds; ++i) {
       const short re = s.fds[i].revents;
       if (re == 0) continue;
-      if (s.fds[i].fd == s.timer_fd) {
+      if (s.fds[i].fd == s.timer_fd.get()) {
         std::uint64_t ticks = 0;
-        (void)!::read(s.timer_fd, &ticks, sizeof ticks);
+        (void)!::read(s.timer_fd.get(), &ticks, sizeof ticks);
         s.timer_armed_ns = 0;
         continue;
       }

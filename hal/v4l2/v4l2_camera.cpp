@@ -18,6 +18,7 @@
 #include <cstring>
 #include <ctime>
 #include <span>
+#include <utility>
 
 namespace palvol {
 namespace {
@@ -120,8 +121,9 @@ Result<> V4l2DepthCamera::start() {
   if (open_device() != Open::Ok) return fail(who + why_);
   started_ = true;
   consecutive_stalls_ = 0;
-  log(LogLevel::Info, "camera %s: streaming %s %dx%d from %s (%s), %d buffers", settings_.model.name.c_str(),
-      fourcc_name(pixel_format_).text, in.width, in.height, node_, locator_.describe(), buffer_count_);
+  log(LogCategory::Camera, LogLevel::Info, "%s: streaming %s %dx%d from %s (%s), %d buffers",
+      settings_.model.name.c_str(), fourcc_name(pixel_format_).text, in.width, in.height, node_, locator_.describe(),
+      buffer_count_);
   return {};
 }
 
@@ -138,14 +140,15 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
     return Open::NotAttached;
   }
   node_[sizeof node_ - 1] = '\0';
-  const int fd = ::open(node_, O_RDWR | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) {
+  UniqueFd opened(::open(node_, O_RDWR | O_NONBLOCK | O_CLOEXEC));
+  if (!opened) {
     const int e = errno;
     std::snprintf(why_, sizeof why_, "%s: cannot open (%s)%s", node_, errno_text(e),
                   e == EACCES ? "; is the service user in the group the udev rule gives the node (video, or palvol)?" : "");
     return (e == ENOENT || e == ENODEV || e == ENXIO) ? Open::NotAttached : Open::Failed;
   }
-  fd_ = fd;
+  fd_ = std::move(opened);
+  const int fd = fd_.get();
   // Every refusal below closes the node again; a node that vanishes meanwhile is "not attached".
   auto refuse = [this](int err) {
     close_device();
@@ -241,14 +244,16 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
       std::snprintf(why_, sizeof why_, "%s: went away while negotiating", node_);
       return refuse(e);
     }
-    log(LogLevel::Warning, "camera %s: %s refused %d fps (%s); it keeps its own rate", settings_.model.name.c_str(),
-        node_, settings_.fps, errno_text(e));
+    log(LogCategory::Camera, LogLevel::Warning, "%s: %s refused %d fps (%s); it keeps its own rate",
+        settings_.model.name.c_str(), node_, settings_.fps, errno_text(e));
   } else if ((parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME) == 0) {
-    log(LogLevel::Warning, "camera %s: %s cannot set its frame rate; it keeps its own", settings_.model.name.c_str(), node_);
+    log(LogCategory::Camera, LogLevel::Warning, "%s: %s cannot set its frame rate; it keeps its own",
+        settings_.model.name.c_str(), node_);
   } else if (parm.parm.capture.timeperframe.numerator * static_cast<std::uint32_t>(settings_.fps) !=
              parm.parm.capture.timeperframe.denominator) {
-    log(LogLevel::Info, "camera %s: %s runs at %u/%u s per frame (asked 1/%d)", settings_.model.name.c_str(), node_,
-        parm.parm.capture.timeperframe.numerator, parm.parm.capture.timeperframe.denominator, settings_.fps);
+    log(LogCategory::Camera, LogLevel::Info, "%s: %s runs at %u/%u s per frame (asked 1/%d)",
+        settings_.model.name.c_str(), node_, parm.parm.capture.timeperframe.numerator,
+        parm.parm.capture.timeperframe.denominator, settings_.fps);
   }
 
   v4l2_requestbuffers req{};
@@ -314,22 +319,21 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
 }
 
 void V4l2DepthCamera::close_device() {
-  if (fd_ < 0) return;
+  if (!fd_) return;
   // A vanished device answers ENODEV here; the unmap and close still release everything.
   int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-  (void)xioctl(fd_, VIDIOC_STREAMOFF, &type);
+  (void)xioctl(fd_.get(), VIDIOC_STREAMOFF, &type);
   for (int i = 0; i < buffer_count_; ++i) {
     Mapping& m = mappings_[static_cast<std::size_t>(i)];
     if (m.data != nullptr) ::munmap(m.data, m.length);
     m = {};
   }
   buffer_count_ = 0;
-  ::close(fd_);
-  fd_ = -1;
+  fd_.reset();
 }
 
 void V4l2DepthCamera::lose_device(const char* what, int err) {
-  log(LogLevel::Warning, "camera %s: %s went away (%s: %s); reopening at most every %lld ms",
+  log(LogCategory::Camera, LogLevel::Warning, "%s: %s went away (%s: %s); reopening at most every %lld ms",
       settings_.model.name.c_str(), node_, what, err != 0 ? errno_text(err) : "error condition",
       static_cast<long long>(settings_.reopen_interval.count()));
   close_device();
@@ -342,13 +346,14 @@ bool V4l2DepthCamera::try_reopen(std::int64_t now_ns) {
   next_reopen_ns_ = now_ns + settings_.reopen_interval.count() * kNsPerMs;
   if (open_device() != Open::Ok) {
     if (!logged_reopen_failure_)
-      log(LogLevel::Info, "camera %s: not back yet: %s", settings_.model.name.c_str(), why_);
+      log(LogCategory::Camera, LogLevel::Info, "%s: not back yet: %s", settings_.model.name.c_str(), why_);
     logged_reopen_failure_ = true;
     return false;
   }
   reconnects_.fetch_add(1, std::memory_order_relaxed);
-  log(LogLevel::Info, "camera %s: back on %s (%s %dx%d, %d buffers)", settings_.model.name.c_str(), node_,
-      fourcc_name(pixel_format_).text, settings_.model.intrinsics.width, settings_.model.intrinsics.height, buffer_count_);
+  log(LogCategory::Camera, LogLevel::Info, "%s: back on %s (%s %dx%d, %d buffers)", settings_.model.name.c_str(), node_,
+      fourcc_name(pixel_format_).text, settings_.model.intrinsics.width, settings_.model.intrinsics.height,
+      buffer_count_);
   return true;
 }
 
@@ -378,14 +383,14 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       out.depth.size() != static_cast<std::size_t>(in.width) * static_cast<std::size_t>(in.height)) {
     errors_.fetch_add(1, std::memory_order_relaxed);
     if (!logged_grab_error_)
-      log(LogLevel::Error, "camera %s: grab() into a %dx%d buffer, the camera delivers %dx%d", settings_.model.name.c_str(),
-          out.width, out.height, in.width, in.height);
+      log(LogCategory::Camera, LogLevel::Error, "%s: grab() into a %dx%d buffer, the camera delivers %dx%d",
+          settings_.model.name.c_str(), out.width, out.height, in.width, in.height);
     logged_grab_error_ = true;
     return CameraStatus::Error;
   }
   const std::int64_t deadline = monotonic_ns() + std::max<std::int64_t>(0, timeout.count()) * kNsPerMs;
 
-  if (fd_ < 0) {
+  if (!fd_) {
     std::int64_t now = monotonic_ns();
     if (now < next_reopen_ns_) {
       // Not due: wait out the caller's timeout (or until due), so a caller looping on grab()
@@ -401,13 +406,15 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
     const std::int64_t left = deadline - monotonic_ns();
     // Rounded up: poll() must not return before the deadline and make us call it a stall early.
     const int wait_ms = left <= 0 ? 0 : static_cast<int>(std::min<std::int64_t>((left + kNsPerMs - 1) / kNsPerMs, 1 << 30));
-    pollfd p{fd_, POLLIN, 0};
+    pollfd p{fd_.get(), POLLIN, 0};
     const int ready = ::poll(&p, 1, wait_ms);
     if (ready < 0) {
       const int e = errno;
       if (e == EINTR) continue;
       errors_.fetch_add(1, std::memory_order_relaxed);
-      if (!logged_grab_error_) log(LogLevel::Error, "camera %s: poll on %s failed (%s)", settings_.model.name.c_str(), node_, errno_text(e));
+      if (!logged_grab_error_)
+        log(LogCategory::Camera, LogLevel::Error, "%s: poll on %s failed (%s)", settings_.model.name.c_str(), node_,
+            errno_text(e));
       logged_grab_error_ = true;
       return CameraStatus::Error;
     }
@@ -418,17 +425,20 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       if (settings_.stalls_before_reset > 0 && consecutive_stalls_ >= settings_.stalls_before_reset) {
         // Streaming but silent: a wedged camera (a UVC firmware stall) comes back after a port
         // reset and a fresh STREAMON, not by waiting.
-        log(LogLevel::Warning, "camera %s: no frame from %s in %d grabs; resetting %s", settings_.model.name.c_str(),
-            node_, consecutive_stalls_, locator_.describe());
+        log(LogCategory::Camera, LogLevel::Warning, "%s: no frame from %s in %d grabs; resetting %s",
+            settings_.model.name.c_str(), node_, consecutive_stalls_, locator_.describe());
         consecutive_stalls_ = 0;
         close_device();
         if (locator_.reset()) resets_.fetch_add(1, std::memory_order_relaxed);
-        else log(LogLevel::Warning, "camera %s: %s cannot be reset; reopening it", settings_.model.name.c_str(), locator_.describe());
+        else
+          log(LogCategory::Camera, LogLevel::Warning, "%s: %s cannot be reset; reopening it",
+              settings_.model.name.c_str(), locator_.describe());
         const std::int64_t now = monotonic_ns();
         if (open_device() != Open::Ok) {
           // Still away after the reset: a disconnect like any other, retried at the interval.
           disconnects_.fetch_add(1, std::memory_order_relaxed);
-          log(LogLevel::Warning, "camera %s: not back after the reset: %s", settings_.model.name.c_str(), why_);
+          log(LogCategory::Camera, LogLevel::Warning, "%s: not back after the reset: %s", settings_.model.name.c_str(),
+              why_);
           next_reopen_ns_ = now + settings_.reopen_interval.count() * kNsPerMs;
           logged_reopen_failure_ = true;
         }
@@ -445,7 +455,7 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
     v4l2_buffer buf{};
     buf.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     buf.memory = V4L2_MEMORY_MMAP;
-    if (xioctl(fd_, VIDIOC_DQBUF, &buf) < 0) {
+    if (xioctl(fd_.get(), VIDIOC_DQBUF, &buf) < 0) {
       const int e = errno;
       if (e == EAGAIN) continue;
       if (e == ENODEV) {
@@ -454,7 +464,8 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       }
       errors_.fetch_add(1, std::memory_order_relaxed);
       if (!logged_grab_error_)
-        log(LogLevel::Error, "camera %s: VIDIOC_DQBUF on %s failed (%s)", settings_.model.name.c_str(), node_, errno_text(e));
+        log(LogCategory::Camera, LogLevel::Error, "%s: VIDIOC_DQBUF on %s failed (%s)", settings_.model.name.c_str(),
+            node_, errno_text(e));
       logged_grab_error_ = true;
       return CameraStatus::Error;
     }
@@ -474,7 +485,7 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       // A damaged frame (USB packet loss): give the buffer back and wait for the next one.
       errors_.fetch_add(1, std::memory_order_relaxed);
     }
-    if (buf.index < static_cast<std::uint32_t>(buffer_count_) && xioctl(fd_, VIDIOC_QBUF, &buf) < 0) {
+    if (buf.index < static_cast<std::uint32_t>(buffer_count_) && xioctl(fd_.get(), VIDIOC_QBUF, &buf) < 0) {
       const int e = errno;
       lose_device("VIDIOC_QBUF", e);
       if (!good) return CameraStatus::Disconnected;

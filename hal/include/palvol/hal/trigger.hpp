@@ -5,6 +5,7 @@
 #pragma once
 
 #include "palvol/base/result.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <atomic>
 #include <chrono>
@@ -31,7 +32,6 @@ enum class TriggerWait : std::uint8_t {
   Timeout,  // nothing within the timeout
   Error,    // not started, or the device failed (logged once, where it happened)
 };
-[[nodiscard]] const char* trigger_wait_name(TriggerWait w);
 [[nodiscard]] const char* trigger_kind_name(TriggerEvent::Kind k);
 
 class Trigger {
@@ -74,8 +74,8 @@ class SoftwareTrigger : public Trigger {
   virtual bool fire(TriggerEvent::Kind kind, std::int64_t timestamp_ns);
 
  private:
-  int read_fd_ = -1;
-  int write_fd_ = -1;
+  UniqueFd read_fd_;
+  UniqueFd write_fd_;
   int pipe_errno_ = 0;
   std::atomic<bool> running_{false};
   std::atomic<bool> present_{false};
