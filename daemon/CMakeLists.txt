@@ -26,6 +26,7 @@ add_executable(palvold palvold/main.cpp)
 # No palvol_cli: the box draws no pictures (its evidence is the frames; docs/config.md), so palvold
 # loads no OpenCV.
 target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
+target_compile_definitions(palvold PRIVATE PALVOL_VERSION="${PROJECT_VERSION}" PALVOL_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 
 # palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
 add_library(palvol_cli STATIC

@@ -120,6 +120,7 @@ TEST(DaemonConfig, ShippedSimulatedExampleIsValid) {
   EXPECT_TRUE(c->modbus.tcp.enabled);
   EXPECT_EQ(c->modbus.tcp.port, 1502);
   EXPECT_FALSE(c->modbus.rtu.enabled);
+  EXPECT_EQ(c->log.level, palvol::LogLevel::Info);  // no [log]: the default
 }
 
 TEST(DaemonConfig, EachMistakeNamesFileLineFieldAndExpectation) {
@@ -139,9 +140,17 @@ TEST(DaemonConfig, EachMistakeNamesFileLineFieldAndExpectation) {
   expect_error(t + "\n[modbus.rtu]\nbaud = 9600\n", f + R"(\d+: modbus\.rtu: missing field 'device' \(expected a string\))");
   expect_error(t + "\n[modbus.rtu]\ndevice = \"/dev/ttyS0\"\nstop_bits = 3\n", f + R"(\d+: modbus\.rtu\.stop_bits: expected an integer in \[1, 2\], got 3)");
   expect_error(t + "\n[extra]\nx = 1\n", f + R"(\d+: extra: unknown field)");
+  expect_error("[log]\nlevel = \"loud\"\n" + t, f + R"(2: log\.level: expected one of "error", "warning", "notice", "info", "debug", got "loud")");
+  expect_error(t + "\n[trigger]\nbackend = \"gpiod\"\n", f + R"(\d+: trigger\.backend: expected "sim" \(or no \[trigger\] table\))");
   expect_error(replaced(replaced(t, "max_bytes = 1048576", "max_bytes = 2048"), "queue_depth = 4", "queue_depth = 64"),
                f + R"(\d+: journal\.max_bytes: expected at least 8448 bytes)");
   expect_error(replaced(t, "ground_tolerance_m = 0.015", "ground_tolerance_m = 2"), f + R"(\d+: pipeline\.ground_tolerance_m: expected a number in \[0\.001, 0\.1\], got 2)");
+}
+
+TEST(DaemonConfig, TheLogLevelIsReadByItsName) {
+  auto c = load_text("[log]\nlevel = \"debug\"\n" + example());
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_EQ(c->log.level, palvol::LogLevel::Debug);
 }
 
 TEST(DaemonConfig, RtuSettings) {

@@ -198,11 +198,6 @@ TEST_F(LogTest, TheDefaultIdentityIsTheProgramName) {
   EXPECT_EQ(read(), std::string(program_invocation_short_name) + ": daemon: hello\n");
 }
 
-TEST_F(LogTest, TheLineWithoutACategoryIsTheDaemons) {
-  log(LogLevel::Warning, "old call");
-  EXPECT_EQ(read(), "palvol-test: warning: daemon: old call\n");
-}
-
 TEST(LogLevels, NamesParseBackAndNothingElseDoes) {
   for (const LogLevel l : {LogLevel::Error, LogLevel::Warning, LogLevel::Notice, LogLevel::Info, LogLevel::Debug}) {
     const auto parsed = palvol::parse_log_level(palvol::log_level_name(l));

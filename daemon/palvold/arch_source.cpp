@@ -86,7 +86,7 @@ FaultCode ArchFrameSource::check() {
       auto cal = calib::parse_calibration(calibration_.text(), calibration_.file().string());
       ArchGeometry g = base_geometry_;
       if (!cal || !apply_calibration(*cal, g)) {
-        log(LogLevel::Error, "palvold: %s: %s; measuring waits for a valid calibration", calibration_.file().c_str(),
+        log(LogCategory::Calibration, LogLevel::Error, "%s: %s; measuring waits for a valid calibration", calibration_.file().c_str(),
             cal ? "does not fit the arch's cameras" : cal.error().message.c_str());
         return FaultCode::CalibrationMissing;
       }
@@ -97,7 +97,7 @@ FaultCode ArchFrameSource::check() {
     const bool again = calibration_.accepted_before();
     calibration_.accept();
     if (again && calibration_.id() != before)
-      log(LogLevel::Info, "palvold: %s changed: new poses and identity %08x from the next measurement", calibration_.file().c_str(),
+      log(LogCategory::Calibration, LogLevel::Info, "%s changed: new poses and identity %08x from the next measurement", calibration_.file().c_str(),
           calibration_.id());
   }
   return FaultCode::None;

@@ -96,7 +96,7 @@ Result<std::unique_ptr<DepthCamera>> v4l2_camera(Assembly& a, const DeviceSettin
   // The V4L2 backend delivers depth only: the pipeline must not wait for colour or amplitude it
   // will never get (an all-zero colour image would read as a black pallet).
   if (model.has_color || model.has_intensity)
-    log(LogLevel::Info, "palvold: camera %s: V4L2 gives depth only; its colour/intensity filters are off", model.name.c_str());
+    log(LogCategory::Camera, LogLevel::Info, "%s: V4L2 gives depth only; its colour/intensity filters are off", model.name.c_str());
   model.has_color = model.has_intensity = false;
   V4l2CameraSettings vs;
   vs.model = model;

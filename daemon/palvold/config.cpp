@@ -393,11 +393,21 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
 Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   PALVOL_TRY(root, ConfigNode::parse_file(path));
   PALVOL_CHECK(root.reject_unknown(
-      {"camera", "capture", "trigger", "realtime", "calibration", "cycle", "pipeline", "journal", "evidence", "modbus"}));
+      {"log", "camera", "capture", "trigger", "realtime", "calibration", "cycle", "pipeline", "journal", "evidence", "modbus"}));
   DaemonConfig c;
   c.source = path;
   std::error_code ec;
   const auto base = std::filesystem::absolute(path, ec).parent_path();
+  if (auto t = root.optional_table("log")) {
+    PALVOL_CHECK(t->reject_unknown({"level"}));
+    // The logger spells its levels (log_level_name); the file uses its names.
+    std::array<Named<LogLevel>, 5> levels;
+    std::size_t i = 0;
+    for (const LogLevel l : {LogLevel::Error, LogLevel::Warning, LogLevel::Notice, LogLevel::Info, LogLevel::Debug})
+      levels[i++] = {log_level_name(l), l};
+    PALVOL_TRY(level, t->choice_or("level", c.log.level, levels));
+    c.log.level = level;
+  }
   PALVOL_CHECK(read_camera(root, base, c.camera));
   PALVOL_CHECK(read_capture(root, c.capture));
   PALVOL_CHECK(read_trigger(root, c.camera.backend, c.trigger));

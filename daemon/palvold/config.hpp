@@ -6,6 +6,7 @@
 #include "palvol/hal/gpiod_trigger.hpp"
 #include "palvol/hal/usb_devices.hpp"
 #include "palvol/pipeline/pipeline.hpp"
+#include "palvol/platform/log.hpp"
 #include "palvol/base/result.hpp"
 
 #include <cstdint>
@@ -137,8 +138,13 @@ struct EvidenceSettings {
   int keep = 20;
 };
 
+struct LogSettings {
+  LogLevel level = LogLevel::Info;  // less severe lines are not written
+};
+
 struct DaemonConfig {
   std::filesystem::path source;  // the file it was read from
+  LogSettings log;
   CameraSettings camera;
   CaptureSettings capture;
   TriggerSettings trigger;

@@ -30,7 +30,7 @@ void write_evidence(const EvidenceSettings& ev, const JournalRecord& r, const Ca
   std::snprintf(name, sizeof name, "seq-%08u", r.sequence);
   const std::filesystem::path dir = ev.dir / name;
   if (auto w = write_capture(capture, dir); !w) {
-    log(LogLevel::Error, "palvold: evidence: %s", w.error().message.c_str());
+    log(LogCategory::Capture, LogLevel::Error, "evidence: %s", w.error().message.c_str());
     return;
   }
   char reasons[256];
@@ -44,7 +44,7 @@ void write_evidence(const EvidenceSettings& ev, const JournalRecord& r, const Ca
       quality_text(m.reasons, reasons), method_name(static_cast<VolumeMethod>(r.method)), static_cast<double>(m.deck_height_m),
       static_cast<double>(m.times.total_ms), r.calibration_id);
   if (auto w = write_file_atomic(dir / "result.json", std::string_view(json, static_cast<std::size_t>(std::max(0, n)))); !w) {
-    log(LogLevel::Error, "palvold: evidence: %s", w.error().message.c_str());
+    log(LogCategory::Capture, LogLevel::Error, "evidence: %s", w.error().message.c_str());
     return;
   }
   prune(ev);

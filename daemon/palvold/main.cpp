@@ -15,6 +15,7 @@
 #include "palvol/platform/log.hpp"
 #include "palvol/platform/realtime.hpp"
 #include "palvol/platform/sd_notify.hpp"
+#include "palvol/platform/unique_fd.hpp"
 
 #include <signal.h>
 #include <sys/epoll.h>
@@ -38,8 +39,9 @@ using Clock = Cycle::Clock;
 
 void usage(std::FILE* to) {
   std::fputs(
-      "usage: palvold --config FILE        run the appliance\n"
-      "       palvold --check-config FILE  validate FILE (and the arch, scenes and pipeline it names) and exit\n",
+      "usage: palvold [--log-level LEVEL] --config FILE   run the appliance\n"
+      "       palvold --check-config FILE                   validate FILE (and the arch, scenes and pipeline it names) and exit\n"
+      "  LEVEL: error, warning, notice, info or debug (overrides the file's [log] level)\n",
       to);
 }
 
@@ -57,7 +59,7 @@ CycleOptions cycle_options(const DaemonConfig& c) {
   return o;
 }
 
-int open_signalfd() {
+UniqueFd open_signalfd() {
   sigset_t set;
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
@@ -65,8 +67,8 @@ int open_signalfd() {
   sigaddset(&set, SIGHUP);
   // Blocked and read from a descriptor: the loop's select() sees signals like any request, with
   // no async-signal-safety rules to keep and no race between a flag check and the wait.
-  if (sigprocmask(SIG_BLOCK, &set, nullptr) != 0) return -1;
-  return signalfd(-1, &set, SFD_CLOEXEC | SFD_NONBLOCK);
+  if (sigprocmask(SIG_BLOCK, &set, nullptr) != 0) return UniqueFd();
+  return UniqueFd(signalfd(-1, &set, SFD_CLOEXEC | SFD_NONBLOCK));
 }
 
 // The journal read back (its damage reported) and opened for appending.
@@ -78,11 +80,11 @@ struct OpenedJournal {
 Result<OpenedJournal> open_journal(const JournalSettings& j) {
   PALVOL_TRY(scan, scan_journal(j.path));
   for (const auto& issue : scan.issues)
-    log(LogLevel::Warning, "palvold: journal %s: offset %llu: %s", j.path.c_str(), static_cast<unsigned long long>(issue.offset),
+    log(LogCategory::Journal, LogLevel::Warning, "%s: offset %llu: %s", j.path.c_str(), static_cast<unsigned long long>(issue.offset),
         issue.what.c_str());
   JournalState restored = replay(scan);
   PALVOL_TRY(journal, Journal::open(j.path, j.max_bytes, j.keep_files, scan));
-  log(LogLevel::Info, "palvold: journal %s: %zu records, last sequence %u, last acknowledged %u, %zu to publish again",
+  log(LogCategory::Journal, LogLevel::Info, "%s: %zu records, last sequence %u, last acknowledged %u, %zu to publish again",
       j.path.c_str(), scan.records.size(), restored.last_sequence, restored.last_acked, restored.unacked.size());
   return OpenedJournal{std::move(journal), std::move(restored)};
 }
@@ -97,10 +99,6 @@ class Daemon {
         journal_(std::move(j.journal)),
         cycle_(pipeline_, *a_.source, journal_, cycle_options(a_.config), std::move(j.restored), Clock::now()),
         registers_(cycle_, *a_.software) {}
-  ~Daemon() {
-    if (wake_fd_ >= 0) ::close(wake_fd_);
-    if (sig_fd_ >= 0) ::close(sig_fd_);
-  }
 
   Result<> start();
   void run();
@@ -126,7 +124,7 @@ class Daemon {
   CycleRegisters registers_;
   std::optional<ModbusServer> server_;
   SystemdNotifier notifier_ = SystemdNotifier::from_environment();
-  int sig_fd_ = -1, wake_fd_ = -1;
+  UniqueFd sig_fd_, wake_fd_;
   bool running_ = true;
   // Barrier edges wait here until the load is under the cameras (capture.trigger_delay_ms after
   // the edge; a barrier before the arch). Fixed capacity: more pallets than that within the
@@ -150,17 +148,17 @@ Result<> Daemon::open_modbus() {
 // select() waits for all of them.
 Result<> Daemon::start_triggers() {
   sig_fd_ = open_signalfd();
-  if (sig_fd_ < 0) return fail(std::string("signalfd: ") + std::strerror(errno));
+  if (!sig_fd_) return fail(std::string("signalfd: ") + std::strerror(errno));
   if (auto r = a_.software->start(); !r) return fail("trigger: " + r.error().message);
   if (a_.barrier)
     if (auto r = a_.barrier->start(); !r) return fail("trigger: " + r.error().message);
-  wake_fd_ = epoll_create1(EPOLL_CLOEXEC);
-  for (const int fd : {sig_fd_, a_.software->poll_fd(), a_.barrier ? a_.barrier->poll_fd() : -1}) {
+  wake_fd_.reset(epoll_create1(EPOLL_CLOEXEC));
+  for (const int fd : {sig_fd_.get(), a_.software->poll_fd(), a_.barrier ? a_.barrier->poll_fd() : -1}) {
     if (fd < 0) continue;
     epoll_event e{};
     e.events = EPOLLIN;
     e.data.fd = fd;
-    if (wake_fd_ < 0 || epoll_ctl(wake_fd_, EPOLL_CTL_ADD, fd, &e) != 0) return fail(std::string("epoll: ") + std::strerror(errno));
+    if (!wake_fd_ || epoll_ctl(wake_fd_.get(), EPOLL_CTL_ADD, fd, &e) != 0) return fail(std::string("epoll: ") + std::strerror(errno));
   }
   return {};
 }
@@ -171,14 +169,14 @@ Result<> Daemon::start_cameras() {
   // for the drivers' libraries (OpenNI2) and, with memory locked, saves 7.5 MiB per thread.
   PALVOL_CHECK(set_thread_stack_size(512 * 1024));
   PALVOL_CHECK(a_.source->start());
-  log(LogLevel::Info, "palvold: %d cameras streaming, rings of %d frames (%zu KiB)", a_.source->camera_count(),
+  log(LogCategory::Camera, LogLevel::Info, "%d cameras streaming, rings of %d frames (%zu KiB)", a_.source->camera_count(),
       c.capture.ring_frames, a_.source->ring_bytes() / 1024);
   // Every buffer exists now: lock it all in memory, then take the real-time policy.
   if (c.realtime.lock_memory)
     if (auto r = lock_memory(); !r) return fail("realtime.lock_memory: " + r.error().message);
   PALVOL_CHECK(apply_thread_policy(pthread_self(), {c.realtime.priority, c.realtime.cpu}, "realtime"));
   const MemoryUse mem = memory_use();
-  log(LogLevel::Info, "palvold: memory: %ld KiB resident, %ld KiB locked", mem.rss_kib, mem.locked_kib);
+  log(LogCategory::Daemon, LogLevel::Info, "memory: %ld KiB resident, %ld KiB locked", mem.rss_kib, mem.locked_kib);
   return {};
 }
 
@@ -189,9 +187,9 @@ void Daemon::wait_for_cameras() {
   while (a_.source->check() == FaultCode::CameraMissing && Clock::now() < until)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   if (ArchGeometry calibrated; a_.source->take_geometry(calibrated))
-    if (auto r = pipeline_.set_geometry(calibrated); !r) log(LogLevel::Error, "palvold: calibration: %s", r.error().message.c_str());
+    if (auto r = pipeline_.set_geometry(calibrated); !r) log(LogCategory::Calibration, LogLevel::Error, "%s", r.error().message.c_str());
   if (cycle_.monitor(Clock::now()) == CycleEvent::FaultRaised)
-    log(LogLevel::Warning, "palvold: fault %u (%s) at start; it clears by itself once its cause is gone",
+    log(LogCategory::Cycle, LogLevel::Warning, "fault %u (%s) at start; it clears by itself once its cause is gone",
         static_cast<unsigned>(cycle_.fault()), fault_name(cycle_.fault()));
 }
 
@@ -204,7 +202,7 @@ Result<> Daemon::start() {
   const ModbusSettings& m = a_.config.modbus;
   const std::string tcp = m.tcp.enabled ? "modbus tcp " + m.tcp.bind + ":" + std::to_string(server_->tcp_port()) : "";
   const std::string rtu = m.rtu.enabled ? "modbus rtu " + m.rtu.device : "";
-  log(LogLevel::Info, "palvold: running: arch \"%s\", %s%s%s, cycle %s", a_.arch_name.c_str(), tcp.c_str(),
+  log(LogCategory::Daemon, LogLevel::Info, "running: arch \"%s\", %s%s%s, cycle %s", a_.arch_name.c_str(), tcp.c_str(),
       !tcp.empty() && !rtu.empty() ? ", " : "", rtu.c_str(), state_name(cycle_.state()));
   wait_for_cameras();
   notifier_.notify("READY=1\nSTATUS=measuring");
@@ -219,13 +217,13 @@ void Daemon::take_trigger_events() {
     TriggerEvent ev{};
     while (t && t->wait(ev, std::chrono::milliseconds(0)) == TriggerWait::Event) {
       if (ev.kind != TriggerEvent::Kind::PalletPresent) continue;
-      if (ev.speed_mps == ev.speed_mps) log(LogLevel::Info, "palvold: barrier: pallet at %.2f m/s", static_cast<double>(ev.speed_mps));
+      if (ev.speed_mps == ev.speed_mps) log(LogCategory::Trigger, LogLevel::Info, "pallet at %.2f m/s", static_cast<double>(ev.speed_mps));
       if (delay_ns == 0 || ev.source == TriggerEvent::Source::Software) {
         cycle_.trigger(ev.timestamp_ns);
       } else if (due_count_ < due_.size()) {
         due_[(due_head_ + due_count_++) % due_.size()] = ev.timestamp_ns + delay_ns;
       } else {
-        log(LogLevel::Warning, "palvold: barrier: %zu pallets within capture.trigger_delay_ms; this one is not measured", due_.size());
+        log(LogCategory::Trigger, LogLevel::Warning, "%zu pallets within capture.trigger_delay_ms; this one is not measured", due_.size());
       }
     }
   }
@@ -238,23 +236,23 @@ void Daemon::reload() {
   notifier_.notify("RELOADING=1");
   auto fresh = load_config(path_);
   if (!fresh) {
-    log(LogLevel::Error, "palvold: SIGHUP: %s; keeping the running configuration", fresh.error().message.c_str());
+    log(LogCategory::Config, LogLevel::Error, "SIGHUP: %s; keeping the running configuration", fresh.error().message.c_str());
   } else {
     a_.config.cycle = fresh->cycle;
     a_.config.camera.pass_interval_s = fresh->camera.pass_interval_s;
     cycle_.set_options(cycle_options(a_.config));
-    log(LogLevel::Info, "palvold: SIGHUP: %s re-read; [cycle] applied, the rest takes effect at the next start", path_.c_str());
+    log(LogCategory::Config, LogLevel::Info, "SIGHUP: %s re-read; [cycle] applied, the rest takes effect at the next start", path_.c_str());
   }
   notifier_.notify("READY=1");
 }
 
 void Daemon::take_signals() {
   signalfd_siginfo si{};
-  while (::read(sig_fd_, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
+  while (::read(sig_fd_.get(), &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
     if (si.ssi_signo == SIGHUP) {
       reload();
     } else {
-      log(LogLevel::Info, "palvold: %s: stopping", si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
+      log(LogCategory::Daemon, LogLevel::Info, "%s: stopping", si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
       running_ = false;
     }
   }
@@ -271,7 +269,7 @@ void Daemon::log_result() {
     std::snprintf(truth, sizeof truth, " truth_volume_cm3=%.0f truth_L=%.0f truth_W=%.0f truth_H=%.0f", t.truth.volume_m3 * 1e6,
                   t.truth.length_mm, t.truth.width_mm, t.truth.height_mm);
   }
-  log(LogLevel::Info, "palvold: result seq=%u%s volume_cm3=%u L=%u W=%u H=%u valid=%d quality=%s compute_ms=%.1f skew_ms=%.1f%s",
+  log(LogCategory::Cycle, LogLevel::Info, "result seq=%u%s volume_cm3=%u L=%u W=%u H=%u valid=%d quality=%s compute_ms=%.1f skew_ms=%.1f%s",
       r.sequence, scene, r.volume_cm3, r.length_mm, r.width_mm, r.height_mm, r.valid, quality_text(m.reasons, reasons),
       static_cast<double>(m.times.total_ms), static_cast<double>(a_.source->last_sync().skew_ns) * 1e-6, truth);
 }
@@ -279,13 +277,13 @@ void Daemon::log_result() {
 void Daemon::log_fault() {
   const FaultCode f = cycle_.fault();
   const bool incomplete = f == FaultCode::CaptureIncomplete;
-  log(LogLevel::Warning, "palvold: fault %u (%s)%s%s", static_cast<unsigned>(f), fault_name(f),
+  log(LogCategory::Cycle, LogLevel::Warning, "fault %u (%s)%s%s", static_cast<unsigned>(f), fault_name(f),
       incomplete ? ": no frame near the trigger from " : "", incomplete ? a_.source->last_missing() : "");
   if (f != FaultCode::CameraMissing) return;
   for (int i = 0; i < a_.source->camera_count(); ++i) {
     const CameraStream& s = a_.source->stream(i);
     const auto c = s.counters();
-    log(LogLevel::Warning, "palvold:   camera %s: %s, %llu frames, %llu timeouts, %llu disconnects", s.model().name.c_str(),
+    log(LogCategory::Camera, LogLevel::Warning, "  %s: %s, %llu frames, %llu timeouts, %llu disconnects", s.model().name.c_str(),
         camera_status_name(s.status()), static_cast<unsigned long long>(c.frames), static_cast<unsigned long long>(c.timeouts),
         static_cast<unsigned long long>(c.disconnects));
   }
@@ -295,9 +293,9 @@ void Daemon::after_step(CycleEvent event, FaultCode before) {
   // A calibration file check() found new is applied before the next measurement.
   if (ArchGeometry calibrated; a_.source->take_geometry(calibrated)) {
     if (auto r = pipeline_.set_geometry(calibrated); !r)
-      log(LogLevel::Error, "palvold: calibration: %s; keeping the poses in use", r.error().message.c_str());
+      log(LogCategory::Calibration, LogLevel::Error, "%s; keeping the poses in use", r.error().message.c_str());
     else
-      log(LogLevel::Info, "palvold: calibration %s applied", a_.config.calibration.file.c_str());
+      log(LogCategory::Calibration, LogLevel::Info, "%s applied", a_.config.calibration.file.c_str());
   }
   if (event == CycleEvent::Published || (event == CycleEvent::FaultRaised && cycle_.fault() == FaultCode::ComputeOverrun)) {
     // A result is on Modbus now (a compute overrun publishes it too); log and pictures come
@@ -312,7 +310,7 @@ void Daemon::after_step(CycleEvent event, FaultCode before) {
     log_fault();
     notifier_.notify("STATUS=fault");
   } else if (event == CycleEvent::Recovered) {
-    log(LogLevel::Info, "palvold: fault %u (%s) cleared, %s", static_cast<unsigned>(before), fault_name(before),
+    log(LogCategory::Cycle, LogLevel::Info, "fault %u (%s) cleared, %s", static_cast<unsigned>(before), fault_name(before),
         state_name(cycle_.state()));
     notifier_.notify("STATUS=measuring");
   }
@@ -330,7 +328,7 @@ void Daemon::run() {
     if (due_count_ > 0)
       wait = std::min(wait, std::chrono::milliseconds(std::max<std::int64_t>(0, (due_[due_head_] - monotonic_ns()) / 1'000'000)));
     if (cycle_.busy()) wait = std::chrono::milliseconds(0);
-    if (server_->serve(wait, wake_fd_)) {
+    if (server_->serve(wait, wake_fd_.get())) {
       take_trigger_events();
       take_signals();
     }
@@ -361,8 +359,8 @@ void Daemon::stop() {
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
   const auto& st = server_->stats();
-  log(LogLevel::Info,
-      "palvold: stopped: %llu results this run, max compute %.1f ms, %llu requests (%llu exceptions, %llu dropped), "
+  log(LogCategory::Daemon, LogLevel::Info,
+      "stopped: %llu results this run, max compute %.1f ms, %llu requests (%llu exceptions, %llu dropped), "
       "%llu clients, peak RSS %ld KiB",
       static_cast<unsigned long long>(results_), static_cast<double>(max_compute_ms_), static_cast<unsigned long long>(st.requests),
       static_cast<unsigned long long>(st.exceptions), static_cast<unsigned long long>(st.dropped_requests),
@@ -372,25 +370,32 @@ void Daemon::stop() {
   a_.software->stop();
 }
 
-int run(const std::filesystem::path& config_path) {
-  auto a = assemble(config_path);
+int run(const std::filesystem::path& config_path, std::optional<LogLevel> level) {
+  auto config = load_config(config_path);
+  if (!config) {
+    log(LogCategory::Config, LogLevel::Error, "%s", config.error().message.c_str());
+    return 2;
+  }
+  set_log_level(level.value_or(config->log.level));
+  log(LogCategory::Daemon, LogLevel::Info, "palvol %s (%s), %s", PALVOL_VERSION, PALVOL_BUILD_TYPE, config_path.c_str());
+  auto a = assemble(std::move(*config));
   if (!a) {
-    log(LogLevel::Error, "palvold: %s", a.error().message.c_str());
+    log(LogCategory::Daemon, LogLevel::Error, "%s", a.error().message.c_str());
     return 2;
   }
   auto pipeline = make_pipeline(*a);
   if (!pipeline) {
-    log(LogLevel::Error, "palvold: %s", pipeline.error().message.c_str());
+    log(LogCategory::Daemon, LogLevel::Error, "%s", pipeline.error().message.c_str());
     return 2;
   }
   auto journal = open_journal(a->config.journal);
   if (!journal) {
-    log(LogLevel::Error, "palvold: %s", journal.error().message.c_str());
+    log(LogCategory::Daemon, LogLevel::Error, "%s", journal.error().message.c_str());
     return 1;
   }
   Daemon d(config_path, std::move(*a), std::move(*pipeline), std::move(*journal));
   if (auto r = d.start(); !r) {
-    log(LogLevel::Error, "palvold: %s", r.error().message.c_str());
+    log(LogCategory::Daemon, LogLevel::Error, "%s", r.error().message.c_str());
     return 1;
   }
   d.run();
@@ -402,7 +407,7 @@ int check_config(const std::filesystem::path& path) {
   auto a = assemble(path);
   auto pipeline = a ? make_pipeline(*a) : Result<Pipeline>(std::unexpected(a.error()));
   if (!pipeline) {
-    log(LogLevel::Error, "palvold: %s", pipeline.error().message.c_str());
+    log(LogCategory::Daemon, LogLevel::Error, "%s", pipeline.error().message.c_str());
     return 2;
   }
   std::printf("palvold: %s: configuration OK (arch \"%s\", %d cameras, journal %s)\n", path.c_str(), a->arch_name.c_str(),
@@ -415,12 +420,23 @@ int check_config(const std::filesystem::path& path) {
 
 int main(int argc, char** argv) {
   using namespace palvol::daemon;
+  palvol::set_log_identity("palvold");
   if (argc == 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
     usage(stdout);
     return 0;
   }
+  std::optional<palvol::LogLevel> level;
+  if (argc >= 3 && !std::strcmp(argv[1], "--log-level")) {
+    level = palvol::parse_log_level(argv[2]);
+    if (!level) {
+      std::fprintf(stderr, "palvold: --log-level: expected error, warning, notice, info or debug, got \"%s\"\n", argv[2]);
+      return 2;
+    }
+    argc -= 2;
+    argv += 2;
+  }
   if (argc == 3 && !std::strcmp(argv[1], "--check-config")) return check_config(argv[2]);
-  if (argc == 3 && !std::strcmp(argv[1], "--config")) return run(argv[2]);
+  if (argc == 3 && !std::strcmp(argv[1], "--config")) return run(argv[2], level);
   usage(stderr);
   return 2;
 }

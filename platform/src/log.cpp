@@ -141,11 +141,4 @@ void log(LogCategory category, LogLevel level, const char* fmt, ...) {
   va_end(args);
 }
 
-void log(LogLevel level, const char* fmt, ...) {
-  va_list args;
-  va_start(args, fmt);
-  vlog(LogCategory::Daemon, level, fmt, args);
-  va_end(args);
-}
-
 }  // namespace palvol

@@ -38,8 +38,6 @@ enum class LogCategory : std::uint8_t {
 // printf-style. Lines longer than kLogLineMax bytes are cut and end in "..."; a newline in the
 // text becomes a space, so one call is one journal entry.
 void log(LogCategory category, LogLevel level, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
-// The same under LogCategory::Daemon, for code not yet given a category.
-void log(LogLevel level, const char* fmt, ...) __attribute__((format(printf, 2, 3)));
 
 inline constexpr std::size_t kLogLineMax = 512;  // bytes written per line, the newline included
 
