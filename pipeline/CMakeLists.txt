@@ -3,7 +3,15 @@ add_library(palvol_pipeline
   src/types.cpp
   src/imgproc.cpp
   src/pipeline.cpp
-  src/volume_methods.cpp
+  src/deproject.cpp
+  src/deck.cpp
+  src/pallet.cpp
+  src/reflection.cpp
+  src/cluster.cpp
+  src/voxel_method.cpp
+  src/planes_method.cpp
+  src/heightmap_method.cpp
+  src/faces.cpp
 )
 target_include_directories(palvol_pipeline PUBLIC include)
 target_link_libraries(palvol_pipeline PUBLIC Eigen3::Eigen palvol_base PRIVATE palvol_warnings)
@@ -11,5 +19,8 @@ add_subdirectory(calibration)  # the PCL part only in host builds (docs/building
 # The per-pixel and per-cell loops are written for the vectoriser (docs/performance.md): -O3
 # turns it on with its full cost model whatever the build type says (-O2 only vectorises the
 # trivially cheap loops). The pipeline reads no errno and traps no floating-point exception, so
-# the compiler may assume neither (it then if-converts float code inside loops).
-set_source_files_properties(src/pipeline.cpp src/volume_methods.cpp src/imgproc.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno;-fno-trapping-math")
+# the compiler may assume neither (it then if-converts float code inside loops). Every file of
+# the steps, so a hot loop moved from one to another keeps its code.
+set_source_files_properties(src/pipeline.cpp src/deproject.cpp src/deck.cpp src/pallet.cpp src/reflection.cpp
+  src/cluster.cpp src/voxel_method.cpp src/planes_method.cpp src/heightmap_method.cpp src/faces.cpp src/imgproc.cpp
+  PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno;-fno-trapping-math")

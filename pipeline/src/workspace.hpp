@@ -1,4 +1,5 @@
-// Internal: the pipeline's buffers, all sized in Pipeline::create().
+// Internal: the pipeline's buffers, all sized in Pipeline::create() (the steps that use them:
+// steps.hpp).
 #pragma once
 
 #include "palvol/pipeline/pipeline.hpp"
@@ -131,17 +132,5 @@ struct Pipeline::Workspace {
   // min-area-rectangle scratch, sized for the tallest grid.
   std::vector<Eigen::Vector2f> rect_points, rect_hull;
 };
-
-// Volume methods (volume_methods.cpp); each fills `out` for the load points in the cloud.
-void voxel_method(const PipelineConfig& cfg, Pipeline::Workspace& ws, float min_dist, MethodResult& out);
-void planes_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float min_dist,
-                   MethodResult& out);
-void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float deck,
-                      MethodResult& out, std::uint32_t& reasons);
-
-// Footprint dimensions of a mask on a grid: minimum-area rectangle, length >= width.
-Dimensions footprint_dimensions(imgproc::ConstMask mask, const Grid2& grid, Pipeline::Workspace& ws);
-// ... of a mask covering part of a grid: `origin` is its first cell's corner.
-Dimensions footprint_dimensions(imgproc::ConstMask mask, Eigen::Vector2f origin, float cell, Pipeline::Workspace& ws);
 
 }  // namespace palvol

@@ -1,0 +1,109 @@
+// Internal: the pipeline's steps, one function each, in the order Pipeline::measure() runs them.
+// The sections are the paper's ("Volume Estimation of Merchandise Using Multiple Range Cameras",
+// docs/pipeline.md); "ours" marks what it does not have. Every step works in the Workspace's
+// buffers and allocates nothing.
+#pragma once
+
+#include "workspace.hpp"
+
+#include <cstdint>
+#include <span>
+
+namespace palvol {
+
+// Steps 1-2 (deproject.cpp): each camera's depth -> floor-frame points with its calibrated pose
+// (§4); floor points (§3.1 ground removal against the calibrated plane) and points outside the
+// working volume are dropped; the colour/intensity filters' pallet candidates (§3.2) and the ToF
+// mixed pixels (ours) are flagged; each image column's bottom edge is tracked for the deck.
+void deproject(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
+               Pipeline::Workspace& ws, Measurement& out);
+
+// The deck height (deck.cpp, ours): measured from the pallet's bottom edge, or the paper's fixed
+// mean pallet height (deck_fallback_m) with kDeckNotFound. Sets out.deck_height_m, deck_estimated.
+[[nodiscard]] float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
+
+// Step 3 (pallet.cpp, §3.2 pallet removal): the height (deck) filter below `cut` on the plain
+// camera (with deck_filter on every camera), and the colour/intensity candidates of every camera
+// but the ToF one, which keeps them for Algorithm 1.
+void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
+                   Pipeline::Workspace& ws, float cut);
+
+// Step 4 (reflection.cpp, §3.3 Algorithm 1): the reflection filter on each ToF camera with
+// intensity, then that camera's candidates are removed too.
+void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
+
+// Step 5 (cluster.cpp, §3.2 Euclidean cluster extraction): marks the load's voxels and returns
+// its points (0 and kNoLoad without one); then gather_load() moves the load's points to the
+// cloud's front (Workspace::load_begin), labels every other point and returns the load's lowest
+// height (infinity without a load).
+[[nodiscard]] int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out);
+[[nodiscard]] float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
+
+// Step 6, the volume methods; each fills `out` from the load's points.
+// §5.1 Algorithm 2 (voxel_method.cpp).
+void voxel_method(const PipelineConfig& cfg, Pipeline::Workspace& ws, float min_dist, MethodResult& out);
+// §5.2 Algorithm 3 (planes_method.cpp).
+void planes_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float min_dist,
+                   MethodResult& out);
+// Ours: the fused height map (heightmap_method.cpp), its sides placed on the faces
+// (refine_faces, faces.cpp).
+void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float deck,
+                      MethodResult& out, std::uint32_t& reasons);
+void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen::Vector2f& centre, float deck,
+                  float lost_pixels, MethodResult& out);
+
+// ---------------------------------------------------------------------------------------------
+// The pallet filter (§3.2), written once. Deprojection flags the candidates; pallet removal and
+// the reflection step remove what the rule says.
+
+// The colour filter: the brightest channel at most `dark` is the black pallet.
+[[gnu::always_inline]] inline std::uint8_t colour_candidate(Rgb8 c, int dark) {
+  return static_cast<std::uint8_t>(((c.r <= dark) & (c.g <= dark) & (c.b <= dark)) * kPalletCandidate);
+}
+// The intensity filter: a ToF amplitude below `min` is the black pallet.
+[[gnu::always_inline]] inline std::uint8_t intensity_candidate(std::uint16_t amplitude, std::uint16_t min) {
+  return static_cast<std::uint8_t>((amplitude < min) * kPalletCandidate);
+}
+// The height filter's test: below the deck cut widened by the point's depth noise.
+[[gnu::always_inline]] inline std::uint8_t below_deck(float z, float cut, float widen) {
+  return static_cast<std::uint8_t>(z < cut + widen);
+}
+// The rule: a point is removed (kRemoved) when it is `below` the deck (1, with the height filter
+// on) or a candidate whose removal is due (`drop_candidates` = kPalletCandidate, else 0).
+// Branch-free, so the loops that apply it vectorise.
+[[gnu::always_inline]] inline std::uint8_t pallet_filter(std::uint8_t flags, std::uint8_t below, std::uint8_t drop_candidates) {
+  const std::uint8_t candidate = static_cast<std::uint8_t>((flags & drop_candidates) != 0);
+  return static_cast<std::uint8_t>(flags | ((below | candidate) * kRemoved));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shared by the volume methods.
+
+// Footprint dimensions of a mask covering part of a grid (`origin`: its first cell's corner):
+// minimum-area rectangle, length >= width.
+[[nodiscard]] inline Dimensions footprint_dimensions(imgproc::ConstMask mask, Eigen::Vector2f origin, float cell,
+                                                     Pipeline::Workspace& ws) {
+  const imgproc::RotatedRect r = imgproc::mask_min_area_rect(mask, origin, cell, ws.rect_points, ws.rect_hull);
+  Dimensions d;
+  d.length_m = r.length;
+  d.width_m = r.width;
+  d.yaw_rad = r.angle_rad;
+  d.center = r.center;
+  return d;
+}
+
+// Height above the floor of the first camera that looks down (the top camera), for its ground
+// sampling distance; `f_px` its fx. 0 and 0 without one.
+[[nodiscard]] inline float top_camera_height(const ArchGeometry& g, const Pipeline::Workspace& ws, float& f_px) {
+  for (int i = 0; i < g.camera_count; ++i) {
+    const auto& cw = ws.cams[static_cast<std::size_t>(i)];
+    if (cw.looks_down) {
+      f_px = static_cast<float>(g.cameras[static_cast<std::size_t>(i)].intrinsics.fx);
+      return cw.t.z();
+    }
+  }
+  f_px = 0;
+  return 0;
+}
+
+}  // namespace palvol
