@@ -31,9 +31,6 @@ using Pose = Eigen::Isometry3d;
 // a*x + b*y + c*z + d = 0 with (a, b, c) a unit normal pointing up (world frame).
 struct GroundPlane {
   Eigen::Vector4d coeffs{0.0, 0.0, 1.0, 0.0};
-  [[nodiscard]] double height_of(const Eigen::Vector3d& p) const {
-    return coeffs.head<3>().dot(p) + coeffs[3];
-  }
   // Transform taking world points to the floor frame: z = height above the plane, x along the
   // world x axis projected on the plane, origin = world origin projected on the plane.
   [[nodiscard]] Eigen::Isometry3d floor_from_world() const;
