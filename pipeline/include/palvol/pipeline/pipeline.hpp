@@ -1,12 +1,24 @@
-// The measuring pipeline of the paper (§3 segmentation, §5 volume) in fixed memory:
-//   1. depth -> points in the floor frame (§4: each camera's calibrated pose; §3.1 floor plane)
-//   2. ground removal against the calibrated plane (§3.1)
-//   3. pallet removal: colour, intensity and height filters (§3.2) plus a deck-height filter (ours)
+// The measuring pipeline of the paper (§3 segmentation, §4 registration, §5 volume) in fixed
+// memory. measure() runs the steps in this order, each a function of its own (pipeline/src/
+// steps.hpp, one file per step; docs/pipeline.md):
+//   1. depth -> points in the floor frame (§4: each camera's calibrated pose; §3.1: the floor
+//      plane is z = 0); ToF mixed ("flying") pixels are flagged (ours)
+//   2. ground removal against the calibrated plane (§3.1) and the working volume, in the same pass
+//   3. pallet removal (§3.2): the colour and intensity filters, and the height filter cutting
+//      below the deck height measured from the pallet's bottom edge (ours), widened by each
+//      point's expected depth noise (Nguyen's σz; the ToF amplitude's), on the plain camera as
+//      in the paper and, with deck_filter, on every camera; the ToF camera's dark pixels go only
+//      after step 4
 //   4. reflection filter for the ToF camera (§3.3, Algorithm 1)
-//   5. Euclidean clustering, largest cluster = the load (§3.2)
-//   6. volume: voxel (Algorithm 2), projecting planes (Algorithm 3) and a fused height map (ours)
-// Pipeline::create() sizes every buffer from the arch; measure() then allocates nothing, throws
-// nothing, and reports problems as quality reasons in the Measurement (docs/pipeline.md).
+//   5. Euclidean clustering (§3.2): the load is the largest cluster standing mostly over the
+//      pallet and every other body of goods there (ours); the paper's largest cluster with
+//      load_is_largest_cluster or when the pallet was not found
+//   6. volume: voxel (§5.1, Algorithm 2) and projecting planes (§5.2, Algorithm 3) down to the
+//      deck when it was measured, else to the lowest load point (the paper's MinDist); a fused
+//      height map (ours) down to the deck
+// Pipeline::create() sizes every buffer from the arch; measure() then allocates nothing
+// (tests/test_pipeline_alloc.cpp), throws nothing, and reports problems as quality reasons in
+// the Measurement.
 #pragma once
 
 #include "palvol/pipeline/imgproc.hpp"
@@ -66,7 +78,7 @@ struct PipelineConfig {
   // §3.2 Euclidean clustering on a voxel grid of this size (26-connected voxels).
   float cluster_tolerance_m = 0.02f;
   int min_cluster_points = 300;
-  // Occupied voxels the clustering keeps books for (fixed memory, 27 bytes each). Depth cameras
+  // Occupied voxels the clustering keeps books for (fixed memory, 21 bytes each). Depth cameras
   // see surfaces: a full paper-arch load occupies ~10-30 k voxels of 2 cm. Beyond the limit the
   // remaining points join no cluster and the result is flagged kTooManyVoxels.
   int max_voxels = 1 << 17;
