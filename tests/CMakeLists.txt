@@ -36,6 +36,8 @@ if(PALVOL_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
 palvol_unit_test(test_pipeline SOURCES test_pipeline.cpp LIBS palvol_pipeline palvol_sim)
+# Pipeline::measure() allocates nothing after the first measurement (the counter replaces malloc).
+palvol_unit_test(test_pipeline_alloc SOURCES test_pipeline_alloc.cpp LIBS palvol_pipeline palvol_sim palvol_alloc_counter)
 palvol_unit_test(test_sim SOURCES test_sim.cpp LIBS palvol_sim)
 palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_platform)
 
