@@ -5,7 +5,7 @@
 #include "palvol/pipeline/pipeline.hpp"
 
 #include "alloc_counter.hpp"
-#include "palvol/hal/sim/arch.hpp"
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
@@ -30,7 +30,7 @@ struct Rendered {
 
 // One box; three columns of different heights (Fig. 17); an operator beside the load (a second
 // cluster); a pallet lifted by a few centimetres only.
-std::vector<Rendered> render_scenes(const sim::ArchConfig& arch) {
+std::vector<Rendered> render_scenes(const Arch& arch) {
   std::vector<Rendered> out;
   for (const char* name : {"case01", "case14", "hard03-operator", "hard08-low-lift"}) {
     const auto path = std::filesystem::path(PALVOL_SOURCE_DIR) / "etc" / "scenes" / (std::string(name) + ".json");
@@ -56,7 +56,7 @@ TEST(PipelineAllocations, MeasurementsAfterTheFirstAllocateNothing) {
     ASSERT_EQ(probe.count(), 1);
   }
 
-  const sim::ArchConfig arch = sim::paper_arch();
+  const Arch arch = paper_arch();
   const std::vector<Rendered> scenes = render_scenes(arch);
   ASSERT_EQ(scenes.size(), 4u);
   auto geometry = scenes.front().capture.geometry();

@@ -372,7 +372,7 @@ def scenario_restart():
     out = subprocess.run([PALVOL, "journal", "show", journal], capture_output=True, text=True, timeout=10)
     check(out.returncode == 3 and "torn record (44 of 64 bytes)" in out.stderr, "journal show reports the torn record")
     d = Daemon(cfg)
-    check(re.search(r"journal .*: offset \d+: torn record", d.text()) is not None, "palvold reports the torn record")
+    check(re.search(r"journal: .*: offset \d+: torn record", d.text()) is not None, "palvold reports the torn record")
     c = client(d.port)
     regs = read(c)
     check(not regs[STATUS] & AVAILABLE and u32(regs, LAST_ACKED) == 2, "the torn result is skipped, not trusted")
