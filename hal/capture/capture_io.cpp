@@ -481,7 +481,41 @@ Result<Truth> parse_truth(const Fields& f, const Node& n) {
       auto yaw = f.number(*yaw_node, "a finite number (degrees)");
       if (!yaw) return std::unexpected(yaw.error());
       b.yaw_deg = *yaw;
+      if (auto shape_node = Fields::optional(box, "shape")) {
+        auto shape = f.string(*shape_node, "\"box\" or \"cylinder\"");
+        if (!shape) return std::unexpected(shape.error());
+        if (*shape != "box" && *shape != "cylinder") return f.expected(*shape_node, "\"box\" or \"cylinder\"");
+        b.cylinder = *shape == "cylinder";
+      }
+      if (auto axis_node = Fields::optional(box, "axis")) {
+        auto axis = f.numbers(*axis_node, 3, "[x, y, z] (a unit vector)");
+        if (!axis) return std::unexpected(axis.error());
+        b.axis = Eigen::Vector3d((*axis)[0], (*axis)[1], (*axis)[2]);
+        if (std::abs(b.axis.norm() - 1.0) > kUnitNormalTolerance) return f.expected(*axis_node, "[x, y, z] (a unit vector)");
+      }
       t.boxes.push_back(b);
+    }
+  }
+
+  // What a correct pipeline must say (random scenes); every field optional.
+  if (auto node = Fields::optional(n, "expect_valid")) {
+    if (!node->value->is_boolean()) return f.expected(*node, "true or false");
+    t.expect_valid = node->value->get<bool>();
+  }
+  if (auto node = Fields::optional(n, "expect_reasons")) {
+    if (!node->value->is_array()) return f.expected(*node, "an array of quality reason names");
+    for (std::size_t i = 0; i < node->value->size(); ++i) {
+      auto r = f.string(Node{&(*node->value)[i], element_path(node->path, i)}, "a quality reason name");
+      if (!r) return std::unexpected(r.error());
+      t.expect_reasons.push_back(*r);
+    }
+  }
+  for (const auto& [key, dst] : {std::pair{"arch_class", &t.arch_class}, std::pair{"scene", &t.scene},
+                                 std::pair{"description", &t.description}}) {
+    if (auto node = Fields::optional(n, key)) {
+      auto v = f.string(*node);
+      if (!v) return std::unexpected(v.error());
+      *dst = *v;
     }
   }
   return t;
@@ -721,10 +755,23 @@ Json to_json(const Capture& capture) {
         bj["center"] = Json::array({b.center.x(), b.center.y(), b.center.z()});
         bj["size"] = Json::array({b.size.x(), b.size.y(), b.size.z()});
         bj["yaw_deg"] = b.yaw_deg;
+        if (b.cylinder) {
+          bj["shape"] = "cylinder";
+          bj["axis"] = Json::array({b.axis.x(), b.axis.y(), b.axis.z()});
+        }
         boxes.push_back(std::move(bj));
       }
       tj["boxes"] = std::move(boxes);
     }
+    if (t.expect_valid) tj["expect_valid"] = *t.expect_valid;
+    if (t.expect_valid || !t.expect_reasons.empty()) {
+      Json reasons = Json::array();
+      for (const auto& r : t.expect_reasons) reasons.push_back(r);
+      tj["expect_reasons"] = std::move(reasons);
+    }
+    if (!t.arch_class.empty()) tj["arch_class"] = t.arch_class;
+    if (!t.scene.empty()) tj["scene"] = t.scene;
+    if (!t.description.empty()) tj["description"] = t.description;
     root["truth"] = std::move(tj);
   }
   return root;

@@ -27,8 +27,10 @@ struct CameraCapture {
 
 struct BoxTruth {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // world, metres
-  Eigen::Vector3d size = Eigen::Vector3d::Zero();    // l, w, h, metres
+  Eigen::Vector3d size = Eigen::Vector3d::Zero();    // l, w, h, metres (a cylinder: d, d, length)
   double yaw_deg = 0.0;
+  bool cylinder = false;                             // a cylinder along `axis` rather than a box
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();   // a cylinder's axis, world, unit
 };
 
 struct Truth {
@@ -37,6 +39,14 @@ struct Truth {
   double width_mm = 0.0;
   double height_mm = 0.0;
   std::vector<BoxTruth> boxes;
+  // What a correct pipeline must say of the capture's validity: false when the goods really leave
+  // every camera's view or are hidden from all of them, with the quality reasons it must give
+  // (quality_text names, e.g. "load-out-of-view"). Absent: not stated (taken as valid).
+  std::optional<bool> expect_valid;
+  std::vector<std::string> expect_reasons;
+  std::string arch_class;   // random scenes: "three", "top_only", "sides_only", "four"; else empty
+  std::string scene;        // the scene's name (random scenes: "random-SEED"); may be empty
+  std::string description;  // what stands under the arch, for people; may be empty
 };
 
 struct Capture {
