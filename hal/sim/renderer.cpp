@@ -62,6 +62,44 @@ View view_of(const CameraModel& m, int scale = 1, double fov_scale = 1.0) {
   return v;
 }
 
+// Entry of the ray o + t·d (the cylinder's own frame: axis z, radius e.x, half-length e.z) into a
+// cylinder; 0 when it misses or starts inside. `axis` is 2 for a cap (normal ±z, `sign`), or
+// kCurvedFace for the mantle, whose normal surface() works out from the hit point.
+constexpr std::int8_t kCurvedFace = 3;
+double ray_cylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& e, int& axis, int& sign) {
+  double tz0 = -1e18, tz1 = 1e18;
+  if (std::abs(d.z()) < 1e-12) {
+    if (std::abs(o.z()) > e.z()) return 0.0;
+  } else {
+    tz0 = (-e.z() - o.z()) / d.z();
+    tz1 = (e.z() - o.z()) / d.z();
+    if (tz0 > tz1) std::swap(tz0, tz1);
+  }
+  const double a = d.x() * d.x() + d.y() * d.y();
+  const double b = o.x() * d.x() + o.y() * d.y();  // half of the usual b
+  const double c = o.x() * o.x() + o.y() * o.y() - e.x() * e.x();
+  double tc0 = -1e18, tc1 = 1e18;
+  if (a < 1e-18) {
+    if (c > 0) return 0.0;
+  } else {
+    const double disc = b * b - a * c;
+    if (disc < 0) return 0.0;
+    const double q = std::sqrt(disc);
+    tc0 = (-b - q) / a;
+    tc1 = (-b + q) / a;
+  }
+  const double t0 = std::max(tz0, tc0), t1 = std::min(tz1, tc1);
+  if (t0 > t1 || t0 <= 0.0) return 0.0;
+  if (tz0 >= tc0) {
+    axis = 2;
+    sign = d.z() > 0 ? -1 : 1;
+  } else {
+    axis = kCurvedFace;
+    sign = 1;
+  }
+  return t0;
+}
+
 // Ray casting, one primitive at a time over the pixels its projection can cover (a rasteriser
 // whose per-pixel test is an exact ray/box slab intersection). `jitter` moves each pixel's sample
 // (2 floats per pixel, in pixels) for structured light's lateral noise.
@@ -114,6 +152,18 @@ void trace(const View& v, const Scene& scene, std::vector<Hit>& hits, const std:
       r0 = std::max(0, static_cast<int>(std::floor(vmin - jmax - 1)));
       r1 = std::min(v.h - 1, static_cast<int>(std::ceil(vmax + jmax + 1)));
     }
+    if (b.shape == Solid::Shape::Cylinder) {
+      for (int r = r0; r <= r1; ++r)
+        for (int u = u0; u <= u1; ++u) {
+          const std::size_t i = static_cast<std::size_t>(r) * v.w + u;
+          int axis = 0, sign = 1;
+          const double t = ray_cylinder(ol, M * dir(u, r, i), e, axis, sign);
+          if (!(t > 0.0) || t >= hits[i].t) continue;
+          hits[i] = Hit{static_cast<float>(t), static_cast<std::int16_t>(s), static_cast<std::int8_t>(axis),
+                        static_cast<std::int8_t>(sign)};
+        }
+      continue;
+    }
     for (int r = r0; r <= r1; ++r)
       for (int u = u0; u <= u1; ++u) {
         const std::size_t i = static_cast<std::size_t>(r) * v.w + u;
@@ -162,7 +212,14 @@ Surface surface(const View& v, const Scene& scene, const Hit& h, double u, doubl
     s.color = s.mat->color;
   } else {
     const Solid& b = scene.solids[static_cast<std::size_t>(h.solid)];
-    s.n = b.rotation.col(h.axis) * h.sign;
+    if (h.axis == kCurvedFace) {
+      // A cylinder's mantle: the normal points from the axis to the hit point.
+      Eigen::Vector3d q = b.rotation.transpose() * (s.p - b.center);
+      q.z() = 0.0;
+      s.n = b.rotation * q.normalized();
+    } else {
+      s.n = b.rotation.col(h.axis) * h.sign;
+    }
     s.mat = &material(b.material);
     s.color = b.color;
   }
@@ -430,6 +487,31 @@ double tof_amplitude(double rho, double cos_theta, double range_m) {
 double tof_sigma_range(double amplitude_counts) {
   const double ref = tof_amplitude(1.0, 1.0, 2.0);
   return std::clamp(0.004 * ref / std::max(amplitude_counts, 1.0), 0.0015, 0.5);
+}
+
+void trace_camera(const CameraModel& camera, const Scene& scene, int step, SolidTrace& out) {
+  step = std::max(step, 1);
+  View v;
+  v.R = camera.camera_to_world.linear();
+  v.o = camera.camera_to_world.translation();
+  const auto& k = camera.intrinsics;
+  v.w = std::max(1, k.width / step);
+  v.h = std::max(1, k.height / step);
+  v.fx = k.fx / step;
+  v.fy = k.fy / step;
+  v.cx = (k.cx + 0.5) / step - 0.5;
+  v.cy = (k.cy + 0.5) / step - 0.5;
+  std::vector<Hit> hits;
+  trace(v, scene, hits, nullptr);
+  out.width = v.w;
+  out.height = v.h;
+  out.fx = v.fx, out.fy = v.fy, out.cx = v.cx, out.cy = v.cy;
+  out.depth.resize(hits.size());
+  out.solid.resize(hits.size());
+  for (std::size_t i = 0; i < hits.size(); ++i) {
+    out.depth[i] = hits[i].t;
+    out.solid[i] = hits[i].solid;
+  }
 }
 
 ArchRenderer::ArchRenderer(Arch arch) : arch_(std::move(arch)) {}

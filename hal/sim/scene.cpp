@@ -23,6 +23,11 @@ constexpr Material kMaterials[] = {
     {"paper", 0.75f, 0.0f, 0.002f, {242, 240, 232}},
     {"painted_metal", 0.35f, 0.3f, 0.004f, {200, 64, 40}},
     {"fabric", 0.30f, 0.0f, 0.004f, {46, 62, 118}},
+    // Random scenes (docs/simulator.md): black-printed cartons absorb the IR as they absorb the
+    // visible light and lose the structured-light pattern like the black pallet; stretch film is
+    // glossy and diffuses a little less than the cartons under it.
+    {"dark_cardboard", 0.05f, 0.0f, 0.05f, {34, 31, 29}},
+    {"stretch_film", 0.50f, 0.6f, 0.02f, {214, 220, 226}},
 };
 static_assert(std::size(kMaterials) == static_cast<std::size_t>(MaterialId::Count));
 
@@ -203,7 +208,10 @@ void add_operator(std::vector<Solid>& out, const Eigen::Vector2d& at, double yaw
   out.push_back(make_solid(w(0, 0, 1.60), r, {0.20, 0.17, 0.24}, m, {220, 180, 150}, Solid::Role::Operator));
 }
 
-// Separating-axis test for two oriented boxes; `slack` lets faces touch (stacked boxes).
+}  // namespace
+
+// Separating-axis test for two oriented boxes; `slack` lets faces touch (stacked boxes). A cylinder
+// is tested as its bounding box (half_size is that box), which is conservative.
 bool overlaps(const Solid& a, const Solid& b, double slack) {
   const Eigen::Matrix3d R = a.rotation.transpose() * b.rotation;
   const Eigen::Vector3d t = a.rotation.transpose() * (b.center - a.center);
@@ -226,6 +234,8 @@ bool overlaps(const Solid& a, const Solid& b, double slack) {
   return true;
 }
 
+namespace {
+
 std::array<Eigen::Vector3d, 8> corners(const Solid& s) {
   std::array<Eigen::Vector3d, 8> c;
   for (int i = 0; i < 8; ++i) {
@@ -235,24 +245,63 @@ std::array<Eigen::Vector3d, 8> corners(const Solid& s) {
   return c;
 }
 
+}  // namespace
+
+double Solid::volume() const {
+  if (shape == Shape::Cylinder) return std::numbers::pi * half_size.x() * half_size.x() * 2.0 * half_size.z();
+  return 8.0 * half_size.prod();
+}
+
+double Solid::top() const {
+  if (shape == Shape::Cylinder) {
+    // The rim's highest point: the axis' rise plus the radius across it.
+    const double az = std::abs(rotation(2, 2));
+    return center.z() + half_size.z() * az + half_size.x() * std::sqrt(std::max(0.0, 1.0 - az * az));
+  }
+  return center.z() + rotation.row(2).cwiseAbs().dot(half_size);
+}
+
+std::vector<Eigen::Vector3d> outline_points(const Solid& s, int rim_points) {
+  std::vector<Eigen::Vector3d> out;
+  if (s.shape == Solid::Shape::Box) {
+    const auto c = corners(s);
+    out.assign(c.begin(), c.end());
+    return out;
+  }
+  out.reserve(2 * static_cast<std::size_t>(rim_points));
+  for (int k = 0; k < rim_points; ++k) {
+    const double a = 2.0 * std::numbers::pi * k / rim_points;
+    for (double z : {-s.half_size.z(), s.half_size.z()})
+      out.push_back(s.center + s.rotation * Eigen::Vector3d(s.half_size.x() * std::cos(a), s.half_size.x() * std::sin(a), z));
+  }
+  return out;
+}
+
 // The smallest upright box around the load: its footprint is the minimum-area rectangle of every
-// corner's (x, y). Brute force over the angle, then refined: independent of the pipeline's calipers.
+// corner's (x, y), a cylinder's rims sampled every 1°. Brute force over the angle, then refined:
+// independent of the pipeline's calipers.
 void compute_truth(Scene& scene) {
+  scene.truth.boxes.clear();
   std::vector<Eigen::Vector2d> pts;
   double top = scene.deck_height_m;
   double volume = 0;
   for (const Solid& s : scene.solids) {
     if (s.role != Solid::Role::Load) continue;
-    volume += 8.0 * s.half_size.prod();
-    for (const auto& c : corners(s)) {
+    volume += s.volume();
+    for (const auto& c : outline_points(s)) {
       pts.emplace_back(c.x(), c.y());
-      top = std::max(top, c.z());
+      if (s.shape == Solid::Shape::Box) top = std::max(top, c.z());
     }
+    if (s.shape == Solid::Shape::Cylinder) top = std::max(top, s.top());
     BoxTruth b;
     b.center = s.center;
     b.size = 2.0 * s.half_size;
     const Eigen::Vector3d ax = s.rotation.col(0);
     b.yaw_deg = std::atan2(ax.y(), ax.x()) * 180.0 / std::numbers::pi;
+    if (s.shape == Solid::Shape::Cylinder) {
+      b.cylinder = true;
+      b.axis = s.rotation.col(2);
+    }
     scene.truth.boxes.push_back(b);
   }
   auto extent = [&](double a, double& l, double& w) {
@@ -284,8 +333,6 @@ void compute_truth(Scene& scene) {
   scene.truth.width_mm = std::min(l, w) * 1000.0;
   scene.truth.height_mm = (top - scene.deck_height_m) * 1000.0;
 }
-
-}  // namespace
 
 const Material& material(MaterialId id) { return kMaterials[static_cast<std::size_t>(id)]; }
 

@@ -21,6 +21,18 @@ namespace palvol::sim {
 // Amplitude counts returned by a diffuse surface of albedo rho at range r (m), incidence cos_theta.
 [[nodiscard]] double tof_amplitude(double rho, double cos_theta, double range_m);
 
+// A noise-free trace of one camera at 1/`step` of its resolution (no sensor model, no range
+// limit): per sample (u, v), row-major, the depth along the optical axis in metres (+inf where the
+// ray meets nothing) and what it meets: the index into scene.solids, -1 for the floor, -2 for
+// nothing. The sample's world point is pose · ((u - cx)/fx, (v - cy)/fy, 1) · depth.
+struct SolidTrace {
+  int width = 0, height = 0;
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  std::vector<float> depth;
+  std::vector<std::int16_t> solid;
+};
+void trace_camera(const CameraModel& camera, const Scene& scene, int step, SolidTrace& out);
+
 class ArchRenderer {
  public:
   explicit ArchRenderer(Arch arch);

@@ -23,12 +23,18 @@ struct Material {
   Rgb8 color;          // default visible colour
 };
 
-enum class MaterialId : std::uint8_t { Concrete, Cardboard, Wood, BlackPlastic, WhitePlastic, Paper, PaintedMetal, Fabric, Count };
+enum class MaterialId : std::uint8_t {
+  Concrete, Cardboard, Wood, BlackPlastic, WhitePlastic, Paper, PaintedMetal, Fabric, DarkCardboard, StretchFilm, Count
+};
 
 [[nodiscard]] const Material& material(MaterialId id);
 [[nodiscard]] Result<MaterialId> material_from_name(std::string_view name);
 
-// An oriented box in world coordinates: points p = center + rotation * q with |q_i| <= half_size_i.
+// An oriented solid in world coordinates, p = center + rotation * q in its own frame q:
+// - a box: |q_i| <= half_size_i;
+// - a cylinder (random scenes' drums, rolls and wheels, docs/simulator.md): its axis is its own z,
+//   q_x² + q_y² <= half_size_x² and |q_z| <= half_size_z; half_size_y equals half_size_x, so
+//   half_size is also the half-size of its bounding box.
 struct Solid {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
@@ -36,6 +42,11 @@ struct Solid {
   MaterialId material = MaterialId::Cardboard;
   Rgb8 color;
   enum class Role : std::uint8_t { Load, Pallet, Truck, Operator, Clutter } role = Role::Load;
+  enum class Shape : std::uint8_t { Box, Cylinder } shape = Shape::Box;
+
+  [[nodiscard]] double volume() const;
+  // Height of the solid's highest point above the floor (z).
+  [[nodiscard]] double top() const;
 };
 
 struct Scene {
@@ -45,6 +56,18 @@ struct Scene {
   Truth truth;                // of the load, as the capture format defines it
   double deck_height_m = 0;   // top of the pallet deck above the floor
 };
+
+// The truth of `scene.solids`' load (Role::Load) over `scene.deck_height_m`: the volume, the
+// smallest upright box around it and the boxes (docs/scene-format.md, "Truth"). Replaces
+// scene.truth's volume, dimensions and boxes; keeps its other fields.
+void compute_truth(Scene& scene);
+
+// Whether two solids interpenetrate by more than `slack` (a separating-axis test of their boxes;
+// a cylinder is tested as its bounding box, which is conservative).
+[[nodiscard]] bool overlaps(const Solid& a, const Solid& b, double slack);
+
+// Points of a solid's outline: a box's 8 corners; a cylinder's two rims, `rim_points` each.
+[[nodiscard]] std::vector<Eigen::Vector3d> outline_points(const Solid& s, int rim_points = 360);
 
 // Loads and validates a scene file; errors name the file and the field (e.g. boxes[3].size).
 [[nodiscard]] Result<Scene> load_scene(const std::filesystem::path& path);
