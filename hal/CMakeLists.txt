@@ -31,6 +31,7 @@ add_library(palvol_sim
   sim/sim_arch.cpp
   sim/scene.cpp
   sim/renderer.cpp
+  sim/random_scene.cpp
 )
 target_include_directories(palvol_sim PUBLIC include)
 target_link_libraries(palvol_sim
