@@ -37,6 +37,7 @@ if(PALVOL_BUILD_BENCH)
 endif()
 palvol_unit_test(test_pipeline SOURCES test_pipeline.cpp LIBS palvol_pipeline palvol_sim)
 palvol_unit_test(test_sim SOURCES test_sim.cpp LIBS palvol_sim)
+palvol_unit_test(test_random_scene SOURCES test_random_scene.cpp LIBS palvol_sim palvol_capture)
 palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_platform)
 
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
