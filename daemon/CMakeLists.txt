@@ -32,6 +32,7 @@ add_library(palvol_cli STATIC
   tools/cli.cpp
   tools/cmd_measure.cpp
   tools/cmd_bench.cpp
+  tools/random_bench.cpp
   tools/cmd_journal.cpp
   tools/cmd_devices.cpp
   tools/cmd_record.cpp

@@ -1,5 +1,6 @@
 // palvol bench accuracy (the paper's Table 2 on the simulated arch) and palvol demo.
 #include "cli.hpp"
+#include "random_bench.hpp"
 #if PALVOL_WITH_CALIBRATION
 #include "commissioning.hpp"
 #endif
@@ -54,12 +55,19 @@ double median(std::vector<double> v) {
 
 int cmd_bench(const std::vector<std::string>& argv) {
   if (argv.empty() || argv[0] != "accuracy") {
-    std::cerr << "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none] [--calibration true|manual|auto|all]\n";
+    std::cerr << "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none] [--calibration true|manual|auto|all]\n"
+                 "       palvol bench accuracy --random N [--seed S] [--json] [--effects all|none]\n";
     return 2;
   }
-  Args args(std::vector<std::string>(argv.begin() + 1, argv.end()), {"scenes", "seeds", "arch", "effects", "calibration"}, {});
+  Args args(std::vector<std::string>(argv.begin() + 1, argv.end()),
+            {"scenes", "seeds", "arch", "effects", "calibration", "random", "seed"}, {"json"});
   if (args.error()) {
     std::cerr << "palvol bench accuracy: " << args.error()->message << "\n";
+    return 2;
+  }
+  if (args.value("random")) return bench_random(args);  // random scenes and arches (random_bench.cpp)
+  if (args.value("seed") || args.flag("json")) {
+    std::cerr << "palvol bench accuracy: --seed and --json go with --random N\n";
     return 2;
   }
   auto seeds = args.integer("seeds", 3, 1, 1000);

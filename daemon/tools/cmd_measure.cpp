@@ -1,5 +1,6 @@
 // palvol simulate / palvol measure.
 #include "cli.hpp"
+#include "random_bench.hpp"
 
 #include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/sim/renderer.hpp"
@@ -13,15 +14,17 @@
 namespace palvol::cli {
 
 int cmd_simulate(const std::vector<std::string>& argv) {
-  Args args(argv, {"scene", "seed", "out", "arch", "effects"}, {});
+  Args args(argv, {"scene", "seed", "out", "arch", "effects", "random"}, {});
   if (args.error()) {
     std::cerr << "palvol simulate: " << args.error()->message << "\n";
     return 2;
   }
+  if (args.value("random")) return simulate_random(args);  // a random scene and arch (random_bench.cpp)
   auto scene_path = args.value("scene");
   auto out = args.value("out");
   if (!scene_path || !out) {
-    std::cerr << "usage: palvol simulate --scene FILE [--seed N] [--arch FILE] [--effects all|none] --out DIR\n";
+    std::cerr << "usage: palvol simulate --scene FILE [--seed N] [--arch FILE] [--effects all|none] --out DIR\n"
+                 "       palvol simulate --random SEED [--effects all|none] --out DIR\n";
     return 2;
   }
   auto seed = args.integer("seed", 1, 0, 1'000'000'000);

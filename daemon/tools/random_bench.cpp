@@ -1,0 +1,383 @@
+// palvol simulate --random and palvol bench accuracy --random (docs/simulator.md, "Random scenes").
+#include "random_bench.hpp"
+
+#include "palvol/base/numeric.hpp"
+#include "palvol/hal/sim/random_scene.hpp"
+#include "palvol/hal/sim/renderer.hpp"
+#include "palvol/platform/files.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <numbers>
+#include <numeric>
+#include <span>
+#include <thread>
+
+namespace palvol::cli {
+
+namespace {
+
+// The arch as an arch file (docs/arch-format.md) that load_arch reads back to the same cameras.
+std::string arch_toml(const Arch& a) {
+  auto num = [](double v) { return format_number(v); };
+  auto vec = [&](const Eigen::Vector3d& v) { return "[" + num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]"; };
+  std::string s = "# Drawn by palvol simulate --random (docs/simulator.md, \"Random scenes\").\n";
+  s += "name = \"" + a.name + "\"\n\n[working_volume]\n";
+  const Box3& wv = a.working_volume;
+  s += "min_m = " + vec(wv.min.cast<double>()) + "\nmax_m = " + vec(wv.max.cast<double>()) + "\n";
+  for (const ArchCamera& c : a.cameras) {
+    const auto& k = c.model.intrinsics;
+    const Pose& p = c.model.camera_to_world;
+    const double hfov = 2.0 * std::atan((k.width / 2.0) / k.fx) * 180.0 / std::numbers::pi;
+    const double vfov = 2.0 * std::atan((k.height / 2.0) / k.fy) * 180.0 / std::numbers::pi;
+    const bool sl = c.model.technology == Technology::StructuredLight;
+    s += "\n[[camera]]\nname = \"" + c.model.name + "\"\ntechnology = \"" + (sl ? "structured_light" : "tof") + "\"\n";
+    s += "width = " + std::to_string(k.width) + "\nheight = " + std::to_string(k.height) + "\n";
+    s += "fov_deg = [" + num(hfov) + ", " + num(vfov) + "]\n";
+    s += std::string("color = ") + (c.model.has_color ? "true" : "false") + "\n";
+    s += std::string("intensity = ") + (c.model.has_intensity ? "true" : "false") + "\n";
+    s += "position_m = " + vec(p.translation()) + "\n";
+    s += "look_at_m = " + vec(p.translation() + p.linear().col(2)) + "\n";
+    s += "image_down = " + vec(p.linear().col(1)) + "\n";
+    s += "range_m = [" + num(c.min_range_m) + ", " + num(c.max_range_m) + "]\n";
+    if (sl) s += "baseline_m = " + num(c.baseline_m) + "\n";
+  }
+  return s;
+}
+
+Result<bool> effects_off(const Args& args) {
+  const std::string e = args.value("effects").value_or("all");
+  if (e != "all" && e != "none") return fail("option --effects: expected all or none, got \"" + e + "\"");
+  return e == "none";
+}
+
+// One random scene measured with all three methods.
+struct SceneResult {
+  std::uint64_t seed = 0;
+  sim::ArchClass arch_class = sim::ArchClass::Three;
+  std::string description;
+  double true_volume_m3 = 0;
+  bool expect_valid = true;
+  std::vector<std::string> expect_reasons;
+  bool valid = true;
+  std::uint32_t reasons = 0;
+  VolumeMethod best = VolumeMethod::HeightMap;
+  bool computed[kMethodCount] = {};
+  TruthError err[kMethodCount];
+  double render_ms = 0, measure_ms = 0;
+  std::string error;  // the pipeline could not be made for this arch
+};
+
+SceneResult run_one(std::uint64_t seed, bool effects_none) {
+  SceneResult r;
+  r.seed = seed;
+  const auto t0 = std::chrono::steady_clock::now();
+  sim::RandomScene rs = sim::draw_random_scene(seed);
+  if (effects_none) rs.arch.effects = SensorEffects::none();
+  r.arch_class = rs.draw.arch_class;
+  r.description = rs.scene.description;
+  const Truth& t = rs.scene.truth;
+  r.true_volume_m3 = t.volume_m3;
+  r.expect_valid = t.expect_valid.value_or(true);
+  r.expect_reasons = t.expect_reasons;
+  sim::ArchRenderer renderer(rs.arch);
+  Capture capture;
+  renderer.render(rs.scene, seed, capture);
+  const auto t1 = std::chrono::steady_clock::now();
+  auto geometry = rs.arch.geometry();
+  if (!geometry) {
+    r.error = geometry.error().message;
+    return r;
+  }
+  // Its own pipeline for its own arch (each scene has another arch).
+  auto pipeline = Pipeline::create(*geometry, pipeline_config_for(&rs.arch));
+  if (!pipeline) {
+    r.error = pipeline.error().message;
+    return r;
+  }
+  std::vector<FrameView> frames;
+  for (const auto& c : capture.cameras) frames.push_back(c.view());
+  Measurement m;
+  pipeline->measure(frames, kAllMethods, m);
+  const auto t2 = std::chrono::steady_clock::now();
+  r.valid = m.valid();
+  r.reasons = m.reasons;
+  r.best = m.best;
+  for (int k = 0; k < kMethodCount; ++k) {
+    r.computed[k] = m.methods[static_cast<std::size_t>(k)].computed;
+    r.err[k] = error_against(m.methods[static_cast<std::size_t>(k)], t);
+  }
+  r.render_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  r.measure_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
+  return r;
+}
+
+std::vector<std::string> reason_names(std::uint32_t reasons) {
+  char buf[256];
+  std::vector<std::string> out;
+  const std::string s = quality_text(reasons, buf);
+  std::size_t at = 0;
+  while (at < s.size()) {
+    std::size_t comma = s.find(',', at);
+    if (comma == std::string::npos) comma = s.size();
+    std::string name = s.substr(at, comma - at);
+    while (!name.empty() && name.front() == ' ') name.erase(name.begin());
+    if (!name.empty()) out.push_back(name);
+    at = comma + 1;
+  }
+  return out;
+}
+
+// Mean, 95th percentile (nearest rank) and maximum of absolute errors.
+struct Figures {
+  double mean = kNaN, p95 = kNaN, max = kNaN;
+};
+Figures figures(std::vector<double> v) {
+  Figures f;
+  if (v.empty()) return f;
+  f.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+  const std::size_t rank = static_cast<std::size_t>(std::ceil(0.95 * static_cast<double>(v.size()))) - 1;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(rank), v.end());
+  f.p95 = v[rank];
+  f.max = *std::max_element(v.begin(), v.end());
+  return f;
+}
+
+// The error figures of one method over a set of scenes. Over the scenes valid in truth, where
+// the method was computed or no method was (no load found: its zeros count); a method that was
+// not computed while another was (planes without a camera looking down) is counted apart.
+struct MethodStats {
+  std::vector<double> volume, length, width, height, median_src;
+  int false_invalid = 0, missed_invalid = 0, not_computed = 0, scenes = 0, truth_valid = 0;
+  Figures fv, fl, fw, fh;
+  double median_volume = kNaN;
+};
+
+MethodStats method_stats(std::span<const SceneResult* const> rs, int k) {
+  MethodStats s;
+  for (const SceneResult* r : rs) {
+    ++s.scenes;
+    if (!r->error.empty()) continue;
+    const bool any = std::any_of(std::begin(r->computed), std::end(r->computed), [](bool b) { return b; });
+    if (r->expect_valid) {
+      ++s.truth_valid;
+      if (!r->valid) ++s.false_invalid;
+      if (!r->computed[k] && any) {
+        ++s.not_computed;
+        continue;
+      }
+      s.volume.push_back(std::abs(r->err[k].volume_pct));
+      s.length.push_back(std::abs(r->err[k].length_mm));
+      s.width.push_back(std::abs(r->err[k].width_mm));
+      s.height.push_back(std::abs(r->err[k].height_mm));
+    } else if (r->valid) {
+      ++s.missed_invalid;
+    }
+  }
+  s.fv = figures(s.volume), s.fl = figures(s.length), s.fw = figures(s.width), s.fh = figures(s.height);
+  std::vector<double> v = s.volume;
+  if (!v.empty()) s.median_volume = median_inplace(std::span<double>(v));
+  return s;
+}
+
+double round_to(double v, double step) { return std::isfinite(v) ? std::round(v / step) * step : v; }
+
+nlohmann::json figures_json(const Figures& f, double step) {
+  auto j = [&](double v) { return std::isfinite(v) ? nlohmann::json(round_to(v, step)) : nlohmann::json(nullptr); };
+  return {{"mean", j(f.mean)}, {"p95", j(f.p95)}, {"max", j(f.max)}};
+}
+
+nlohmann::json methods_json(std::span<const SceneResult* const> rs) {
+  nlohmann::json j = nlohmann::json::object();
+  for (int k = 0; k < kMethodCount; ++k) {
+    const MethodStats s = method_stats(rs, k);
+    j[method_name(static_cast<VolumeMethod>(k))] = {
+        {"volume_abs_pct", figures_json(s.fv, 0.01)}, {"length_abs_mm", figures_json(s.fl, 0.1)},
+        {"width_abs_mm", figures_json(s.fw, 0.1)},    {"height_abs_mm", figures_json(s.fh, 0.1)},
+        {"volume_abs_pct_median", std::isfinite(s.median_volume) ? nlohmann::json(round_to(s.median_volume, 0.01)) : nlohmann::json(nullptr)},
+        {"false_invalid", s.false_invalid},            {"missed_invalid", s.missed_invalid},
+        {"not_computed", s.not_computed},              {"measured", static_cast<int>(s.volume.size())}};
+  }
+  return j;
+}
+
+void print_table(const char* title, std::span<const SceneResult* const> rs) {
+  int tv = 0;
+  for (const SceneResult* r : rs) tv += r->expect_valid ? 1 : 0;
+  std::printf("\n%s: %zu scenes, %d valid in truth\n", title, rs.size(), tv);
+  std::printf("  %-10s %6s | %8s %8s %8s %8s | %8s %8s %8s | %8s %8s | %8s %8s | %6s %6s %6s\n", "method", "n", "mean|e|%",
+              "med|e|%", "p95|e|%", "max|e|%", "mean|dL|", "p95|dL|", "max|dL|", "mean|dW|", "p95|dW|", "mean|dH|",
+              "p95|dH|", "f.inv", "m.inv", "n.c.");
+  for (int k = 0; k < kMethodCount; ++k) {
+    const MethodStats s = method_stats(rs, k);
+    std::printf("  %-10s %6zu | %8.2f %8.2f %8.2f %8.2f | %8.1f %8.1f %8.1f | %8.1f %8.1f | %8.1f %8.1f | %6d %6d %6d\n",
+                method_name(static_cast<VolumeMethod>(k)), s.volume.size(), s.fv.mean, s.median_volume, s.fv.p95, s.fv.max,
+                s.fl.mean, s.fl.p95, s.fl.max, s.fw.mean, s.fw.p95, s.fh.mean, s.fh.p95, s.false_invalid,
+                s.missed_invalid, s.not_computed);
+  }
+}
+
+}  // namespace
+
+int simulate_random(const Args& args) {
+  auto seed = args.integer("random", 1, 0, 1'000'000'000);
+  auto off = effects_off(args);
+  auto out = args.value("out");
+  if (!seed || !off || !out || args.value("scene") || args.value("arch") || args.value("seed")) {
+    if (!seed) std::cerr << "palvol simulate: " << seed.error().message << "\n";
+    if (!off) std::cerr << "palvol simulate: " << off.error().message << "\n";
+    if (seed && off) std::cerr << "usage: palvol simulate --random SEED [--effects all|none] --out DIR (no --scene, --arch or --seed)\n";
+    return 2;
+  }
+  sim::RandomScene rs = sim::draw_random_scene(static_cast<std::uint64_t>(*seed));
+  if (*off) rs.arch.effects = SensorEffects::none();
+  const Capture c = sim::simulate(rs.arch, rs.scene, static_cast<std::uint64_t>(*seed));
+  if (auto w = write_capture(c, *out); !w) {
+    std::cerr << "palvol simulate: " << w.error().message << "\n";
+    return 1;
+  }
+  const std::filesystem::path arch_file = std::filesystem::path(*out) / "arch.toml";
+  if (auto w = write_file_atomic(arch_file, arch_toml(rs.arch)); !w) {
+    std::cerr << "palvol simulate: " << w.error().message << "\n";
+    return 1;
+  }
+  const Truth& t = rs.scene.truth;
+  std::string reasons;
+  for (const auto& r : t.expect_reasons) reasons += (reasons.empty() ? "" : ", ") + r;
+  std::printf("%s -> %s (arch: %s)\n  %s\n  truth: %.4f m3, %.0f x %.0f x %.0f mm; %s%s%s\n", rs.scene.name.c_str(), out->c_str(),
+              arch_file.c_str(), t.description.c_str(), t.volume_m3, t.length_mm, t.width_mm, t.height_mm,
+              t.expect_valid.value_or(true) ? "valid" : "must be flagged NOT VALID", reasons.empty() ? "" : ": ", reasons.c_str());
+  return 0;
+}
+
+int bench_random(const Args& args) {
+  auto n = args.integer("random", 100, 1, 100000);
+  auto first = args.integer("seed", 1, 0, 1'000'000'000);
+  auto off = effects_off(args);
+  for (const Error* e : {n ? nullptr : &n.error(), first ? nullptr : &first.error(), off ? nullptr : &off.error()})
+    if (e) {
+      std::cerr << "palvol bench accuracy: " << e->message << "\n";
+      return 2;
+    }
+  if (args.value("scenes") || args.value("seeds") || args.value("arch") || args.value("calibration")) {
+    std::cerr << "palvol bench accuracy: --random draws its own scenes and arches (no --scenes, --seeds, --arch or --calibration)\n";
+    return 2;
+  }
+  const bool json = args.flag("json");
+  const auto count = static_cast<std::size_t>(*n);
+  std::vector<SceneResult> results(count);
+  std::atomic<std::size_t> next{0};
+  const auto t0 = std::chrono::steady_clock::now();
+  // Two workers (the box's two cores); each renders and measures whole scenes.
+  auto work = [&] {
+    for (std::size_t i = next++; i < count; i = next++)
+      results[i] = run_one(static_cast<std::uint64_t>(*first) + i, *off);
+  };
+  std::thread other(work);
+  work();
+  other.join();
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  std::vector<const SceneResult*> all;
+  for (const auto& r : results) {
+    if (!r.error.empty()) std::cerr << "palvol bench accuracy: seed " << r.seed << ": " << r.error << "\n";
+    all.push_back(&r);
+  }
+  std::map<sim::ArchClass, std::vector<const SceneResult*>> by_arch;
+  for (const SceneResult* r : all) by_arch[r->arch_class].push_back(r);
+  std::map<VolumeMethod, int> best_count;
+  for (const SceneResult* r : all) ++best_count[r->best];
+  const VolumeMethod reported =
+      std::max_element(best_count.begin(), best_count.end(), [](const auto& a, const auto& b) { return a.second < b.second; })->first;
+  const int rk = static_cast<int>(reported);
+  // The worst: valid in truth, by the reported method's volume error.
+  std::vector<const SceneResult*> worst;
+  for (const SceneResult* r : all)
+    if (r->expect_valid && r->error.empty()) worst.push_back(r);
+  std::sort(worst.begin(), worst.end(), [&](const SceneResult* a, const SceneResult* b) {
+    return std::abs(a->err[rk].volume_pct) > std::abs(b->err[rk].volume_pct);
+  });
+  worst.resize(std::min<std::size_t>(worst.size(), 10));
+
+  if (json) {
+    nlohmann::json j;
+    j["scenes"] = count;
+    j["seed"] = *first;
+    j["effects"] = *off ? "none" : "all";
+    j["methods"] = methods_json(all);
+    j["reported_method"] = method_name(reported);
+    j["by_arch"] = nlohmann::json::object();
+    for (const auto& [cls, rs] : by_arch) {
+      nlohmann::json a = methods_json(rs);
+      int tv = 0;
+      for (const SceneResult* r : rs) tv += r->expect_valid ? 1 : 0;
+      j["by_arch"][sim::arch_class_name(cls)] = a;
+      j["by_arch"][sim::arch_class_name(cls)]["scenes"] = rs.size();
+      j["by_arch"][sim::arch_class_name(cls)]["valid_in_truth"] = tv;
+    }
+    j["worst"] = nlohmann::json::array();
+    for (const SceneResult* r : worst)
+      j["worst"].push_back({{"seed", r->seed},
+                            {"method", method_name(reported)},
+                            {"volume_pct", round_to(r->err[rk].volume_pct, 0.01)},
+                            {"length_mm", round_to(r->err[rk].length_mm, 0.1)},
+                            {"width_mm", round_to(r->err[rk].width_mm, 0.1)},
+                            {"height_mm", round_to(r->err[rk].height_mm, 0.1)},
+                            {"valid", r->valid},
+                            {"reasons", reason_names(r->reasons)},
+                            {"arch_class", sim::arch_class_name(r->arch_class)},
+                            {"description", r->description}});
+    nlohmann::json fi = nlohmann::json::array(), mi = nlohmann::json::array();
+    for (const SceneResult* r : all) {
+      if (r->expect_valid && !r->valid) fi.push_back({{"seed", r->seed}, {"reasons", reason_names(r->reasons)}});
+      if (!r->expect_valid && r->valid) mi.push_back({{"seed", r->seed}, {"expect_reasons", r->expect_reasons}});
+    }
+    j["false_invalid"] = fi;
+    j["missed_invalid"] = mi;
+    j["valid_in_truth"] = std::count_if(all.begin(), all.end(), [](const SceneResult* r) { return r->expect_valid; });
+    j["elapsed_s"] = round_to(elapsed, 0.1);
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+
+  std::printf("palvol bench accuracy --random: %zu random scenes and arches, seeds %ld to %ld, effects %s (docs/simulator.md)\n\n",
+              count, *first, *first + *n - 1, *off ? "none" : "all");
+  std::printf("%-7s %-10s %-15s %8s | %8s %8s %8s | %7s %7s %7s | %-9s %s\n", "seed", "arch", "pallet", "true dm3", "voxel %",
+              "planes %", "hmap %", "dL mm", "dW mm", "dH mm", "expected", "pipeline says");
+  for (const SceneResult* r : all) {
+    char reasons[256];
+    const std::string pallet = r->description.substr(r->description.find("]; ") + 3, r->description.find(" pallet") - r->description.find("]; ") - 3);
+    auto pct = [&](int k) { return r->computed[k] ? format_number(r->err[k].volume_pct, 2) : std::string("-"); };
+    std::printf("%-7llu %-10s %-15s %8.1f | %8s %8s %8s | %+7.0f %+7.0f %+7.0f | %-9s %s%s%s\n",
+                static_cast<unsigned long long>(r->seed), sim::arch_class_name(r->arch_class), pallet.c_str(),
+                r->true_volume_m3 * 1000.0, pct(0).c_str(), pct(1).c_str(), pct(2).c_str(), r->err[rk].length_mm,
+                r->err[rk].width_mm, r->err[rk].height_mm, r->expect_valid ? "valid" : "NOT VALID",
+                r->valid ? "valid" : "NOT VALID", r->reasons ? ": " : "", quality_text(r->reasons, reasons));
+  }
+  print_table("All scenes", all);
+  for (const auto& [cls, rs] : by_arch) print_table((std::string("Arch ") + sim::arch_class_name(cls)).c_str(), rs);
+  std::printf("\n  (|e| over the scenes valid in truth; f.inv: valid in truth but flagged not valid; m.inv: must be\n"
+              "   flagged but said valid; n.c.: the method was not computed, e.g. planes without a camera looking down)\n");
+  std::printf("\nWorst scenes (%s):\n", method_name(reported));
+  for (std::size_t i = 0; i < std::min<std::size_t>(worst.size(), 5); ++i) {
+    const SceneResult* r = worst[i];
+    char reasons[256];
+    std::printf("  seed %llu: %+.2f %%, dL %+.0f dW %+.0f dH %+.0f mm, %s%s%s\n    %s\n", static_cast<unsigned long long>(r->seed),
+                r->err[rk].volume_pct, r->err[rk].length_mm, r->err[rk].width_mm, r->err[rk].height_mm,
+                r->valid ? "valid" : "NOT VALID", r->reasons ? ": " : "", quality_text(r->reasons, reasons), r->description.c_str());
+  }
+  double render = 0, measure = 0;
+  for (const SceneResult* r : all) render += r->render_ms, measure += r->measure_ms;
+  std::printf("\n%.1f s in 2 threads (drawing and rendering %.0f ms, measuring %.0f ms per scene on average)\n", elapsed,
+              render / static_cast<double>(count), measure / static_cast<double>(count));
+  return 0;
+}
+
+}  // namespace palvol::cli
