@@ -70,6 +70,7 @@ struct SceneResult {
   std::uint32_t reasons = 0;
   VolumeMethod best = VolumeMethod::HeightMap;
   bool computed[kMethodCount] = {};
+  bool looks_down = false;  // a camera of the arch looks down (projecting planes needs one)
   TruthError err[kMethodCount];
   double render_ms = 0, measure_ms = 0;
   std::string error;  // the pipeline could not be made for this arch
@@ -87,6 +88,8 @@ SceneResult run_one(std::uint64_t seed, bool effects_none) {
   r.true_volume_m3 = t.volume_m3;
   r.expect_valid = t.expect_valid.value_or(true);
   r.expect_reasons = t.expect_reasons;
+  // As the pipeline tells a camera looking down (pipeline.cpp): its axis within 26° of the vertical.
+  for (const ArchCamera& c : rs.arch.cameras) r.looks_down = r.looks_down || c.model.camera_to_world.linear()(2, 2) < -0.9;
   sim::ArchRenderer renderer(rs.arch);
   Capture capture;
   renderer.render(rs.scene, seed, capture);
@@ -150,9 +153,10 @@ Figures figures(std::vector<double> v) {
   return f;
 }
 
-// The error figures of one method over a set of scenes. Over the scenes valid in truth, where
-// the method was computed or no method was (no load found: its zeros count); a method that was
-// not computed while another was (planes without a camera looking down) is counted apart.
+// The error figures of one method over a set of scenes: over the scenes valid in truth, with the
+// values the pipeline reported, flagged or not, computed or not (a method not computed reports
+// zeros: -100 %). Only projecting planes on an arch without a camera looking down, where it
+// cannot be computed, is counted apart (not_computed).
 struct MethodStats {
   std::vector<double> volume, length, width, height, median_src;
   int false_invalid = 0, missed_invalid = 0, not_computed = 0, scenes = 0, truth_valid = 0;
@@ -165,11 +169,10 @@ MethodStats method_stats(std::span<const SceneResult* const> rs, int k) {
   for (const SceneResult* r : rs) {
     ++s.scenes;
     if (!r->error.empty()) continue;
-    const bool any = std::any_of(std::begin(r->computed), std::end(r->computed), [](bool b) { return b; });
     if (r->expect_valid) {
       ++s.truth_valid;
       if (!r->valid) ++s.false_invalid;
-      if (!r->computed[k] && any) {
+      if (static_cast<VolumeMethod>(k) == VolumeMethod::Planes && !r->looks_down) {
         ++s.not_computed;
         continue;
       }
@@ -187,23 +190,29 @@ MethodStats method_stats(std::span<const SceneResult* const> rs, int k) {
   return s;
 }
 
-double round_to(double v, double step) { return std::isfinite(v) ? std::round(v / step) * step : v; }
+// v to `decimals` places, so that the JSON shows 12.7 rather than 12.700000000000001.
+double round_to(double v, int decimals) {
+  const double scale = std::pow(10.0, decimals);
+  return std::isfinite(v) ? std::round(v * scale) / scale : v;
+}
 
-nlohmann::json figures_json(const Figures& f, double step) {
-  auto j = [&](double v) { return std::isfinite(v) ? nlohmann::json(round_to(v, step)) : nlohmann::json(nullptr); };
+nlohmann::ordered_json figures_json(const Figures& f, int decimals) {
+  auto j = [&](double v) { return std::isfinite(v) ? nlohmann::ordered_json(round_to(v, decimals)) : nlohmann::ordered_json(nullptr); };
   return {{"mean", j(f.mean)}, {"p95", j(f.p95)}, {"max", j(f.max)}};
 }
 
-nlohmann::json methods_json(std::span<const SceneResult* const> rs) {
-  nlohmann::json j = nlohmann::json::object();
+nlohmann::ordered_json methods_json(std::span<const SceneResult* const> rs) {
+  nlohmann::ordered_json j = nlohmann::ordered_json::object();
   for (int k = 0; k < kMethodCount; ++k) {
     const MethodStats s = method_stats(rs, k);
     j[method_name(static_cast<VolumeMethod>(k))] = {
-        {"volume_abs_pct", figures_json(s.fv, 0.01)}, {"length_abs_mm", figures_json(s.fl, 0.1)},
-        {"width_abs_mm", figures_json(s.fw, 0.1)},    {"height_abs_mm", figures_json(s.fh, 0.1)},
-        {"volume_abs_pct_median", std::isfinite(s.median_volume) ? nlohmann::json(round_to(s.median_volume, 0.01)) : nlohmann::json(nullptr)},
+        {"volume_abs_pct", figures_json(s.fv, 2)}, {"length_abs_mm", figures_json(s.fl, 1)},
+        {"width_abs_mm", figures_json(s.fw, 1)},    {"height_abs_mm", figures_json(s.fh, 1)},
+        {"volume_abs_pct_median", std::isfinite(s.median_volume) ? nlohmann::ordered_json(round_to(s.median_volume, 2)) : nlohmann::ordered_json(nullptr)},
         {"false_invalid", s.false_invalid},            {"missed_invalid", s.missed_invalid},
-        {"not_computed", s.not_computed},              {"measured", static_cast<int>(s.volume.size())}};
+        {"not_computed", s.not_computed},              {"measured", static_cast<int>(s.volume.size())},
+        {"volume_over_5pct", std::count_if(s.volume.begin(), s.volume.end(), [](double v) { return v > 5.0; })},
+        {"volume_over_10pct", std::count_if(s.volume.begin(), s.volume.end(), [](double v) { return v > 10.0; })}};
   }
   return j;
 }
@@ -301,40 +310,40 @@ int bench_random(const Args& args) {
   std::vector<const SceneResult*> worst;
   for (const SceneResult* r : all)
     if (r->expect_valid && r->error.empty()) worst.push_back(r);
-  std::sort(worst.begin(), worst.end(), [&](const SceneResult* a, const SceneResult* b) {
+  std::stable_sort(worst.begin(), worst.end(), [&](const SceneResult* a, const SceneResult* b) {
     return std::abs(a->err[rk].volume_pct) > std::abs(b->err[rk].volume_pct);
   });
   worst.resize(std::min<std::size_t>(worst.size(), 10));
 
   if (json) {
-    nlohmann::json j;
+    nlohmann::ordered_json j;
     j["scenes"] = count;
     j["seed"] = *first;
     j["effects"] = *off ? "none" : "all";
     j["methods"] = methods_json(all);
     j["reported_method"] = method_name(reported);
-    j["by_arch"] = nlohmann::json::object();
+    j["by_arch"] = nlohmann::ordered_json::object();
     for (const auto& [cls, rs] : by_arch) {
-      nlohmann::json a = methods_json(rs);
+      nlohmann::ordered_json a = methods_json(rs);
       int tv = 0;
       for (const SceneResult* r : rs) tv += r->expect_valid ? 1 : 0;
       j["by_arch"][sim::arch_class_name(cls)] = a;
       j["by_arch"][sim::arch_class_name(cls)]["scenes"] = rs.size();
       j["by_arch"][sim::arch_class_name(cls)]["valid_in_truth"] = tv;
     }
-    j["worst"] = nlohmann::json::array();
+    j["worst"] = nlohmann::ordered_json::array();
     for (const SceneResult* r : worst)
       j["worst"].push_back({{"seed", r->seed},
                             {"method", method_name(reported)},
-                            {"volume_pct", round_to(r->err[rk].volume_pct, 0.01)},
-                            {"length_mm", round_to(r->err[rk].length_mm, 0.1)},
-                            {"width_mm", round_to(r->err[rk].width_mm, 0.1)},
-                            {"height_mm", round_to(r->err[rk].height_mm, 0.1)},
+                            {"volume_pct", round_to(r->err[rk].volume_pct, 2)},
+                            {"length_mm", round_to(r->err[rk].length_mm, 1)},
+                            {"width_mm", round_to(r->err[rk].width_mm, 1)},
+                            {"height_mm", round_to(r->err[rk].height_mm, 1)},
                             {"valid", r->valid},
                             {"reasons", reason_names(r->reasons)},
                             {"arch_class", sim::arch_class_name(r->arch_class)},
                             {"description", r->description}});
-    nlohmann::json fi = nlohmann::json::array(), mi = nlohmann::json::array();
+    nlohmann::ordered_json fi = nlohmann::ordered_json::array(), mi = nlohmann::ordered_json::array();
     for (const SceneResult* r : all) {
       if (r->expect_valid && !r->valid) fi.push_back({{"seed", r->seed}, {"reasons", reason_names(r->reasons)}});
       if (!r->expect_valid && r->valid) mi.push_back({{"seed", r->seed}, {"expect_reasons", r->expect_reasons}});
@@ -342,7 +351,7 @@ int bench_random(const Args& args) {
     j["false_invalid"] = fi;
     j["missed_invalid"] = mi;
     j["valid_in_truth"] = std::count_if(all.begin(), all.end(), [](const SceneResult* r) { return r->expect_valid; });
-    j["elapsed_s"] = round_to(elapsed, 0.1);
+    j["elapsed_s"] = round_to(elapsed, 1);
     std::cout << j.dump(2) << "\n";
     return 0;
   }
@@ -364,7 +373,8 @@ int bench_random(const Args& args) {
   print_table("All scenes", all);
   for (const auto& [cls, rs] : by_arch) print_table((std::string("Arch ") + sim::arch_class_name(cls)).c_str(), rs);
   std::printf("\n  (|e| over the scenes valid in truth; f.inv: valid in truth but flagged not valid; m.inv: must be\n"
-              "   flagged but said valid; n.c.: the method was not computed, e.g. planes without a camera looking down)\n");
+              "   flagged but said valid; n.c.: planes left out where no camera looks down; a method not\n"
+              "   computed elsewhere counts with its zeros)\n");
   std::printf("\nWorst scenes (%s):\n", method_name(reported));
   for (std::size_t i = 0; i < std::min<std::size_t>(worst.size(), 5); ++i) {
     const SceneResult* r = worst[i];
