@@ -56,5 +56,26 @@ sed -i 's/"ground_plane": \[/"ground_plane": [7, /' "$work/cal.json"
 if "$palvol" measure "$work/c2" --calibration "$work/cal.json" 2> "$work/err.txt"; then exit 1; fi
 grep -q "cal.json: ground_plane" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
 
+# A random scene and arch (docs/simulator.md, "Random scenes"): the same seed, the same bytes; the
+# drawn arch beside the capture measures it; the bench's JSON has its names.
+"$palvol" simulate --random 5 --out "$work/r5" > /dev/null
+"$palvol" simulate --random 5 --out "$work/r5b" > /dev/null
+diff -r "$work/r5" "$work/r5b"
+grep -q '"arch_class"' "$work/r5/capture.json" && grep -q '"expect_valid"' "$work/r5/capture.json"
+"$palvol" measure "$work/r5" --arch "$work/r5/arch.toml" > /dev/null || test $? -eq 3
+"$palvol" bench accuracy --random 2 --seed 7 --json > "$work/rb.json"
+/usr/bin/python3 - "$work/rb.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["scenes"] == 2 and j["seed"] == 7, j
+for m in ("heightmap", "voxel", "planes"):
+    for k in ("volume_abs_pct", "length_abs_mm", "width_abs_mm", "height_abs_mm"):
+        assert set(j["methods"][m][k]) == {"mean", "p95", "max"}, (m, k)
+    assert "false_invalid" in j["methods"][m] and "missed_invalid" in j["methods"][m]
+assert j["reported_method"] in ("heightmap", "voxel", "planes") and "by_arch" in j and "worst" in j
+print("bench accuracy --random: ok")
+PY
+if "$palvol" simulate --random 5 --scene "$src/etc/scenes/case01.json" --out "$work/x" 2> /dev/null; then exit 1; fi
+
 "$palvol" demo --count 2 | grep -q "valid"
 echo "cli smoke: ok"
