@@ -1,5 +1,6 @@
-// Small numeric vocabulary shared by every floor: the one NaN, the one median, the one way a
-// number is written into a message or a file. Header-only, no OS call, no allocation.
+// Small numeric vocabulary shared by every floor: the one NaN, the one median (and quantile), the
+// one way a number is written into a message or a file. Header-only, no OS call; nothing here
+// allocates except median(), which works on the copy its caller hands it.
 #pragma once
 
 #include <algorithm>
@@ -7,6 +8,7 @@
 #include <limits>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace palvol {
 
@@ -24,6 +26,25 @@ template <typename T>
   const T upper = v[n];
   const T lower = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n));
   return static_cast<T>((lower + upper) / 2);
+}
+
+// The same for samples the caller keeps in their order: median_inplace() on a copy.
+template <typename T>
+[[nodiscard]] T median(std::vector<T> v) {
+  return median_inplace(std::span<T>(v));
+}
+
+// The sample of 0-based rank floor(q · n), at most n - 1, reordering `v` in place: for q = 0.01
+// and 0.99 the ends of a display range that ignores the extreme 1 % on each side. (For q = 0.5
+// and an even count that is the upper middle value; median_inplace() averages the two.) 0 for an
+// empty span; q is clamped to [0, 1].
+template <typename T>
+[[nodiscard]] T quantile_inplace(std::span<T> v, double q) {
+  if (v.empty()) return T{};
+  const double rank = std::clamp(q, 0.0, 1.0) * static_cast<double>(v.size());
+  const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(rank));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
 }
 
 // A number as text: `decimals` < 0 gives the shortest form that reads back to within 10
