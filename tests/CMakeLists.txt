@@ -38,6 +38,7 @@ endif()
 palvol_unit_test(test_pipeline SOURCES test_pipeline.cpp LIBS palvol_pipeline palvol_sim)
 palvol_unit_test(test_sim SOURCES test_sim.cpp LIBS palvol_sim)
 palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_platform)
+palvol_unit_test(test_json_reader SOURCES test_json_reader.cpp LIBS palvol_platform)
 
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
