@@ -1,13 +1,16 @@
 // Reading and writing capture directories (docs/capture-format.md).
 //
 // This is a trust boundary: captures come from other machines, other tools and hand edits, so
-// reading validates every field and turns every nlohmann exception into an Error that names
-// the file and the field. Writing applies the same rules before touching the disk, so we never
-// produce a capture that our own reader would reject.
+// reading validates every field (palvol/platform/json_reader.hpp: the syntax pass, then each field
+// by path) and turns any exception left into an Error that names the file. Writing applies the
+// same rules before touching the disk, so we never produce a capture that our own reader would
+// reject.
 #include "palvol/hal/capture.hpp"
 #include "palvol/hal/png.hpp"
 
+#include "palvol/base/numeric.hpp"
 #include "palvol/platform/files.hpp"
+#include "palvol/platform/json_reader.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -16,14 +19,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <fstream>
 #include <limits>
 #include <map>
 #include <new>
-#include <set>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -36,7 +37,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// ordered_json so that the written manifest keeps "format" first and fields in a readable order.
+// ordered_json so that the written manifest keeps "format" first and fields in a readable order;
+// the reader (palvol/platform/json_reader.hpp) reads nlohmann::json.
 using Json = nlohmann::ordered_json;
 
 constexpr const char* kManifestName = "capture.json";
@@ -44,262 +46,11 @@ constexpr const char* kManifestName = "capture.json";
 constexpr int kMaxImageSide = 16384;
 // A manifest is a few kilobytes; anything this large is not a manifest.
 constexpr std::uintmax_t kMaxManifestBytes = 16u * 1024u * 1024u;
-// The format nests four levels deep; a hostile file with deep nesting is rejected early.
-constexpr std::size_t kMaxJsonDepth = 64;
 constexpr std::size_t kMaxNameLength = 64;
 constexpr double kUnitNormalTolerance = 1e-3;
-// nlohmann's out_of_range id for a float literal that overflows to +-inf (e.g. 1e999).
-constexpr int kJsonNumberOverflow = 406;
-
-std::string format_double(double v) {
-  if (std::isnan(v)) return "nan";
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  std::array<char, 64> buf{};
-  std::snprintf(buf.data(), buf.size(), "%.10g", v);
-  return buf.data();
-}
-
-// A value as it appears in the file, shortened so a huge array cannot flood the message.
-std::string shown(const Json& v) {
-  // dump() prints non-finite numbers as null, which would hide the actual problem.
-  if (v.is_number_float() && !std::isfinite(v.get<double>())) return format_double(v.get<double>());
-  std::string s = v.dump(-1, ' ', false, Json::error_handler_t::replace);
-  constexpr std::size_t kMaxShown = 60;
-  if (s.size() > kMaxShown) s = s.substr(0, kMaxShown - 3) + "...";
-  return s;
-}
-
-std::string member_path(const std::string& parent, std::string_view key) {
-  return parent.empty() ? std::string(key) : parent + "." + std::string(key);
-}
-
-std::string element_path(const std::string& parent, std::size_t i) {
-  return parent + "[" + std::to_string(i) + "]";
-}
-
-// ---------------------------------------------------------------------------------------------
-// Syntax pass. nlohmann's DOM parser throws for a number literal that overflows (1e999) without
-// saying where, and silently keeps the last of duplicate keys. This SAX pass tracks the field path
-// so both cases (and plain syntax errors) can be reported with the field, line and byte.
-
-class JsonSyntaxCheck final : public Json::json_sax_t {
- public:
-  explicit JsonSyntaxCheck(std::string_view text) : text_(text) {}
-
-  [[nodiscard]] const std::string& problem() const { return problem_; }
-
-  bool null() override { return on_value(); }
-  bool boolean(bool /*val*/) override { return on_value(); }
-  bool number_integer(number_integer_t /*val*/) override { return on_value(); }
-  bool number_unsigned(number_unsigned_t /*val*/) override { return on_value(); }
-  bool number_float(number_float_t /*val*/, const string_t& /*s*/) override { return on_value(); }
-  bool string(string_t& /*val*/) override { return on_value(); }
-  bool binary(binary_t& /*val*/) override { return on_value(); }
-
-  bool start_object(std::size_t /*elements*/) override { return on_value() && push(false); }
-  bool end_object() override {
-    stack_.pop_back();
-    return true;
-  }
-  bool start_array(std::size_t /*elements*/) override { return on_value() && push(true); }
-  bool end_array() override {
-    stack_.pop_back();
-    return true;
-  }
-
-  bool key(string_t& val) override {
-    Frame& f = stack_.back();
-    f.key = val;
-    if (!f.keys.insert(val).second) {
-      problem_ = at(path(false), "duplicate key (each field may appear once per object)");
-      return false;
-    }
-    return true;
-  }
-
-  bool parse_error(std::size_t position, const std::string& last_token,
-                   const Json::exception& ex) override {
-    // `position` counts the bytes consumed, so the last byte read is at position - 1.
-    if (ex.id == kJsonNumberOverflow) {
-      // The offending value has not been reported yet, so an enclosing array's index is one short.
-      const std::size_t start = position >= last_token.size() ? position - last_token.size() : 0;
-      problem_ = at(path(true), "expected a finite number, got " + last_token + " (" + location(start) + ")");
-    } else {
-      std::string what = ex.what();
-      // Drop nlohmann's "[json.exception.parse_error.101] " tag; the rest (with line and column)
-      // is the useful part.
-      if (const auto tag_end = what.find("] "); !what.empty() && what[0] == '[' && tag_end != std::string::npos)
-        what = what.substr(tag_end + 2);
-      const std::string near = path(false);
-      problem_ = "invalid JSON (byte offset " + std::to_string(position > 0 ? position - 1 : 0) +
-                 (near.empty() ? "" : ", near " + near) + "): " + what;
-    }
-    return false;
-  }
-
- private:
-  struct Frame {
-    bool is_array = false;
-    std::size_t next_index = 0;  // arrays: index of the next element
-    std::string key;             // objects: the last key read
-    std::set<std::string> keys;
-  };
-
-  static std::string at(const std::string& path, const std::string& what) {
-    return path.empty() ? what : path + ": " + what;
-  }
-
-  bool on_value() {
-    if (!stack_.empty() && stack_.back().is_array) ++stack_.back().next_index;
-    return true;
-  }
-
-  bool push(bool is_array) {
-    if (stack_.size() >= kMaxJsonDepth) {
-      std::string where = path(false);
-      constexpr std::size_t kMaxPathShown = 60;  // the path is as deep as the nesting
-      if (where.size() > kMaxPathShown) where = where.substr(0, kMaxPathShown) + "...";
-      problem_ = at(where, "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
-      return false;
-    }
-    stack_.push_back(Frame{is_array, 0, {}, {}});
-    return true;
-  }
-
-  // The path of the current value; `pending` means the innermost array's element was not counted.
-  [[nodiscard]] std::string path(bool pending) const {
-    std::string out;
-    for (std::size_t i = 0; i < stack_.size(); ++i) {
-      const Frame& f = stack_[i];
-      if (f.is_array) {
-        const bool innermost = i + 1 == stack_.size();
-        const std::size_t count = f.next_index + ((pending && innermost) ? 1 : 0);
-        if (count > 0) out = element_path(out, count - 1);
-      } else if (!f.key.empty() || i + 1 < stack_.size()) {
-        out = member_path(out, f.key);
-      }
-    }
-    return out;
-  }
-
-  // "line L, column C, byte offset O" of a 0-based byte offset (columns count bytes, from 1).
-  [[nodiscard]] std::string location(std::size_t offset) const {
-    const std::size_t end = std::min(offset, text_.size());
-    std::size_t line = 1;
-    std::size_t line_start = 0;
-    for (std::size_t i = 0; i < end; ++i) {
-      if (text_[i] == '\n') {
-        ++line;
-        line_start = i + 1;
-      }
-    }
-    return "line " + std::to_string(line) + ", column " + std::to_string(end - line_start + 1) + ", byte offset " +
-           std::to_string(offset);
-  }
-
-  std::string_view text_;
-  std::vector<Frame> stack_;
-  std::string problem_;
-};
 
 // ---------------------------------------------------------------------------------------------
 // Field validation. Every message is "<manifest>: <field path>: expected <what>, got <value>".
-
-struct Node {
-  const Json* value = nullptr;
-  std::string path;
-};
-
-class Fields {
- public:
-  explicit Fields(std::string file) : file_(std::move(file)) {}
-
-  [[nodiscard]] const std::string& file() const { return file_; }
-
-  [[nodiscard]] std::unexpected<Error> error(const std::string& path, const std::string& what) const {
-    return fail(path.empty() ? file_ + ": " + what : file_ + ": " + path + ": " + what);
-  }
-
-  [[nodiscard]] std::unexpected<Error> expected(const Node& n, std::string_view what) const {
-    return error(n.path, "expected " + std::string(what) + ", got " + shown(*n.value));
-  }
-
-  // `obj` must already be an object.
-  [[nodiscard]] Result<Node> required(const Node& obj, const char* key, std::string_view what) const {
-    const auto it = obj.value->find(key);
-    if (it == obj.value->end())
-      return error(member_path(obj.path, key), "missing (expected " + std::string(what) + ")");
-    return Node{&*it, member_path(obj.path, key)};
-  }
-
-  [[nodiscard]] static std::optional<Node> optional(const Node& obj, const char* key) {
-    const auto it = obj.value->find(key);
-    if (it == obj.value->end()) return std::nullopt;
-    return Node{&*it, member_path(obj.path, key)};
-  }
-
-  [[nodiscard]] Result<double> number(const Node& n, std::string_view what = "a finite number") const {
-    if (!n.value->is_number()) return expected(n, what);
-    const double d = n.value->get<double>();
-    if (!std::isfinite(d)) return expected(n, what);
-    return d;
-  }
-
-  [[nodiscard]] Result<double> positive(const Node& n) const {
-    auto d = number(n, "a positive number");
-    if (d && !(*d > 0.0)) return expected(n, "a positive number");
-    return d;
-  }
-
-  [[nodiscard]] Result<double> non_negative(const Node& n) const {
-    auto d = number(n, "a non-negative number");
-    if (d && !(*d >= 0.0)) return expected(n, "a non-negative number");
-    return d;
-  }
-
-  [[nodiscard]] Result<std::int64_t> integer(const Node& n, std::int64_t lo, std::int64_t hi,
-                                             std::string_view what) const {
-    const Json& v = *n.value;
-    if (v.is_number_unsigned()) {
-      const auto u = v.get<std::uint64_t>();
-      if (hi < 0 || u > static_cast<std::uint64_t>(hi)) return expected(n, what);
-      const auto i = static_cast<std::int64_t>(u);
-      if (i < lo) return expected(n, what);
-      return i;
-    }
-    if (v.is_number_integer()) {
-      const auto i = v.get<std::int64_t>();
-      if (i < lo || i > hi) return expected(n, what);
-      return i;
-    }
-    return expected(n, what);  // floats too: 640.0 is not a pixel count
-  }
-
-  [[nodiscard]] Result<std::string> string(const Node& n, std::string_view what = "a string") const {
-    if (!n.value->is_string()) return expected(n, what);
-    return n.value->get<std::string>();
-  }
-
-  // An array of exactly `count` finite numbers; element errors name the element.
-  [[nodiscard]] Result<std::vector<double>> numbers(const Node& n, std::size_t count,
-                                                    std::string_view what) const {
-    if (!n.value->is_array()) return expected(n, what);
-    if (n.value->size() != count)
-      return error(n.path, "expected " + std::string(what) + ", got an array of " +
-                               std::to_string(n.value->size()));
-    std::vector<double> out;
-    out.reserve(count);
-    for (std::size_t i = 0; i < count; ++i) {
-      auto d = number(Node{&(*n.value)[i], element_path(n.path, i)});
-      if (!d) return std::unexpected(d.error());
-      out.push_back(*d);
-    }
-    return out;
-  }
-
- private:
-  std::string file_;
-};
 
 // Camera names become file names (<name>.depth.png), so they are restricted to a portable set.
 bool usable_camera_name(const std::string& name) {
@@ -329,158 +80,106 @@ struct Manifest {
   std::vector<CameraFiles> files;
 };
 
-Result<std::string> file_name_field(const Fields& f, const Node& n) {
-  auto s = f.string(n, "a file name in the capture directory");
-  if (!s) return s;
-  if (!usable_file_name(*s)) return f.expected(n, "a plain file name in the capture directory");
+Result<std::string> file_name_field(const JsonReader& n) {
+  PALVOL_TRY(s, n.as_string("a file name in the capture directory"));
+  if (!usable_file_name(s)) return n.expected("a plain file name in the capture directory");
   return s;
 }
 
-Result<> parse_camera(const Fields& f, const Node& cam, CameraCapture& out, CameraFiles& files) {
-  if (!cam.value->is_object()) return f.expected(cam, "a camera object");
+Result<> parse_camera(const JsonReader& cam, CameraCapture& out, CameraFiles& files) {
+  PALVOL_CHECK(cam.require_object("a camera object"));
   CameraModel& m = out.model;
 
-  auto name_node = f.required(cam, "name", "a camera name");
-  if (!name_node) return std::unexpected(name_node.error());
-  auto name = f.string(*name_node, "a camera name");
-  if (!name) return std::unexpected(name.error());
-  if (!usable_camera_name(*name))
-    return f.expected(*name_node, "a camera name usable as a file name (1-64 characters of A-Z a-z 0-9 _ -)");
-  m.name = *name;
+  PALVOL_TRY(name_node, cam.member("name", "a camera name"));
+  PALVOL_TRY(name, name_node.as_string("a camera name"));
+  if (!usable_camera_name(name))
+    return name_node.expected("a camera name usable as a file name (1-64 characters of A-Z a-z 0-9 _ -)");
+  m.name = name;
 
-  auto tech_node = f.required(cam, "technology", "\"structured_light\" or \"tof\"");
-  if (!tech_node) return std::unexpected(tech_node.error());
-  const Json& tech = *tech_node->value;
-  if (tech == "structured_light") {
-    m.technology = Technology::StructuredLight;
-  } else if (tech == "tof") {
-    m.technology = Technology::TimeOfFlight;
-  } else {
-    return f.expected(*tech_node, "\"structured_light\" or \"tof\"");
-  }
+  PALVOL_TRY(tech, cam.choice("technology", {"structured_light", "tof"}));
+  m.technology = tech == "tof" ? Technology::TimeOfFlight : Technology::StructuredLight;
 
   const std::string size_what = "an integer from 1 to " + std::to_string(kMaxImageSide);
-  for (const auto& [key, dst] : {std::pair{"width", &m.intrinsics.width}, std::pair{"height", &m.intrinsics.height}}) {
-    auto n = f.required(cam, key, size_what);
-    if (!n) return std::unexpected(n.error());
-    auto v = f.integer(*n, 1, kMaxImageSide, size_what);
-    if (!v) return std::unexpected(v.error());
-    *dst = static_cast<int>(*v);
-  }
+  PALVOL_TRY(width, cam.integer("width", 1, kMaxImageSide, size_what));
+  PALVOL_TRY(height, cam.integer("height", 1, kMaxImageSide, size_what));
+  m.intrinsics.width = static_cast<int>(width);
+  m.intrinsics.height = static_cast<int>(height);
+  PALVOL_TRY(fx, cam.positive("fx"));
+  PALVOL_TRY(fy, cam.positive("fy"));
+  PALVOL_TRY(cx, cam.number("cx"));
+  PALVOL_TRY(cy, cam.number("cy"));
+  m.intrinsics.fx = fx, m.intrinsics.fy = fy, m.intrinsics.cx = cx, m.intrinsics.cy = cy;
 
-  for (const auto& [key, dst] : {std::pair{"fx", &m.intrinsics.fx}, std::pair{"fy", &m.intrinsics.fy}}) {
-    auto n = f.required(cam, key, "a positive number");
-    if (!n) return std::unexpected(n.error());
-    auto v = f.positive(*n);
-    if (!v) return std::unexpected(v.error());
-    *dst = *v;
+  PALVOL_TRY(depth_node, cam.member("depth", "a file name in the capture directory"));
+  PALVOL_TRY(depth, file_name_field(depth_node));
+  files.depth = depth;
+  if (auto n = cam.optional("color")) {
+    PALVOL_TRY(s, file_name_field(*n));
+    files.color = s;
   }
-  for (const auto& [key, dst] : {std::pair{"cx", &m.intrinsics.cx}, std::pair{"cy", &m.intrinsics.cy}}) {
-    auto n = f.required(cam, key, "a finite number");
-    if (!n) return std::unexpected(n.error());
-    auto v = f.number(*n);
-    if (!v) return std::unexpected(v.error());
-    *dst = *v;
-  }
-
-  auto depth_node = f.required(cam, "depth", "a file name in the capture directory");
-  if (!depth_node) return std::unexpected(depth_node.error());
-  auto depth = file_name_field(f, *depth_node);
-  if (!depth) return std::unexpected(depth.error());
-  files.depth = *depth;
-
-  if (auto n = Fields::optional(cam, "color")) {
-    auto s = file_name_field(f, *n);
-    if (!s) return std::unexpected(s.error());
-    files.color = *s;
-  }
-  if (auto n = Fields::optional(cam, "intensity")) {
-    auto s = file_name_field(f, *n);
-    if (!s) return std::unexpected(s.error());
-    files.intensity = *s;
+  if (auto n = cam.optional("intensity")) {
+    PALVOL_TRY(s, file_name_field(*n));
+    files.intensity = s;
   }
   m.has_color = files.color.has_value();
   m.has_intensity = files.intensity.has_value();
 
   constexpr const char* kPoseWhat = "16 numbers (row-major 4x4 rigid transform, metres)";
-  auto pose_node = f.required(cam, "camera_to_world", kPoseWhat);
-  if (!pose_node) return std::unexpected(pose_node.error());
-  auto pose = f.numbers(*pose_node, 16, kPoseWhat);
-  if (!pose) return std::unexpected(pose.error());
+  PALVOL_TRY(pose_node, cam.member("camera_to_world", kPoseWhat));
+  PALVOL_TRY(pose, pose_node.as_numbers(16, kPoseWhat));
   Eigen::Matrix4d mat;
   for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) mat(r, c) = (*pose)[static_cast<std::size_t>(r * 4 + c)];
-  if (!is_rigid(mat))
-    return f.error(pose_node->path,
-                   "expected a rigid transform (orthonormal rotation with det +1, last row 0 0 0 1), got " +
-                       shown(*pose_node->value));
+    for (int c = 0; c < 4; ++c) mat(r, c) = pose[static_cast<std::size_t>(r * 4 + c)];
+  if (!is_rigid(mat)) return pose_node.expected("a rigid transform (orthonormal rotation with det +1, last row 0 0 0 1)");
   m.camera_to_world.matrix() = mat;
 
-  if (auto n = Fields::optional(cam, "timestamp_ns")) {
-    auto t = f.integer(*n, 0, std::numeric_limits<std::int64_t>::max(), "a non-negative integer (nanoseconds)");
-    if (!t) return std::unexpected(t.error());
-    out.timestamp_ns = *t;
+  if (cam.has("timestamp_ns")) {
+    PALVOL_TRY(t, cam.integer("timestamp_ns", 0, std::numeric_limits<std::int64_t>::max(),
+                              "a non-negative integer (nanoseconds)"));
+    out.timestamp_ns = t;
   }
   return {};
 }
 
-Result<GroundPlane> parse_ground_plane(const Fields& f, const Node& n) {
-  auto v = f.numbers(n, 4, "[a, b, c, d] (4 numbers)");
-  if (!v) return std::unexpected(v.error());
-  const Eigen::Vector4d coeffs((*v)[0], (*v)[1], (*v)[2], (*v)[3]);
+Result<GroundPlane> parse_ground_plane(const JsonReader& n) {
+  PALVOL_TRY(v, n.as_numbers(4, "[a, b, c, d] (4 numbers)"));
+  const Eigen::Vector4d coeffs(v[0], v[1], v[2], v[3]);
   const double norm = coeffs.head<3>().norm();
   if (std::abs(norm - 1.0) > kUnitNormalTolerance)
-    return f.error(n.path, "expected a unit normal (a, b, c), got length " + format_double(norm));
-  if (!(coeffs[2] > 0.0))
-    return f.error(n.path, "expected the normal to point up (c > 0), got c = " + format_double(coeffs[2]));
+    return n.error("expected a unit normal (a, b, c), got length " + format_number(norm));
+  if (!(coeffs[2] > 0.0)) return n.error("expected the normal to point up (c > 0), got c = " + format_number(coeffs[2]));
   GroundPlane g;
   g.coeffs = coeffs;
   return g;
 }
 
-Result<Truth> parse_truth(const Fields& f, const Node& n) {
-  if (!n.value->is_object()) return f.expected(n, "a truth object");
+Result<Truth> parse_truth(const JsonReader& n) {
+  PALVOL_CHECK(n.require_object("a truth object"));
   Truth t;
-  for (const auto& [key, dst] : {std::pair{"volume_m3", &t.volume_m3}, std::pair{"length_mm", &t.length_mm},
-                                 std::pair{"width_mm", &t.width_mm}, std::pair{"height_mm", &t.height_mm}}) {
-    auto node = f.required(n, key, "a non-negative number");
-    if (!node) return std::unexpected(node.error());
-    auto v = f.non_negative(*node);
-    if (!v) return std::unexpected(v.error());
-    *dst = *v;
-  }
+  PALVOL_TRY(volume, n.non_negative("volume_m3"));
+  PALVOL_TRY(length, n.non_negative("length_mm"));
+  PALVOL_TRY(width, n.non_negative("width_mm"));
+  PALVOL_TRY(height, n.non_negative("height_mm"));
+  t.volume_m3 = volume, t.length_mm = length, t.width_mm = width, t.height_mm = height;
   if (t.length_mm < t.width_mm)
-    return f.error(member_path(n.path, "length_mm"),
-                   "expected length_mm >= width_mm (length is the longer side), got " +
-                       format_double(t.length_mm) + " < " + format_double(t.width_mm));
+    return n.error_at("length_mm", "expected length_mm >= width_mm (length is the longer side), got " +
+                                       format_number(t.length_mm) + " < " + format_number(t.width_mm));
 
-  if (auto boxes = Fields::optional(n, "boxes")) {
-    if (!boxes->value->is_array()) return f.expected(*boxes, "an array of boxes");
-    for (std::size_t i = 0; i < boxes->value->size(); ++i) {
-      const Node box{&(*boxes->value)[i], element_path(boxes->path, i)};
-      if (!box.value->is_object()) return f.expected(box, "a box object");
+  if (auto boxes = n.optional("boxes")) {
+    PALVOL_CHECK(boxes->require_array("an array of boxes"));
+    for (std::size_t i = 0; i < boxes->size(); ++i) {
+      const JsonReader box = boxes->element(i);
+      PALVOL_CHECK(box.require_object("a box object"));
       BoxTruth b;
-      auto center_node = f.required(box, "center", "[x, y, z] (world, metres)");
-      if (!center_node) return std::unexpected(center_node.error());
-      auto center = f.numbers(*center_node, 3, "[x, y, z] (world, metres)");
-      if (!center) return std::unexpected(center.error());
-      b.center = Eigen::Vector3d((*center)[0], (*center)[1], (*center)[2]);
-
-      auto size_node = f.required(box, "size", "[l, w, h] (metres)");
-      if (!size_node) return std::unexpected(size_node.error());
-      auto size = f.numbers(*size_node, 3, "[l, w, h] (metres)");
-      if (!size) return std::unexpected(size.error());
-      for (std::size_t k = 0; k < 3; ++k) {
-        if (!((*size)[k] > 0.0))
-          return f.expected(Node{&(*size_node->value)[k], element_path(size_node->path, k)}, "a positive number");
-      }
-      b.size = Eigen::Vector3d((*size)[0], (*size)[1], (*size)[2]);
-
-      auto yaw_node = f.required(box, "yaw_deg", "a finite number (degrees)");
-      if (!yaw_node) return std::unexpected(yaw_node.error());
-      auto yaw = f.number(*yaw_node, "a finite number (degrees)");
-      if (!yaw) return std::unexpected(yaw.error());
-      b.yaw_deg = *yaw;
+      PALVOL_TRY(center, box.numbers("center", 3, "[x, y, z] (world, metres)"));
+      b.center = Eigen::Vector3d(center[0], center[1], center[2]);
+      PALVOL_TRY(size_node, box.member("size", "[l, w, h] (metres)"));
+      PALVOL_TRY(size, size_node.as_numbers(3, "[l, w, h] (metres)"));
+      for (std::size_t k = 0; k < 3; ++k)
+        if (!(size[k] > 0.0)) return size_node.element(k).expected("a positive number");
+      b.size = Eigen::Vector3d(size[0], size[1], size[2]);
+      PALVOL_TRY(yaw, box.number("yaw_deg", "a finite number (degrees)"));
+      b.yaw_deg = yaw;
       t.boxes.push_back(b);
     }
   }
@@ -488,49 +187,38 @@ Result<Truth> parse_truth(const Fields& f, const Node& n) {
 }
 
 // Validates a manifest. Used by the reader and, before anything is written, by the writer.
-Result<Manifest> parse_manifest(const Json& root_json, const std::string& file) {
-  const Fields f(file);
-  const Node root{&root_json, ""};
-  if (!root_json.is_object()) return f.expected(root, "a JSON object");
+Result<Manifest> parse_manifest(const nlohmann::json& doc, const std::string& file) {
+  const JsonReader root(doc, file);
+  PALVOL_CHECK(root.require_object("a JSON object"));
 
   Manifest out;
-  auto format_node = f.required(root, "format", std::string("\"") + kCaptureFormat + "\"");
-  if (!format_node) return std::unexpected(format_node.error());
-  if (*format_node->value != kCaptureFormat)
-    return f.expected(*format_node, std::string("\"") + kCaptureFormat + "\"");
+  PALVOL_CHECK(root.choice("format", {kCaptureFormat}));
+  PALVOL_TRY(time, root.integer("timestamp_ns", 0, std::numeric_limits<std::int64_t>::max(),
+                                "a non-negative integer (nanoseconds)"));
+  out.capture.timestamp_ns = time;
 
-  constexpr const char* kTimeWhat = "a non-negative integer (nanoseconds)";
-  auto time_node = f.required(root, "timestamp_ns", kTimeWhat);
-  if (!time_node) return std::unexpected(time_node.error());
-  auto time = f.integer(*time_node, 0, std::numeric_limits<std::int64_t>::max(), kTimeWhat);
-  if (!time) return std::unexpected(time.error());
-  out.capture.timestamp_ns = *time;
-
-  auto cams = f.required(root, "cameras", "a non-empty array of cameras");
-  if (!cams) return std::unexpected(cams.error());
-  if (!cams->value->is_array() || cams->value->empty()) return f.expected(*cams, "a non-empty array of cameras");
+  PALVOL_TRY(cams, root.array("cameras", "a non-empty array of cameras"));
+  if (cams.size() == 0) return cams.expected("a non-empty array of cameras");
   std::map<std::string, std::size_t> seen;  // name -> index, for the duplicate message
-  for (std::size_t i = 0; i < cams->value->size(); ++i) {
-    const Node cam{&(*cams->value)[i], element_path(cams->path, i)};
+  for (std::size_t i = 0; i < cams.size(); ++i) {
+    const JsonReader cam = cams.element(i);
     CameraCapture cc;
     CameraFiles files;
-    if (auto r = parse_camera(f, cam, cc, files); !r) return std::unexpected(r.error());
+    PALVOL_CHECK(parse_camera(cam, cc, files));
     if (const auto [it, inserted] = seen.emplace(cc.model.name, i); !inserted)
-      return f.error(member_path(cam.path, "name"), "duplicate camera name \"" + cc.model.name + "\" (also " +
-                                                        element_path(cams->path, it->second) + ".name)");
+      return cam.error_at("name", "duplicate camera name \"" + cc.model.name + "\" (also " +
+                                      cams.element(it->second).path() + ".name)");
     out.capture.cameras.push_back(std::move(cc));
     out.files.push_back(std::move(files));
   }
 
-  if (auto n = Fields::optional(root, "ground_plane")) {
-    auto g = parse_ground_plane(f, *n);
-    if (!g) return std::unexpected(g.error());
-    out.capture.ground_plane = *g;
+  if (auto n = root.optional("ground_plane")) {
+    PALVOL_TRY(g, parse_ground_plane(*n));
+    out.capture.ground_plane = g;
   }
-  if (auto n = Fields::optional(root, "truth")) {
-    auto t = parse_truth(f, *n);
-    if (!t) return std::unexpected(t.error());
-    out.capture.truth = std::move(*t);
+  if (auto n = root.optional("truth")) {
+    PALVOL_TRY(t, parse_truth(*n));
+    out.capture.truth = std::move(t);
   }
   return out;
 }
@@ -627,19 +315,10 @@ Result<Capture> read_capture_impl(const fs::path& dir, bool images) {
   auto text = read_text_file(manifest_path);
   if (!text) return std::unexpected(text.error());
 
-  JsonSyntaxCheck check(*text);
-  if (!Json::sax_parse(*text, &check)) {
-    const std::string& problem = check.problem();
-    return fail(file + ": " + (problem.empty() ? std::string("invalid JSON") : problem));
-  }
-  Json root;
-  try {
-    root = Json::parse(*text);
-  } catch (const Json::exception& e) {
-    return fail(file + ": invalid JSON: " + e.what());  // the syntax pass should have caught this
-  }
+  auto root = parse_json(*text, file);
+  if (!root) return std::unexpected(root.error());
 
-  auto manifest = parse_manifest(root, file);
+  auto manifest = parse_manifest(*root, file);
   if (!manifest) return std::unexpected(manifest.error());
 
   Capture capture = std::move(manifest->capture);
@@ -647,7 +326,7 @@ Result<Capture> read_capture_impl(const fs::path& dir, bool images) {
   for (std::size_t i = 0; i < capture.cameras.size(); ++i) {
     CameraCapture& cam = capture.cameras[i];
     const CameraFiles& files = manifest->files[i];
-    const std::string cam_path = element_path("cameras", i);
+    const std::string cam_path = "cameras[" + std::to_string(i) + "]";
     const Intrinsics& in = cam.model.intrinsics;
 
     auto depth = load_png(dir / files.depth, cam_path + ".depth", in, kGray16);
@@ -779,7 +458,7 @@ Result<> write_capture_impl(const Capture& capture, const fs::path& dir) {
   const fs::path manifest_path = dir / kManifestName;
   const Json root = to_json(capture);
   // Same rules as the reader, checked before the first byte is written.
-  if (auto valid = parse_manifest(root, manifest_path.string()); !valid)
+  if (auto valid = parse_manifest(nlohmann::json(root), manifest_path.string()); !valid)
     return fail("write_capture: " + valid.error().message);
   for (std::size_t i = 0; i < capture.cameras.size(); ++i)
     if (auto r = check_buffers(capture.cameras[i], i); !r) return r;
