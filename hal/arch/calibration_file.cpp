@@ -1,7 +1,9 @@
 #include "palvol/hal/calibration_file.hpp"
 
+#include "palvol/base/numeric.hpp"
 #include "palvol/platform/config_reader.hpp"
 #include "palvol/platform/files.hpp"
+#include "palvol/platform/json_reader.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -20,44 +22,6 @@ json pose_json(const Pose& p) {
   return a;
 }
 
-struct Reader {
-  const std::string& src;
-  std::string where(const std::string& field) const { return src + ": " + field + ": "; }
-  Result<const json*> field(const json& obj, const std::string& key, const std::string& path) const {
-    auto it = obj.find(key);
-    if (it == obj.end()) return fail(where(path + key) + "missing");
-    return &*it;
-  }
-  Result<std::string> string(const json& obj, const std::string& key, const std::string& path) const {
-    PALVOL_TRY(v, field(obj, key, path));
-    if (!v->is_string()) return fail(where(path + key) + "expected a string, got " + v->dump());
-    return v->get<std::string>();
-  }
-  Result<double> number(const json& obj, const std::string& key, const std::string& path, double fallback,
-                        bool required) const {
-    if (!obj.contains(key)) {
-      if (required) return fail(where(path + key) + "missing");
-      return fallback;
-    }
-    const json& v = obj[key];
-    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0)
-      return fail(where(path + key) + "expected a number >= 0, got " + v.dump());
-    return v.get<double>();
-  }
-  Result<std::vector<double>> numbers(const json& obj, const std::string& key, const std::string& path, std::size_t n) const {
-    PALVOL_TRY(v, field(obj, key, path));
-    if (!v->is_array() || v->size() != n)
-      return fail(where(path + key) + "expected " + std::to_string(n) + " numbers, got " + v->dump());
-    std::vector<double> out;
-    for (std::size_t i = 0; i < n; ++i) {
-      const json& e = (*v)[i];
-      if (!e.is_number() || !std::isfinite(e.get<double>()))
-        return fail(where(path + key + "[" + std::to_string(i) + "]") + "expected a finite number, got " + e.dump());
-      out.push_back(e.get<double>());
-    }
-    return out;
-  }
-};
 }  // namespace
 
 std::string to_json(const Calibration& c) {
@@ -84,83 +48,74 @@ std::string to_json(const Calibration& c) {
 }
 
 Result<Calibration> parse_calibration(const std::string& text, const std::string& src) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    return fail(src + ": invalid JSON: " + e.what());
-  }
-  const Reader rd{src};
-  if (!j.is_object()) return fail(src + ": (root): expected a JSON object");
-  PALVOL_TRY(format, rd.string(j, "format", ""));
-  if (format != kCalibrationFormat)
-    return fail(rd.where("format") + "expected \"" + kCalibrationFormat + "\", got \"" + format + "\"");
+  PALVOL_TRY(doc, parse_json(text, src));
+  const JsonReader root(doc, src);
+  PALVOL_CHECK(root.require_object("a JSON object"));
+  PALVOL_CHECK(root.choice("format", {kCalibrationFormat}));
   Calibration c;
-  PALVOL_TRY(created, rd.string(j, "created", ""));
-  PALVOL_TRY(method, rd.string(j, "method", ""));
-  if (method != "ground" && method != "manual" && method != "auto")
-    return fail(rd.where("method") + "expected ground, manual or auto, got \"" + method + "\"");
+  PALVOL_TRY(created, root.string("created"));
+  PALVOL_TRY(method, root.choice("method", {"ground", "manual", "auto"}));
   c.created = created;
   c.method = method;
-  PALVOL_TRY(sources, rd.field(j, "sources", ""));
-  if (!sources->is_array()) return fail(rd.where("sources") + "expected an array of strings");
-  for (std::size_t i = 0; i < sources->size(); ++i) {
-    if (!(*sources)[i].is_string()) return fail(rd.where("sources[" + std::to_string(i) + "]") + "expected a string");
-    c.sources.push_back((*sources)[i].get<std::string>());
+  PALVOL_TRY(sources, root.array("sources", "an array of strings"));
+  for (std::size_t i = 0; i < sources.size(); ++i) {
+    PALVOL_TRY(s, sources.element(i).as_string());
+    c.sources.push_back(s);
   }
-  PALVOL_TRY(reference, rd.string(j, "reference_camera", ""));
+  PALVOL_TRY(reference, root.string("reference_camera", "a camera name"));
   c.reference = reference;
-  PALVOL_TRY(g, rd.numbers(j, "ground_plane", "", 4));
+  PALVOL_TRY(g, root.numbers("ground_plane", 4, "[a, b, c, d] (4 numbers)"));
   const Eigen::Vector4d gp(g[0], g[1], g[2], g[3]);
   if (std::abs(gp.head<3>().norm() - 1.0) > 1e-3 || gp[2] <= 0)
-    return fail(rd.where("ground_plane") + "expected a unit normal (a, b, c) pointing up (c > 0), got |n| = " +
-                std::to_string(gp.head<3>().norm()) + ", c = " + std::to_string(gp[2]));
+    return root.error_at("ground_plane", "expected a unit normal (a, b, c) pointing up (c > 0), got |n| = " +
+                                             format_number(gp.head<3>().norm()) + ", c = " + format_number(gp[2]));
   c.ground.coeffs = gp;
-  PALVOL_TRY(cams, rd.field(j, "cameras", ""));
-  if (!cams->is_array() || cams->empty()) return fail(rd.where("cameras") + "expected a non-empty array of cameras");
+  PALVOL_TRY(cams, root.array("cameras", "a non-empty array of cameras"));
+  if (cams.size() == 0) return cams.expected("a non-empty array of cameras");
   std::set<std::string> names;
-  for (std::size_t i = 0; i < cams->size(); ++i) {
-    const std::string path = "cameras[" + std::to_string(i) + "].";
-    const json& k = (*cams)[i];
-    if (!k.is_object()) return fail(rd.where(path.substr(0, path.size() - 1)) + "expected an object");
+  for (std::size_t i = 0; i < cams.size(); ++i) {
+    const JsonReader k = cams.element(i);
+    PALVOL_CHECK(k.require_object("an object"));
     CameraCalibration cc;
-    PALVOL_TRY(name, rd.string(k, "name", path));
+    PALVOL_TRY(name, k.string("name", "a camera name"));
     if (name.empty() || !names.insert(name).second)
-      return fail(rd.where(path + "name") + "expected a unique, non-empty camera name, got \"" + name + "\"");
+      return k.error_at("name", "expected a unique, non-empty camera name, got \"" + name + "\"");
     cc.name = name;
-    PALVOL_TRY(m, rd.numbers(k, "camera_to_world", path, 16));
+    PALVOL_TRY(m, k.numbers("camera_to_world", 16, "16 numbers (row-major 4x4 rigid transform, metres)"));
     Eigen::Matrix4d mat;
     for (int r = 0; r < 4; ++r)
       for (int col = 0; col < 4; ++col) mat(r, col) = m[static_cast<std::size_t>(4 * r + col)];
     if (!is_rigid(mat, 1e-6))
-      return fail(rd.where(path + "camera_to_world") +
-                  "not a rigid transform (orthonormal rotation, det +1, last row 0 0 0 1, within 1e-6)");
+      return k.error_at("camera_to_world", "not a rigid transform (orthonormal rotation, det +1, last row 0 0 0 1, within 1e-6)");
     cc.camera_to_world.matrix() = mat;
-    if (k.contains("reference")) {
-      if (!k["reference"].is_boolean()) return fail(rd.where(path + "reference") + "expected true or false");
-      cc.reference = k["reference"].get<bool>();
+    if (k.has("reference")) {
+      PALVOL_TRY(ref, k.boolean("reference"));
+      cc.reference = ref;
     }
-    PALVOL_TRY(kp, rd.number(k, "keypoints", path, 0, false));
-    cc.keypoints = static_cast<int>(kp);
-    PALVOL_TRY(res, rd.number(k, "residual_rms_mm", path, 0, false));
-    cc.residual_rms_mm = res;
-    if (k.contains("icp")) {
-      const json& icp = k["icp"];
-      if (!icp.is_object()) return fail(rd.where(path + "icp") + "expected an object");
+    if (k.has("keypoints")) {
+      PALVOL_TRY(kp, k.non_negative("keypoints"));
+      cc.keypoints = static_cast<int>(kp);
+    }
+    if (k.has("residual_rms_mm")) {
+      PALVOL_TRY(res, k.non_negative("residual_rms_mm"));
+      cc.residual_rms_mm = res;
+    }
+    if (auto icp = k.optional("icp")) {
+      PALVOL_CHECK(icp->require_object("an object"));
       cc.icp_run = true;
-      if (icp.contains("partner")) {
-        if (!icp["partner"].is_string()) return fail(rd.where(path + "icp.partner") + "expected a camera name");
-        cc.icp_partner = icp["partner"].get<std::string>();
+      if (icp->has("partner")) {
+        PALVOL_TRY(partner, icp->string("partner", "a camera name"));
+        cc.icp_partner = partner;
       }
-      PALVOL_TRY(f, rd.number(icp, "fitness_mm", path + "icp.", 0, true));
-      PALVOL_TRY(cm, rd.number(icp, "change_mm", path + "icp.", 0, true));
-      PALVOL_TRY(cd, rd.number(icp, "change_deg", path + "icp.", 0, true));
+      PALVOL_TRY(f, icp->non_negative("fitness_mm"));
+      PALVOL_TRY(cm, icp->non_negative("change_mm"));
+      PALVOL_TRY(cd, icp->non_negative("change_deg"));
       cc.icp_fitness_mm = f, cc.icp_change_mm = cm, cc.icp_change_deg = cd;
     }
     c.cameras.push_back(cc);
   }
   if (!names.count(c.reference))
-    return fail(rd.where("reference_camera") + "\"" + c.reference + "\" is not one of the cameras");
+    return root.error_at("reference_camera", "\"" + c.reference + "\" is not one of the cameras");
   return c;
 }
 
