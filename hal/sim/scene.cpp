@@ -1,8 +1,7 @@
 #include "palvol/hal/sim/scene.hpp"
 
 #include "palvol/platform/files.hpp"
-
-#include <nlohmann/json.hpp>
+#include "palvol/platform/json_reader.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -26,101 +25,25 @@ constexpr Material kMaterials[] = {
 };
 static_assert(std::size(kMaterials) == static_cast<std::size_t>(MaterialId::Count));
 
-using json = nlohmann::json;
-
 double deg2rad(double d) { return d * std::numbers::pi / 180.0; }
 
 Eigen::Matrix3d yaw_matrix(double yaw_rad) { return Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
 
-class Reader {
- public:
-  explicit Reader(std::string source) : source_(std::move(source)) {}
-  Error error(const std::string& path, const std::string& what) const { return Error{source_ + ": " + path + ": " + what}; }
+// "color": [r, g, b], 0-255, or the material's colour.
+Result<Rgb8> color_of(const JsonReader& obj, Rgb8 fallback) {
+  if (!obj.has("color")) return fallback;
+  PALVOL_TRY(v, obj.numbers("color", 3, 0, 255));
+  return Rgb8{static_cast<std::uint8_t>(v[0]), static_cast<std::uint8_t>(v[1]), static_cast<std::uint8_t>(v[2])};
+}
 
-  Result<double> number(const json& obj, const std::string& path, const char* key, double lo, double hi,
-                        std::optional<double> fallback = std::nullopt) const {
-    const std::string p = path.empty() ? key : path + "." + key;
-    if (!obj.contains(key)) {
-      if (fallback) return *fallback;
-      return std::unexpected(error(p, "missing (expected a number)"));
-    }
-    const json& v = obj[key];
-    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < lo || v.get<double>() > hi) {
-      return std::unexpected(error(p, "expected a number in [" + fmt(lo) + ", " + fmt(hi) + "], got " + v.dump()));
-    }
-    return v.get<double>();
-  }
-
-  Result<Eigen::VectorXd> vec(const json& obj, const std::string& path, const char* key, int n, double lo, double hi,
-                              std::optional<Eigen::VectorXd> fallback = std::nullopt) const {
-    const std::string p = path.empty() ? key : path + "." + key;
-    if (!obj.contains(key)) {
-      if (fallback) return *fallback;
-      return std::unexpected(error(p, "missing (expected " + std::to_string(n) + " numbers)"));
-    }
-    const json& v = obj[key];
-    const std::string expect = "expected " + std::to_string(n) + " numbers in [" + fmt(lo) + ", " + fmt(hi) + "], got ";
-    if (!v.is_array() || static_cast<int>(v.size()) != n) return std::unexpected(error(p, expect + v.dump()));
-    Eigen::VectorXd out(n);
-    for (int i = 0; i < n; ++i) {
-      const json& e = v[static_cast<std::size_t>(i)];
-      if (!e.is_number() || !std::isfinite(e.get<double>()) || e.get<double>() < lo || e.get<double>() > hi)
-        return std::unexpected(error(p, expect + v.dump()));
-      out[i] = e.get<double>();
-    }
-    return out;
-  }
-
-  Result<std::string> string(const json& obj, const std::string& path, const char* key,
-                             std::optional<std::string> fallback = std::nullopt) const {
-    const std::string p = path.empty() ? key : path + "." + key;
-    if (!obj.contains(key)) {
-      if (fallback) return *fallback;
-      return std::unexpected(error(p, "missing (expected a string)"));
-    }
-    if (!obj[key].is_string()) return std::unexpected(error(p, "expected a string, got " + obj[key].dump()));
-    return obj[key].get<std::string>();
-  }
-
-  Result<Rgb8> color(const json& obj, const std::string& path, Rgb8 fallback) const {
-    if (!obj.contains("color")) return fallback;
-    auto v = vec(obj, path, "color", 3, 0, 255);
-    if (!v) return std::unexpected(v.error());
-    return Rgb8{static_cast<std::uint8_t>((*v)[0]), static_cast<std::uint8_t>((*v)[1]), static_cast<std::uint8_t>((*v)[2])};
-  }
-
-  Result<MaterialId> material_of(const json& obj, const std::string& path, MaterialId fallback) const {
-    if (!obj.contains("material")) return fallback;
-    auto s = string(obj, path, "material");
-    if (!s) return std::unexpected(s.error());
-    auto m = material_from_name(*s);
-    if (!m) return std::unexpected(error(path + ".material", m.error().message));
-    return *m;
-  }
-
-  Result<> only(const json& obj, const std::string& path, std::initializer_list<const char*> known) const {
-    for (auto it = obj.begin(); it != obj.end(); ++it) {
-      bool ok = false;
-      for (const char* k : known) ok = ok || it.key() == k;
-      if (!ok) {
-        std::string list;
-        for (const char* k : known) list += (list.empty() ? "" : ", ") + std::string(k);
-        return std::unexpected(error(path.empty() ? it.key() : path + "." + it.key(), "unknown field (known: " + list + ")"));
-      }
-    }
-    return {};
-  }
-
-  static std::string fmt(double v) {
-    std::ostringstream ss;
-    ss << v;
-    return ss.str();
-  }
-
- private:
-  std::string source_;
-};
-
+Result<MaterialId> material_of(const JsonReader& obj, MaterialId fallback) {
+  auto field = obj.optional("material");
+  if (!field) return fallback;
+  PALVOL_TRY(name, field->as_string());
+  auto m = material_from_name(name);
+  if (!m) return field->error(m.error().message);
+  return *m;
+}
 
 Solid make_solid(const Eigen::Vector3d& c, const Eigen::Matrix3d& r, const Eigen::Vector3d& size, MaterialId m, Rgb8 col,
                  Solid::Role role) {
@@ -304,22 +227,15 @@ Result<Scene> load_scene(const std::filesystem::path& path) {
 }
 
 Result<Scene> parse_scene(const std::string& json_text, const std::string& source) {
-  json root;
-  try {
-    root = json::parse(json_text);
-  } catch (const json::parse_error& e) {
-    return fail(source + ": invalid JSON: " + e.what());
-  }
-  const Reader rd(source);
-  if (!root.is_object()) return std::unexpected(rd.error("(root)", "expected a JSON object"));
-  PALVOL_CHECK(rd.only(root, "", {"format", "name", "description", "pallet", "truck", "operator", "boxes", "clutter"}));
-  PALVOL_TRY(format, rd.string(root, "", "format"));
-  if (format != "palvol-scene/1")
-    return std::unexpected(rd.error("format", "expected \"palvol-scene/1\", got \"" + format + "\""));
+  PALVOL_TRY(doc, parse_json(json_text, source));
+  const JsonReader root(doc, source);
+  PALVOL_CHECK(root.require_object("a JSON object"));
+  PALVOL_CHECK(root.reject_unknown({"format", "name", "description", "pallet", "truck", "operator", "boxes", "clutter"}));
+  PALVOL_CHECK(root.choice("format", {"palvol-scene/1"}));
 
   Scene scene;
-  PALVOL_TRY(name, rd.string(root, "", "name"));
-  PALVOL_TRY(desc, rd.string(root, "", "description", std::string()));
+  PALVOL_TRY(name, root.string("name"));
+  PALVOL_TRY(desc, root.string_or("description", std::string()));
   scene.name = name;
   scene.description = desc;
 
@@ -327,20 +243,16 @@ Result<Scene> parse_scene(const std::string& json_text, const std::string& sourc
   PalletFrame pf;
   pf.center = Eigen::Vector2d::Zero();
   double pallet_height = 0.144;
-  if (!root.contains("pallet") || !root["pallet"].is_object())
-    return std::unexpected(rd.error("pallet", "missing (expected an object with type, center, yaw_deg, lift_m)"));
   {
-    const json& p = root["pallet"];
-    PALVOL_CHECK(rd.only(p, "pallet", {"type", "material", "color", "center", "yaw_deg", "lift_m"}));
-    PALVOL_TRY(type, rd.string(p, "pallet", "type", std::string("plastic")));
-    if (type != "eur" && type != "plastic" && type != "none")
-      return std::unexpected(rd.error("pallet.type", "expected \"eur\", \"plastic\" or \"none\", got \"" + type + "\""));
-    PALVOL_TRY(mat, rd.material_of(p, "pallet", type == "eur" ? MaterialId::Wood : MaterialId::BlackPlastic));
-    PALVOL_TRY(col, rd.color(p, "pallet", material(mat).color));
-    PALVOL_TRY(center, rd.vec(p, "pallet", "center", 2, -2, 2, Eigen::VectorXd(Eigen::Vector2d::Zero())));
-    PALVOL_TRY(yaw, rd.number(p, "pallet", "yaw_deg", -45, 45, 0.0));
-    PALVOL_TRY(lift, rd.number(p, "pallet", "lift_m", 0, 0.3, 0.05));
-    pf.center = center;
+    PALVOL_TRY(p, root.object("pallet", "an object with type, center, yaw_deg, lift_m"));
+    PALVOL_CHECK(p.reject_unknown({"type", "material", "color", "center", "yaw_deg", "lift_m"}));
+    PALVOL_TRY(type, p.choice_or("type", "plastic", {"eur", "plastic", "none"}));
+    PALVOL_TRY(mat, material_of(p, type == "eur" ? MaterialId::Wood : MaterialId::BlackPlastic));
+    PALVOL_TRY(col, color_of(p, material(mat).color));
+    PALVOL_TRY(center, p.numbers_or("center", {0.0, 0.0}, -2, 2));
+    PALVOL_TRY(yaw, p.number_or("yaw_deg", 0.0, -45, 45));
+    PALVOL_TRY(lift, p.number_or("lift_m", 0.05, 0, 0.3));
+    pf.center = Eigen::Vector2d(center[0], center[1]);
     pf.yaw = deg2rad(yaw);
     pf.lift = lift;
     if (type == "none") {
@@ -351,48 +263,43 @@ Result<Scene> parse_scene(const std::string& json_text, const std::string& sourc
   }
   scene.deck_height_m = pf.lift + pallet_height;
 
-  if (root.contains("truck")) {
-    const json& t = root["truck"];
-    if (t.is_boolean()) {
-      if (t.get<bool>()) add_truck(scene.solids, pf, 20.0);
-    } else if (t.is_object()) {
-      PALVOL_CHECK(rd.only(t, "truck", {"handle_deg"}));
-      PALVOL_TRY(h, rd.number(t, "truck", "handle_deg", -10, 80, 20.0));
+  if (auto t = root.optional("truck")) {
+    if (t->value().is_boolean()) {
+      if (t->value().get<bool>()) add_truck(scene.solids, pf, 20.0);
+    } else if (t->value().is_object()) {
+      PALVOL_CHECK(t->reject_unknown({"handle_deg"}));
+      PALVOL_TRY(h, t->number_or("handle_deg", 20.0, -10, 80));
       add_truck(scene.solids, pf, h);
     } else {
-      return std::unexpected(rd.error("truck", "expected true, false or an object, got " + t.dump()));
+      return t->expected("true, false or an object");
     }
   }
 
-  if (root.contains("operator") && !root["operator"].is_null()) {
-    const json& o = root["operator"];
-    if (!o.is_object()) return std::unexpected(rd.error("operator", "expected an object, got " + o.dump()));
-    PALVOL_CHECK(rd.only(o, "operator", {"position", "yaw_deg"}));
-    PALVOL_TRY(pos, rd.vec(o, "operator", "position", 2, -5, 5));
-    PALVOL_TRY(yaw, rd.number(o, "operator", "yaw_deg", -360, 360, 0.0));
-    add_operator(scene.solids, pos, deg2rad(yaw));
+  if (auto o = root.optional("operator"); o && !o->value().is_null()) {
+    PALVOL_CHECK(o->require_object("an object"));
+    PALVOL_CHECK(o->reject_unknown({"position", "yaw_deg"}));
+    PALVOL_TRY(pos, o->numbers("position", 2, -5, 5));
+    PALVOL_TRY(yaw, o->number_or("yaw_deg", 0.0, -360, 360));
+    add_operator(scene.solids, Eigen::Vector2d(pos[0], pos[1]), deg2rad(yaw));
   }
 
   const std::size_t first_load = scene.solids.size();
-  if (!root.contains("boxes") || !root["boxes"].is_array())
-    return std::unexpected(rd.error("boxes", "missing (expected a list of boxes)"));
-  const json& boxes = root["boxes"];
+  PALVOL_TRY(boxes, root.array("boxes", "a list of boxes"));
   for (std::size_t i = 0; i < boxes.size(); ++i) {
-    const std::string path = "boxes[" + std::to_string(i) + "]";
-    const json& b = boxes[i];
-    if (!b.is_object()) return std::unexpected(rd.error(path, "expected an object"));
-    PALVOL_CHECK(rd.only(b, path, {"at", "size", "yaw_deg", "tilt_deg", "material", "color", "note"}));
-    PALVOL_TRY(at, rd.vec(b, path, "at", 3, -2, 3));
-    PALVOL_TRY(size, rd.vec(b, path, "size", 3, 0.01, 3));
-    PALVOL_TRY(yaw, rd.number(b, path, "yaw_deg", -360, 360, 0.0));
-    PALVOL_TRY(tilt, rd.number(b, path, "tilt_deg", -45, 45, 0.0));
-    PALVOL_TRY(mat, rd.material_of(b, path, MaterialId::Cardboard));
-    PALVOL_TRY(col, rd.color(b, path, material(mat).color));
-    if (at[2] < 0) return std::unexpected(rd.error(path + ".at", "the box's base must be on or above the deck (z >= 0)"));
+    const JsonReader b = boxes.element(i);
+    PALVOL_CHECK(b.require_object("an object"));
+    PALVOL_CHECK(b.reject_unknown({"at", "size", "yaw_deg", "tilt_deg", "material", "color", "note"}));
+    PALVOL_TRY(at, b.numbers("at", 3, -2, 3));
+    PALVOL_TRY(size, b.numbers("size", 3, 0.01, 3));
+    PALVOL_TRY(yaw, b.number_or("yaw_deg", 0.0, -360, 360));
+    PALVOL_TRY(tilt, b.number_or("tilt_deg", 0.0, -45, 45));
+    PALVOL_TRY(mat, material_of(b, MaterialId::Cardboard));
+    PALVOL_TRY(col, color_of(b, material(mat).color));
+    if (at[2] < 0) return b.error_at("at", "the box's base must be on or above the deck (z >= 0)");
     // Orientation: yaw about the vertical (pallet frame), then lean about the box's own x axis.
     const Eigen::Matrix3d r = yaw_matrix(pf.yaw + deg2rad(yaw)) *
                               Eigen::AngleAxisd(deg2rad(tilt), Eigen::Vector3d::UnitX()).toRotationMatrix();
-    Solid s = make_solid(Eigen::Vector3d::Zero(), r, size, mat, col, Solid::Role::Load);
+    Solid s = make_solid(Eigen::Vector3d::Zero(), r, Eigen::Vector3d(size[0], size[1], size[2]), mat, col, Solid::Role::Load);
     // "at" is the box's lowest point: (x, y) of the bottom centre in the pallet frame, z above deck.
     double lowest = 1e9;
     for (const auto& c : corners(s)) lowest = std::min(lowest, c.z());
@@ -400,22 +307,21 @@ Result<Scene> parse_scene(const std::string& json_text, const std::string& sourc
     s.center = Eigen::Vector3d(base.x(), base.y(), base.z() - lowest);
     scene.solids.push_back(s);
   }
-  if (scene.solids.size() == first_load) return std::unexpected(rd.error("boxes", "the load needs at least one box"));
+  if (scene.solids.size() == first_load) return boxes.error("the load needs at least one box");
 
-  if (root.contains("clutter")) {
-    const json& cl = root["clutter"];
-    if (!cl.is_array()) return std::unexpected(rd.error("clutter", "expected a list"));
-    for (std::size_t i = 0; i < cl.size(); ++i) {
-      const std::string path = "clutter[" + std::to_string(i) + "]";
-      const json& b = cl[i];
-      if (!b.is_object()) return std::unexpected(rd.error(path, "expected an object"));
-      PALVOL_CHECK(rd.only(b, path, {"center", "size", "yaw_deg", "material", "color", "note"}));
-      PALVOL_TRY(c, rd.vec(b, path, "center", 3, -10, 10));
-      PALVOL_TRY(size, rd.vec(b, path, "size", 3, 0.001, 20));
-      PALVOL_TRY(yaw, rd.number(b, path, "yaw_deg", -360, 360, 0.0));
-      PALVOL_TRY(mat, rd.material_of(b, path, MaterialId::Concrete));
-      PALVOL_TRY(col, rd.color(b, path, material(mat).color));
-      scene.solids.push_back(make_solid(c, yaw_matrix(deg2rad(yaw)), size, mat, col, Solid::Role::Clutter));
+  if (auto cl = root.optional("clutter")) {
+    PALVOL_CHECK(cl->require_array("a list"));
+    for (std::size_t i = 0; i < cl->size(); ++i) {
+      const JsonReader b = cl->element(i);
+      PALVOL_CHECK(b.require_object("an object"));
+      PALVOL_CHECK(b.reject_unknown({"center", "size", "yaw_deg", "material", "color", "note"}));
+      PALVOL_TRY(c, b.numbers("center", 3, -10, 10));
+      PALVOL_TRY(size, b.numbers("size", 3, 0.001, 20));
+      PALVOL_TRY(yaw, b.number_or("yaw_deg", 0.0, -360, 360));
+      PALVOL_TRY(mat, material_of(b, MaterialId::Concrete));
+      PALVOL_TRY(col, color_of(b, material(mat).color));
+      scene.solids.push_back(make_solid(Eigen::Vector3d(c[0], c[1], c[2]), yaw_matrix(deg2rad(yaw)),
+                                        Eigen::Vector3d(size[0], size[1], size[2]), mat, col, Solid::Role::Clutter));
     }
   }
 
@@ -434,7 +340,7 @@ Result<Scene> parse_scene(const std::string& json_text, const std::string& sourc
                                    : o.role == Solid::Role::Truck  ? std::string("the pallet truck")
                                    : o.role == Solid::Role::Operator ? std::string("the operator")
                                                                      : std::string("clutter");
-          return std::unexpected(rd.error("boxes[" + std::to_string(i - first_load) + "]", "overlaps " + what));
+          return boxes.element(i - first_load).error("overlaps " + what);
         }
       }
     }
