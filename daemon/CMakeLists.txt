@@ -27,6 +27,9 @@ add_executable(palvold palvold/main.cpp)
 # loads no OpenCV.
 target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
 
+# The sensor study (paper §2) behind `palvol study`.
+add_subdirectory(study)
+
 # palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
 add_library(palvol_cli STATIC
   tools/cli.cpp
@@ -37,12 +40,12 @@ add_library(palvol_cli STATIC
   tools/cmd_record.cpp
   tools/report.cpp
   tools/png_mat.cpp
-  tools/cmd_study.cpp tools/study.cpp tools/study_report.cpp
+  tools/cmd_study.cpp tools/study_report.cpp
 )
 target_include_directories(palvol_cli PUBLIC tools)
 target_compile_definitions(palvol_cli PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
 target_link_libraries(palvol_cli
-  PUBLIC palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core palvol_usb
+  PUBLIC palvol_study palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core palvol_usb
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json opencv_core opencv_imgproc)
 # Commissioning needs PCL, which only the host build has (docs/building.md).
 if(PALVOL_WITH_PCL)

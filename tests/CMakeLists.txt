@@ -30,7 +30,7 @@ if(TARGET opencv_imgcodecs)
   palvol_unit_test(test_png_mat SOURCES test_png_mat.cpp LIBS palvol_cli opencv_core opencv_imgcodecs)
 endif()
 # The sensor study renders target series: minutes under qemu, so an integration test there.
-palvol_unit_test(test_study SOURCES test_study.cpp LIBS palvol_cli palvol_sim palvol_capture LABEL integration)
+palvol_unit_test(test_study SOURCES test_study.cpp LIBS palvol_study palvol_sim palvol_capture LABEL integration)
 
 if(PALVOL_BUILD_BENCH)
   add_subdirectory(bench)

@@ -3,7 +3,7 @@
 // Izadi & Lovell 2012's σz for structured light; for ToF the amplitude model the simulator
 // documents (docs/simulator.md: 32000 counts at 1 m for a white target, cos³ fall-off, specular
 // lobe) fed into tof_sigma_range; the interference factor 1.5 per extra projector.
-#include "study.hpp"
+#include "palvol/study/study.hpp"
 
 #include "palvol/hal/sim/renderer.hpp"
 

@@ -1,6 +1,7 @@
 // palvol study precision | interference | sweep: the paper's §2 camera study (Figs. 4-11).
 #include "cli.hpp"
-#include "study.hpp"
+
+#include "palvol/study/study.hpp"
 
 #include <cmath>
 #include <cstdio>

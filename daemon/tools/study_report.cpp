@@ -1,6 +1,6 @@
 // Pictures of `palvol study`: per-pixel maps like the paper's Fig. 5 and Fig. 10 (σ from black to
 // white), each with a scale bar, and the curves of Figs. 4 and 6 as SVG. OpenCV draws; tool path.
-#include "study.hpp"
+#include "palvol/study/study.hpp"
 
 #include "png_mat.hpp"
 

@@ -1,7 +1,8 @@
-// `palvol study`: characterising a depth camera as the paper's §2 does (Figs. 4-11). Precision is
-// the per-pixel standard deviation of depth over N frames of a static scene, accuracy the mean
-// error against a known flat target, interference the change of both when another emitter runs.
-// Tool path: allocates per study, never on the measuring path.
+// The sensor study behind `palvol study`: characterising a depth camera as the paper's §2 does
+// (Figs. 4-11). Precision is the per-pixel standard deviation of depth over N frames of a static
+// scene, accuracy the mean error against a known flat target, interference the change of both when
+// another emitter runs; the sweep does the same on the simulator. Tool path: allocates per study,
+// never on the measuring path.
 #pragma once
 
 #include "palvol/hal/capture.hpp"

@@ -1,46 +1,29 @@
-// palvol study: precision, accuracy and interference of one camera (paper §2, Figs. 4-11).
-#include "study.hpp"
+// The sensor study: precision, accuracy and interference of one camera (paper §2, Figs. 4-11).
+#include "palvol/study/study.hpp"
 
+#include "palvol/base/numeric.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <limits>
 #include <numeric>
-#include <sstream>
+#include <span>
+#include <string>
 
 namespace palvol::study {
 
 namespace {
 
-constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-
-std::string fmt(double v, int decimals = 3) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(decimals);
-  s << v;
-  return s.str();
-}
-
 std::string size_text(const Intrinsics& k) { return std::to_string(k.width) + "x" + std::to_string(k.height); }
 
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const std::size_t n = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n), v.end());
-  if (v.size() % 2) return v[n];
-  const double hi = v[n];
-  return 0.5 * (hi + *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n)));
-}
-
-RegionStats region(const std::vector<double>& sigmas) {
+// Reorders `sigmas` (the median).
+RegionStats region(std::vector<double>& sigmas) {
   RegionStats r;
   r.pixels = static_cast<int>(sigmas.size());
   if (sigmas.empty()) return r;
   r.mean_sigma_mm = std::accumulate(sigmas.begin(), sigmas.end(), 0.0) / static_cast<double>(sigmas.size());
-  r.median_sigma_mm = median_of(sigmas);
+  r.median_sigma_mm = median_inplace(std::span<double>(sigmas));
   return r;
 }
 
@@ -60,9 +43,9 @@ Eigen::Vector4d camera_plane(const Target& t, const CameraModel& m) {
 }
 
 std::string target_text(const Target& t) {
-  if (t.distance_m) return "target at " + fmt(*t.distance_m) + " m";
+  if (t.distance_m) return "target at " + format_number(*t.distance_m, 3) + " m";
   const auto& p = *t.world_plane;
-  return "target plane " + fmt(p[0], 4) + "," + fmt(p[1], 4) + "," + fmt(p[2], 4) + "," + fmt(p[3], 4);
+  return "target plane " + format_number(p[0], 4) + "," + format_number(p[1], 4) + "," + format_number(p[2], 4) + "," + format_number(p[3], 4);
 }
 
 }  // namespace
@@ -212,10 +195,10 @@ Result<Precision> PrecisionStudy::finish(const std::optional<Target>& target) co
                   "\" looks at it (the plane lies behind the camera or parallel to its view)");
     if (std::find(p.analysed.begin(), p.analysed.end(), 1) == p.analysed.end()) {
       const std::string why = deviation.empty() ? "none of them has data"
-                                                : "the closest mean depth is " + fmt(*std::min_element(deviation.begin(), deviation.end()) * 100, 1) +
+                                                : "the closest mean depth is " + format_number(*std::min_element(deviation.begin(), deviation.end()) * 100, 1) +
                                                       " % off the plane";
       return fail(target_text(*target) + ": no pixel of camera \"" + p.camera + "\" sees it: " + std::to_string(meets) +
-                  " pixels look at the plane but " + why + " (tolerance " + fmt(target->tolerance * 100, 1) +
+                  " pixels look at the plane but " + why + " (tolerance " + format_number(target->tolerance * 100, 1) +
                   " %); check the plane's frame (world, metres) and sign");
     }
   } else {
@@ -398,7 +381,7 @@ Arch target_arch(Technology technology, double distance_m) {
 
 sim::Scene target_scene(const Arch& arch, sim::MaterialId material, double distance_m) {
   sim::Scene s;
-  s.name = std::string("target ") + sim::material(material).name + " at " + fmt(distance_m, 2) + " m";
+  s.name = std::string("target ") + sim::material(material).name + " at " + format_number(distance_m, 2) + " m";
   const Intrinsics& k = arch.cameras.at(0).model.intrinsics;
   sim::Solid t;
   // Front face at y = 0, facing the camera, 5 cm thick; 60 % of the view so that it has contours.
