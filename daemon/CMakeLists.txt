@@ -23,12 +23,13 @@ endif()
 
 # palvold: the appliance (docs/config.md, docs/modbus.md).
 add_executable(palvold palvold/main.cpp)
-# No palvol_cli: the box draws no pictures (its evidence is the frames; docs/config.md), so palvold
-# loads no OpenCV.
+# No palvol_report: the box draws no pictures (its evidence is the frames; docs/config.md), so
+# palvold loads no OpenCV.
 target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
 
-# The sensor study (paper §2) behind `palvol study`.
+# The tools' libraries: the sensor study, the pictures (the only OpenCV user).
 add_subdirectory(study)
+add_subdirectory(report)
 
 # palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
 add_library(palvol_cli STATIC
@@ -38,15 +39,14 @@ add_library(palvol_cli STATIC
   tools/cmd_journal.cpp
   tools/cmd_devices.cpp
   tools/cmd_record.cpp
-  tools/report.cpp
-  tools/png_mat.cpp
-  tools/cmd_study.cpp tools/study_report.cpp
+  tools/cmd_study.cpp
 )
 target_include_directories(palvol_cli PUBLIC tools)
 target_compile_definitions(palvol_cli PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
 target_link_libraries(palvol_cli
-  PUBLIC palvol_study palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core palvol_usb
-  PRIVATE palvol_warnings nlohmann_json::nlohmann_json opencv_core opencv_imgproc)
+  PUBLIC palvol_study palvol_report palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core
+         palvol_usb
+  PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
 # Commissioning needs PCL, which only the host build has (docs/building.md).
 if(PALVOL_WITH_PCL)
   target_sources(palvol_cli PRIVATE tools/cmd_calibrate.cpp tools/commissioning.cpp)

@@ -1,7 +1,7 @@
 # Capture directories (docs/capture-format.md): read and written by the tools, the replay camera
 # and the simulator. PNG through libpng (hal/capture/png.cpp), the manifest through nlohmann::json.
 # No OpenCV: palvold links this, and libopencv_core would map (and mlockall pin) LAPACK, BLAS, TBB
-# and X11 libraries; the tools adapt cv::Mat in daemon/tools/png_mat.cpp.
+# and X11 libraries; the reports adapt cv::Mat in daemon/report/src/png_mat.cpp.
 add_library(palvol_capture
   capture/capture_io.cpp
   capture/png.cpp

@@ -26,8 +26,8 @@ palvol_unit_test(test_imgproc SOURCES test_imgproc.cpp LIBS palvol_pipeline open
 # codec; the aarch64 build has no imgcodecs (docs/building.md), so it is a host test.
 if(TARGET opencv_imgcodecs)
   palvol_unit_test(test_capture SOURCES test_capture.cpp LIBS palvol_capture opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json)
-  # The tools' cv::Mat adapter (daemon/tools/png_mat.cpp), checked with OpenCV's reader.
-  palvol_unit_test(test_png_mat SOURCES test_png_mat.cpp LIBS palvol_cli opencv_core opencv_imgcodecs)
+  # The reports' cv::Mat adapter (daemon/report/src/png_mat.cpp), checked with OpenCV's reader.
+  palvol_unit_test(test_png_mat SOURCES test_png_mat.cpp LIBS palvol_report opencv_core opencv_imgcodecs)
 endif()
 # The sensor study renders target series: minutes under qemu, so an integration test there.
 palvol_unit_test(test_study SOURCES test_study.cpp LIBS palvol_study palvol_sim palvol_capture LABEL integration)

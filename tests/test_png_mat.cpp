@@ -1,6 +1,6 @@
-// The report tools' cv::Mat -> png::Image adapter (daemon/tools/png_mat.hpp): what it writes,
+// The reports' cv::Mat -> png::Image adapter (palvol/report/png_mat.hpp): what it writes,
 // read back by OpenCV's own codec, is the Mat it was given (BGR stays BGR through the RGB file).
-#include "png_mat.hpp"
+#include "palvol/report/png_mat.hpp"
 
 #include <gtest/gtest.h>
 
@@ -36,7 +36,7 @@ TEST(PngMatAdapter, RoundTripsThroughOpenCvsReader) {
   for (const int type : {CV_8UC1, CV_8UC3, CV_8UC4, CV_16UC1, CV_16UC3}) {
     const cv::Mat m = pattern(type);
     const auto file = tmp.path() / ("m" + std::to_string(type) + ".png");
-    ASSERT_TRUE(cli::write_png(file, m).has_value()) << cv::typeToString(type);
+    ASSERT_TRUE(report::write_png(file, m).has_value()) << cv::typeToString(type);
     EXPECT_TRUE(same_mat(cv::imread(file.string(), cv::IMREAD_UNCHANGED), m)) << cv::typeToString(type);
   }
 }
@@ -45,12 +45,12 @@ TEST(PngMatAdapter, PaddedRowsOfARoiArePacked) {
   TempDir tmp;
   const cv::Mat big = pattern(CV_8UC3);
   const cv::Mat roi = big(cv::Rect(1, 1, 4, 3));  // step > cols * 3
-  ASSERT_TRUE(cli::write_png(tmp.path() / "roi.png", roi).has_value());
+  ASSERT_TRUE(report::write_png(tmp.path() / "roi.png", roi).has_value());
   EXPECT_TRUE(same_mat(cv::imread((tmp.path() / "roi.png").string(), cv::IMREAD_UNCHANGED), roi));
 }
 
 TEST(PngMatAdapter, RejectsFloatImagesNamingTheType) {
-  const auto r = cli::to_png_image(cv::Mat(2, 2, CV_32FC1, cv::Scalar(1.0)));
+  const auto r = report::to_png_image(cv::Mat(2, 2, CV_32FC1, cv::Scalar(1.0)));
   ASSERT_FALSE(r.has_value());
   EXPECT_NE(r.error().message.find("CV_32FC1"), std::string::npos) << r.error().message;
 }

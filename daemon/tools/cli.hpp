@@ -1,4 +1,6 @@
-// Shared pieces of the palvol command-line tool: argument parsing, measuring a capture, printing.
+// Shared pieces of the palvol command-line tool: argument parsing, the data directory, the error
+// against a capture's truth. The commands parse their arguments, call the libraries (pipeline, hal,
+// study, report, commissioning) and print.
 #pragma once
 
 #include "palvol/hal/capture.hpp"
@@ -58,11 +60,7 @@ int cmd_demo(const std::vector<std::string>& argv);
 int cmd_study(const std::vector<std::string>& argv);
 int cmd_journal(const std::vector<std::string>& argv);  // journal show|export (palvold)
 int cmd_calibrate(const std::vector<std::string>& argv);
-int cmd_devices(const std::vector<std::string>& argv);
-int cmd_record(const std::vector<std::string>& argv);   // captures from the cameras a palvold config names  // USB cameras, their serials, ports, nodes, roles
-
-// Writes the --report PNGs for the last measurement of `pipeline` on `capture`.
-[[nodiscard]] Result<> write_report(const std::filesystem::path& dir, const Capture& capture, const Pipeline& pipeline,
-                                    const Measurement& m);
+int cmd_devices(const std::vector<std::string>& argv);  // USB cameras, their serials, ports, nodes, roles
+int cmd_record(const std::vector<std::string>& argv);   // captures from the cameras a palvold config names
 
 }  // namespace palvol::cli

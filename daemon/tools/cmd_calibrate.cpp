@@ -6,13 +6,11 @@
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/platform/clock.hpp"
 #include "palvol/platform/files.hpp"
+#include "palvol/report/fused_views.hpp"
 
-#include "png_mat.hpp"
-
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
-
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 namespace palvol::cli {
@@ -97,42 +95,12 @@ Result<calib::ExtrinsicsOptions> options(const Args& a, const std::vector<calib:
   return o;
 }
 
-// Fused cloud coloured by camera: from the top (x right, y up) and from the side (x right, z up).
+// The fused cloud of the capture's cameras through `poses` (fused-top.png, fused-side.png).
 Result<> write_check_report(const std::filesystem::path& dir, const std::vector<calib::CameraView>& views,
                             const std::vector<Pose>& poses) {
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) return fail(dir.string() + ": " + ec.message());
-  constexpr double kPx = 0.004, kX0 = -1.2, kY0 = -1.0, kW = 2.4, kH = 2.0;
-  const int w = static_cast<int>(kW / kPx), h = static_cast<int>(kH / kPx);
-  cv::Mat top(h, w, CV_8UC3, cv::Scalar(25, 25, 25)), side(h, w, CV_8UC3, cv::Scalar(25, 25, 25));
-  cv::Mat top_z(h, w, CV_32F, cv::Scalar(-1e9f)), side_y(h, w, CV_32F, cv::Scalar(1e9f));
-  const cv::Vec3b colours[] = {{60, 60, 230}, {230, 140, 40}, {60, 210, 60}, {200, 60, 200}, {40, 200, 230}};
-  for (std::size_t c = 0; c < views.size(); ++c) {
-    const cv::Vec3b col = colours[c % 5];
-    for (const auto& p : calib::deproject(views[c], 1)) {
-      const Eigen::Vector3d q = poses[c] * p.cast<double>();
-      const int tx = static_cast<int>((q.x() - kX0) / kPx), ty = static_cast<int>((kY0 + kH - q.y()) / kPx);
-      if (tx >= 0 && ty >= 0 && tx < w && ty < h && q.z() > top_z.at<float>(ty, tx)) {
-        top_z.at<float>(ty, tx) = static_cast<float>(q.z());
-        top.at<cv::Vec3b>(ty, tx) = col;
-      }
-      const int sz = static_cast<int>((kH - 0.1 - q.z()) / kPx);
-      if (tx >= 0 && sz >= 0 && tx < w && sz < h && q.y() < side_y.at<float>(sz, tx)) {
-        side_y.at<float>(sz, tx) = static_cast<float>(q.y());
-        side.at<cv::Vec3b>(sz, tx) = col;
-      }
-    }
-  }
-  for (std::size_t c = 0; c < views.size(); ++c) {
-    const int y = 16 + 16 * static_cast<int>(c);
-    for (cv::Mat* m : {&top, &side}) {
-      cv::rectangle(*m, {6, y - 10}, {16, y}, cv::Scalar(colours[c % 5]), cv::FILLED);
-      cv::putText(*m, views[c].model.name, {22, y}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {255, 255, 255}, 1, cv::LINE_AA);
-    }
-  }
-  PALVOL_CHECK(write_png(dir / "fused-top.png", top));
-  return write_png(dir / "fused-side.png", side);
+  std::vector<report::CameraCloud> clouds;
+  for (std::size_t c = 0; c < views.size(); ++c) clouds.push_back({views[c].model.name, poses[c], calib::deproject(views[c], 1)});
+  return report::write_fused_views(dir, clouds);
 }
 
 int cmd_demo_calibration(const Args& a) {

@@ -4,6 +4,7 @@
 #include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
+#include "palvol/report/measurement_report.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -207,7 +208,7 @@ int cmd_measure(const std::vector<std::string>& argv) {
     print_text(dir, m, *capture, *pipeline);
   }
   if (auto r = args.value("report")) {
-    if (auto w = write_report(*r, *capture, *pipeline, m); !w) {
+    if (auto w = report::write_measurement_report(*r, *capture, *pipeline, m); !w) {
       std::cerr << "palvol measure: " << w.error().message << "\n";
       return 1;
     }

@@ -1,6 +1,7 @@
 // palvol study precision | interference | sweep: the paper's §2 camera study (Figs. 4-11).
 #include "cli.hpp"
 
+#include "palvol/report/study_pictures.hpp"
 #include "palvol/study/study.hpp"
 
 #include <cmath>
@@ -89,7 +90,7 @@ int cmd_precision(const std::vector<std::string>& argv) {
   if (!p) return bad("precision", p.error());
   print_precision(*p);
   if (auto dir = args.value("report")) {
-    if (auto w = study::write_precision_maps(*dir, *p); !w) {
+    if (auto w = report::write_precision_maps(*dir, *p); !w) {
       std::cerr << "palvol study precision: " << w.error().message << "\n";
       return 1;
     }
@@ -151,7 +152,7 @@ int cmd_interference(const std::vector<std::string>& argv) {
   else
     std::printf("  none found: no block's σ rose by more than 10 %% nor its holes by 5 points beyond chance\n");
   if (auto dir = args.value("report")) {
-    if (auto w = study::write_interference_maps(*dir, *r); !w) {
+    if (auto w = report::write_interference_maps(*dir, *r); !w) {
       std::cerr << "palvol study interference: " << w.error().message << "\n";
       return 1;
     }
@@ -224,7 +225,7 @@ int cmd_sweep(const std::vector<std::string>& argv) {
     }
   }
   if (auto plot = args.value("plot")) {
-    if (auto w = study::write_sweep_svg(*plot, points); !w) {
+    if (auto w = report::write_sweep_svg(*plot, points); !w) {
       std::cerr << "palvol study sweep: " << w.error().message << "\n";
       return 1;
     }

@@ -3,7 +3,7 @@
 // cross build could not link it (docs/building.md); libpng installs beside the host's.
 // No OpenCV type appears here either: palvol_capture is linked into palvold, and libopencv_core
 // maps LAPACK, BLAS, TBB and X11 libraries that mlockall would keep resident (the daemon has a
-// 64 MiB budget). The report tools adapt their cv::Mat images (daemon/tools/png_mat.hpp).
+// 64 MiB budget). The reports adapt their cv::Mat images (palvol/report/png_mat.hpp).
 #pragma once
 
 #include "palvol/base/result.hpp"

@@ -1,8 +1,8 @@
 // The sensor study behind `palvol study`: characterising a depth camera as the paper's §2 does
 // (Figs. 4-11). Precision is the per-pixel standard deviation of depth over N frames of a static
 // scene, accuracy the mean error against a known flat target, interference the change of both when
-// another emitter runs; the sweep does the same on the simulator. Tool path: allocates per study,
-// never on the measuring path.
+// another emitter runs; the sweep does the same on the simulator. Numbers only: the pictures are
+// palvol/report/study_maps.hpp's. Tool path: allocates per study, never on the measuring path.
 #pragma once
 
 #include "palvol/hal/capture.hpp"
@@ -162,14 +162,5 @@ struct SweepPoint {
 // ToF tof_sigma_range of the pixel's measured mean amplitude, as depth (range σ times cos of the
 // off-axis angle). NaN where the pixel has no data.
 [[nodiscard]] double model_sigma_mm(const Precision& p, std::size_t pixel);
-
-// --- Pictures ------------------------------------------------------------------------------
-// Fig. 5-like maps: <camera>.depth.png (mean depth), <camera>.sigma.png (σ, black to white),
-// <camera>.error.png with a target; each with a scale bar.
-[[nodiscard]] Result<> write_precision_maps(const std::filesystem::path& dir, const Precision& p);
-// sigma-alone.png, sigma-together.png, sigma-change.png (blue less, red more; affected blocks outlined).
-[[nodiscard]] Result<> write_interference_maps(const std::filesystem::path& dir, const Interference& r);
-// The curves of Figs. 4 and 6 as an SVG file.
-[[nodiscard]] Result<> write_sweep_svg(const std::filesystem::path& file, const std::vector<SweepPoint>& points);
 
 }  // namespace palvol::study

@@ -1,11 +1,11 @@
-#include "png_mat.hpp"
+#include "palvol/report/png_mat.hpp"
 
 #include <cstdint>
 #include <cstring>
 #include <string>
 #include <utility>
 
-namespace palvol::cli {
+namespace palvol::report {
 
 namespace {
 
@@ -46,4 +46,4 @@ Result<> write_png(const std::filesystem::path& path, const cv::Mat& image) {
   return png::write(path, *converted);
 }
 
-}  // namespace palvol::cli
+}  // namespace palvol::report

@@ -1,15 +1,20 @@
 // `palvol measure --report OUTDIR`: pictures a person can check a measurement by (like the
 // paper's Fig. 21): each camera's depth and segmentation, and the fused top view with the
 // measured outline. OpenCV draws; this is a tool path, not the real-time one.
-#include "cli.hpp"
+#include "palvol/report/measurement_report.hpp"
 
-#include "png_mat.hpp"
+#include "palvol/report/png_mat.hpp"
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+#include <vector>
 
-namespace palvol::cli {
+namespace palvol::report {
 
 namespace {
 
@@ -26,7 +31,7 @@ cv::Mat depth_colour(const CameraCapture& c) {
   return out;
 }
 
-cv::Mat segmentation(const CameraCapture& c, ImageView<const PixelLabel> labels) {
+cv::Mat segmentation(ImageView<const PixelLabel> labels) {
   const int w = labels.width, h = labels.height;
   // BGR per label: no data, ground, outside, pallet, reflection, clutter, load.
   const cv::Vec3b colours[] = {{0, 0, 0},      {90, 90, 90},   {60, 40, 40},  {40, 40, 200},
@@ -34,7 +39,6 @@ cv::Mat segmentation(const CameraCapture& c, ImageView<const PixelLabel> labels)
   cv::Mat out(h, w, CV_8UC3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) out.at<cv::Vec3b>(y, x) = colours[static_cast<int>(labels.at(x, y))];
-  (void)c;
   return out;
 }
 
@@ -49,8 +53,8 @@ void legend(cv::Mat& img, const std::vector<std::pair<std::string, cv::Scalar>>&
 
 }  // namespace
 
-Result<> write_report(const std::filesystem::path& dir, const Capture& capture, const Pipeline& pipeline,
-                      const Measurement& m) {
+Result<> write_measurement_report(const std::filesystem::path& dir, const Capture& capture, const Pipeline& pipeline,
+                                  const Measurement& m) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return fail(dir.string() + ": cannot create: " + ec.message());
@@ -59,7 +63,7 @@ Result<> write_report(const std::filesystem::path& dir, const Capture& capture, 
       const auto& c = capture.cameras[i];
       if (!write_png(dir / (c.model.name + ".depth.png"), depth_colour(c)))
         return fail((dir / (c.model.name + ".depth.png")).string() + ": cannot write");
-      cv::Mat seg = segmentation(c, pipeline.labels(static_cast<int>(i)));
+      cv::Mat seg = segmentation(pipeline.labels(static_cast<int>(i)));
       if (seg.cols >= 320)
         legend(seg, {{"ground", {90, 90, 90}}, {"outside working volume", {60, 40, 40}}, {"pallet", {40, 40, 200}},
                      {"reflection", {200, 0, 200}}, {"other cluster", {0, 200, 255}}, {"load", {60, 200, 60}}});
@@ -133,4 +137,4 @@ Result<> write_report(const std::filesystem::path& dir, const Capture& capture, 
   return {};
 }
 
-}  // namespace palvol::cli
+}  // namespace palvol::report

@@ -1,8 +1,11 @@
 // Pictures of `palvol study`: per-pixel maps like the paper's Fig. 5 and Fig. 10 (σ from black to
 // white), each with a scale bar, and the curves of Figs. 4 and 6 as SVG. OpenCV draws; tool path.
-#include "palvol/study/study.hpp"
+#include "palvol/report/study_pictures.hpp"
 
-#include "png_mat.hpp"
+#include "palvol/base/numeric.hpp"
+#include "palvol/report/png_mat.hpp"
+
+#include "opencv_boundary.hpp"
 
 #include <opencv2/imgproc.hpp>
 
@@ -11,21 +14,25 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <span>
+#include <string>
+#include <vector>
 
-namespace palvol::study {
+namespace palvol::report {
 
-using cli::write_png;
+using study::Interference;
+using study::Precision;
+using study::SweepPoint;
 
 namespace {
 
 const cv::Vec3b kNoData{96, 32, 0};  // dark blue (BGR): no data, so it is not read as "low σ"
 
+// The q-quantile of the pixels with a value (1 when none has).
 double percentile(std::vector<float> v, double q) {
   std::erase_if(v, [](float x) { return std::isnan(x); });
   if (v.empty()) return 1.0;
-  const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
+  return quantile_inplace(std::span<float>(v), q);
 }
 
 enum class Palette { Grey, Turbo, Diverging };
@@ -100,9 +107,7 @@ Result<> make_dir(const std::filesystem::path& dir) {
   return {};
 }
 
-}  // namespace
-
-Result<> write_precision_maps(const std::filesystem::path& dir, const Precision& p) {
+Result<> precision_maps(const std::filesystem::path& dir, const Precision& p) {
   PALVOL_CHECK(make_dir(dir));
   const double dlo = percentile(p.mean_mm, 0.01), dhi = percentile(p.mean_mm, 0.99);
   PALVOL_CHECK(write_png(dir / (p.camera + ".depth.png"),
@@ -115,7 +120,7 @@ Result<> write_precision_maps(const std::filesystem::path& dir, const Precision&
                          map_image(p.sigma_mm, p.width, p.height, 0.0, shi, Palette::Grey,
                                    p.camera + ": per-pixel std of depth (precision)", "mm")));
   if (p.has_target) {
-    std::vector<float> err(p.mean_mm.size(), std::nanf(""));
+    std::vector<float> err(p.mean_mm.size(), kNaN);
     for (std::size_t i = 0; i < err.size(); ++i)
       if (p.analysed[i]) err[i] = p.mean_mm[i] - p.expected_mm[i];
     const double e = std::max({1.0, std::abs(percentile(err, 0.02)), std::abs(percentile(err, 0.98))});
@@ -126,7 +131,7 @@ Result<> write_precision_maps(const std::filesystem::path& dir, const Precision&
   return {};
 }
 
-Result<> write_interference_maps(const std::filesystem::path& dir, const Interference& r) {
+Result<> interference_maps(const std::filesystem::path& dir, const Interference& r) {
   PALVOL_CHECK(make_dir(dir));
   const int w = r.alone.width, h = r.alone.height;
   const double shi = std::max({0.5, 3.0 * percentile(r.alone.sigma_mm, 0.5), 3.0 * percentile(r.together.sigma_mm, 0.5)});
@@ -139,6 +144,16 @@ Result<> write_interference_maps(const std::filesystem::path& dir, const Interfe
   return write_png(dir / "sigma-change.png",
                    map_image(r.sigma_change_mm, w, h, -e, e, Palette::Diverging,
                              "change of std (together - alone); green: affected blocks", "mm", &r.affected));
+}
+
+}  // namespace
+
+Result<> write_precision_maps(const std::filesystem::path& dir, const Precision& p) {
+  return drawn(dir, [&] { return precision_maps(dir, p); });
+}
+
+Result<> write_interference_maps(const std::filesystem::path& dir, const Interference& r) {
+  return drawn(dir, [&] { return interference_maps(dir, r); });
 }
 
 Result<> write_sweep_svg(const std::filesystem::path& file, const std::vector<SweepPoint>& points) {
@@ -212,4 +227,4 @@ Result<> write_sweep_svg(const std::filesystem::path& file, const std::vector<Sw
   return {};
 }
 
-}  // namespace palvol::study
+}  // namespace palvol::report

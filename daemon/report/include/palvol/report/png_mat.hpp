@@ -1,5 +1,5 @@
-// The report tools draw with OpenCV; palvol::png (hal) knows no OpenCV types so that palvold does
-// not map libopencv_core. This adapts the tools' cv::Mat images to png::Image.
+// The reports draw with OpenCV; palvol::png (hal) knows no OpenCV types so that palvold does not
+// map libopencv_core. This adapts the reports' cv::Mat images to png::Image.
 #pragma once
 
 #include "palvol/hal/png.hpp"
@@ -9,7 +9,7 @@
 
 #include <filesystem>
 
-namespace palvol::cli {
+namespace palvol::report {
 
 // A CV_8U or CV_16U Mat of 1 to 4 channels (OpenCV order: BGR / BGRA) as a png::Image (grey,
 // grey+alpha, RGB, RGBA). Any other type is an error naming it.
@@ -18,4 +18,4 @@ namespace palvol::cli {
 // to_png_image() and png::write().
 [[nodiscard]] Result<> write_png(const std::filesystem::path& path, const cv::Mat& image);
 
-}  // namespace palvol::cli
+}  // namespace palvol::report

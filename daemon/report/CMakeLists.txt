@@ -1,0 +1,15 @@
+# palvol_report: the pictures the tools draw (measurement reports, the sensor study's maps and
+# sweep plot, the calibration check's fused views) and the cv::Mat -> PNG adapter. The only place
+# the tools use OpenCV, and the only place its exceptions are caught (src/opencv_boundary.hpp);
+# palvold links none of it: the box draws no pictures (its evidence is the frames).
+add_library(palvol_report STATIC
+  src/png_mat.cpp
+  src/measurement_report.cpp
+  src/study_pictures.cpp
+  src/fused_views.cpp
+)
+target_include_directories(palvol_report PUBLIC include)
+# png_mat.hpp takes a cv::Mat: OpenCV core is part of the interface, imgproc is not.
+target_link_libraries(palvol_report
+  PUBLIC palvol_study palvol_capture palvol_pipeline palvol_base opencv_core
+  PRIVATE palvol_warnings opencv_imgproc)
