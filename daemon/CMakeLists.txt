@@ -27,9 +27,11 @@ add_executable(palvold palvold/main.cpp)
 # palvold loads no OpenCV.
 target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
 
-# The tools' libraries: the sensor study, the pictures (the only OpenCV user).
+# The tools' libraries: the sensor study, the pictures (the only OpenCV user), commissioning in
+# the simulator (host only: PCL).
 add_subdirectory(study)
 add_subdirectory(report)
+add_subdirectory(commissioning)
 
 # palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
 add_library(palvol_cli STATIC
@@ -48,9 +50,9 @@ target_link_libraries(palvol_cli
          palvol_usb
   PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
 # Commissioning needs PCL, which only the host build has (docs/building.md).
-if(PALVOL_WITH_PCL)
-  target_sources(palvol_cli PRIVATE tools/cmd_calibrate.cpp tools/commissioning.cpp)
-  target_link_libraries(palvol_cli PUBLIC palvol_calibration)
+if(TARGET palvol_commissioning)
+  target_sources(palvol_cli PRIVATE tools/cmd_calibrate.cpp)
+  target_link_libraries(palvol_cli PUBLIC palvol_commissioning)
   target_compile_definitions(palvol_cli PUBLIC PALVOL_WITH_CALIBRATION=1)
 else()
   target_compile_definitions(palvol_cli PUBLIC PALVOL_WITH_CALIBRATION=0)

@@ -61,7 +61,7 @@ palvol_unit_test(test_gpiod_trigger SOURCES test_gpiod_trigger.cpp
 
 # Commissioning (PCL, host only): simulated arches with perturbed poses, refusals, the file.
 if(PALVOL_WITH_PCL)
-  palvol_unit_test(test_calibration SOURCES test_calibration.cpp LIBS palvol_cli palvol_calibration palvol_sim palvol_pipeline
+  palvol_unit_test(test_calibration SOURCES test_calibration.cpp LIBS palvol_commissioning palvol_calibration palvol_sim palvol_pipeline
     LABEL integration)
 endif()
 

@@ -1,9 +1,8 @@
 // Commissioning (docs/calibration.md) against independent expectations: the simulator renders with
 // the true poses, the capture carries perturbed ones (30 mm, 2°), calibration must recover the
 // truth; keypoints come from the scene's geometry projected with the true poses.
-#include "commissioning.hpp"
-
 #include "palvol/calibration/calibration.hpp"
+#include "palvol/commissioning/commissioning.hpp"
 #include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/pipeline/pipeline.hpp"
@@ -16,7 +15,7 @@
 #include <numeric>
 
 using namespace palvol;
-using namespace palvol::cli;
+using namespace palvol::commissioning;
 
 namespace {
 

@@ -1,7 +1,7 @@
 // palvol bench accuracy (the paper's Table 2 on the simulated arch) and palvol demo.
 #include "cli.hpp"
 #if PALVOL_WITH_CALIBRATION
-#include "commissioning.hpp"
+#include "palvol/commissioning/commissioning.hpp"
 #endif
 
 #include "palvol/hal/sim/renderer.hpp"
@@ -97,7 +97,7 @@ int cmd_bench(const std::vector<std::string>& argv) {
 #if PALVOL_WITH_CALIBRATION
   for (const char* method : {"manual", "auto"}) {
     if (cal_opt != "all" && cal_opt != method) continue;
-    auto sc = simulated_calibration(*arch, method, 1);
+    auto sc = commissioning::simulated_calibration(*arch, method, 1);
     if (!sc) {
       std::cerr << "palvol bench accuracy: " << method << " calibration refused: " << sc.error().message << "\n";
       return 3;

@@ -1,11 +1,10 @@
 // palvol calibrate ground | extrinsics | auto | check | demo: commissioning an arch
 // (docs/calibration.md; paper §3.1 and §4). Exit codes: 0 done, 2 bad input, 3 refused / drift.
 #include "cli.hpp"
-#include "commissioning.hpp"
 
+#include "palvol/commissioning/commissioning.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/platform/clock.hpp"
-#include "palvol/platform/files.hpp"
 #include "palvol/report/fused_views.hpp"
 
 #include <cmath>
@@ -114,7 +113,7 @@ int cmd_demo_calibration(const Args& a) {
   {
     // The empty arch (§3.1): the floor per camera through the true poses.
     const Capture empty = sim::simulate(*arch, sim::Scene{}, static_cast<std::uint64_t>(*seed));
-    auto g = calib::calibrate_ground(views_of(empty));
+    auto g = calib::calibrate_ground(commissioning::views_of(empty));
     if (g) {
       std::printf("\nground (empty arch, true poses)\n");
       for (const auto& c : g->cameras)
@@ -130,7 +129,9 @@ int cmd_demo_calibration(const Args& a) {
   for (const char* method : {"manual", "auto"}) {
     calib::ExtrinsicsOptions o;
     o.icp.enabled = !a.flag("no-icp");
-    auto r = simulated_calibration(*arch, method, static_cast<std::uint64_t>(*seed), o);
+    auto in = commissioning::simulated_inputs(*arch, method, static_cast<std::uint64_t>(*seed));
+    if (!in) return bad(in.error().message);
+    auto r = commissioning::calibrate(*in, o);
     if (!r) {
       std::printf("\n%s: refused: %s\n", method, r.error().message.c_str());
       continue;
@@ -144,15 +145,7 @@ int cmd_demo_calibration(const Args& a) {
     if (auto out = a.value("out")) {
       // The inputs, so the real commands can be run on them.
       const std::filesystem::path dir = std::filesystem::path(*out) / method;
-      const sim::Scene scene = method == std::string("manual") ? manual_scene() : auto_scene();
-      Capture c = sim::simulate(*arch, scene, static_cast<std::uint64_t>(*seed));
-      const auto kp = simulated_keypoints(scene, c);
-      perturb_poses(c, calib::default_reference(views_of(c)), 30.0, 2.0, static_cast<std::uint64_t>(*seed));
-      if (auto w = write_capture(c, dir / "capture"); !w) return bad(w.error().message);
-      Result<> w2 = method == std::string("manual")
-                        ? write_file_atomic(dir / "keypoints.txt", calib::format_keypoints(kp))
-                        : write_file_atomic(dir / "target.toml", "# the reference box, metres: length, width, height\nsize_m = [0.6, 0.4, 0.5]\n");
-      if (!w2) return bad(w2.error().message);
+      if (auto w = commissioning::write_inputs(*in, dir); !w) return bad(w.error().message);
       std::printf("  inputs written to %s\n", dir.c_str());
     }
   }
@@ -184,7 +177,7 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
   const std::string dir = a.positional()[0];
   auto capture = read_capture(dir);
   if (!capture) return bad(capture.error().message);
-  const auto views = views_of(*capture);
+  const auto views = commissioning::views_of(*capture);
 
   if (sub == "ground") {
     calib::GroundOptions o;

@@ -1,11 +1,13 @@
-#include "commissioning.hpp"
+#include "palvol/commissioning/commissioning.hpp"
 
 #include "palvol/hal/sim/renderer.hpp"
+#include "palvol/platform/files.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
-namespace palvol::cli {
+namespace palvol::commissioning {
 
 namespace {
 sim::Solid box(double x, double y, double l, double w, double h, double yaw_deg) {
@@ -90,21 +92,35 @@ std::vector<calib::CameraView> views_of(const Capture& c) {
   return v;
 }
 
-Result<SimulatedCalibration> simulated_calibration(const Arch& arch, const std::string& method, std::uint64_t seed,
-                                                          const calib::ExtrinsicsOptions& opt) {
+Result<SimulatedInputs> simulated_inputs(const Arch& arch, const std::string& method, std::uint64_t seed) {
   const bool manual = method == "manual";
   if (!manual && method != "auto") return fail("calibration method: expected manual or auto, got \"" + method + "\"");
-  const sim::Scene scene = manual ? manual_scene() : auto_scene();
-  Capture c = sim::simulate(arch, scene, seed);
-  SimulatedCalibration out;
-  for (const auto& cam : c.cameras) out.truth.push_back(cam.model.camera_to_world);
-  const auto keypoints = simulated_keypoints(scene, c);
-  const int ref = calib::default_reference(views_of(c));
-  perturb_poses(c, ref, 30.0, 2.0, seed);
-  const auto views = views_of(c);
-  auto cal = manual ? calib::calibrate_extrinsics(views, keypoints, opt) : calib::calibrate_auto(views, auto_target(), opt);
+  SimulatedInputs in;
+  in.method = method;
+  in.seed = seed;
+  in.scene = manual ? manual_scene() : auto_scene();
+  in.capture = sim::simulate(arch, in.scene, seed);
+  for (const auto& cam : in.capture.cameras) in.truth.push_back(cam.model.camera_to_world);
+  in.keypoints = simulated_keypoints(in.scene, in.capture);
+  in.reference = calib::default_reference(views_of(in.capture));
+  perturb_poses(in.capture, in.reference, 30.0, 2.0, seed);
+  return in;
+}
+
+Result<> write_inputs(const SimulatedInputs& in, const std::filesystem::path& dir) {
+  PALVOL_CHECK(write_capture(in.capture, dir / "capture"));
+  if (in.method == "manual") return write_file_atomic(dir / "keypoints.txt", calib::format_keypoints(in.keypoints));
+  return write_file_atomic(dir / "target.toml", "# the reference box, metres: length, width, height\nsize_m = [0.6, 0.4, 0.5]\n");
+}
+
+Result<SimulatedCalibration> calibrate(const SimulatedInputs& in, const calib::ExtrinsicsOptions& opt) {
+  const auto views = views_of(in.capture);
+  auto cal = in.method == "manual" ? calib::calibrate_extrinsics(views, in.keypoints, opt)
+                                   : calib::calibrate_auto(views, auto_target(), opt);
   if (!cal) return std::unexpected(cal.error());
-  cal->sources = {"simulated " + scene.name + ", seed " + std::to_string(seed)};
+  cal->sources = {"simulated " + in.scene.name + ", seed " + std::to_string(in.seed)};
+  SimulatedCalibration out;
+  out.truth = in.truth;
   for (std::size_t i = 0; i < out.truth.size(); ++i) {
     out.max_mm = std::max(out.max_mm, calib::translation_mm(cal->cameras[i].camera_to_world, out.truth[i]));
     out.max_deg = std::max(out.max_deg, calib::rotation_deg(cal->cameras[i].camera_to_world, out.truth[i]));
@@ -113,4 +129,10 @@ Result<SimulatedCalibration> simulated_calibration(const Arch& arch, const std::
   return out;
 }
 
-}  // namespace palvol::cli
+Result<SimulatedCalibration> simulated_calibration(const Arch& arch, const std::string& method, std::uint64_t seed,
+                                                   const calib::ExtrinsicsOptions& opt) {
+  PALVOL_TRY(in, simulated_inputs(arch, method, seed));
+  return calibrate(in, opt);
+}
+
+}  // namespace palvol::commissioning
