@@ -4,6 +4,7 @@
 #include "palvol/commissioning/commissioning.hpp"
 #endif
 
+#include "palvol/base/numeric.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
@@ -41,13 +42,6 @@ struct Sample {
 Result<Pipeline> sim_pipeline(const Arch& arch) {
   PALVOL_TRY(geometry, arch.geometry());
   return Pipeline::create(geometry, pipeline_config_for(&arch));
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 //
 //   bench_pcl_baseline [--cases N] [--repeats N]   (defaults: all 15 cases, 1 PCL run and 21
 //                                                  palvol runs per case)
+#include "palvol/base/numeric.hpp"
 #include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
@@ -27,6 +28,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -35,12 +37,6 @@ namespace {
 using namespace palvol;
 using Clock = std::chrono::steady_clock;
 double ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
 
 struct PclTimes {
   double deproject = 0, ransac = 0, cluster = 0, voxel = 0, total = 0;
@@ -182,7 +178,7 @@ int main(int argc, char** argv) {
       ours.push_back(m.times.total_ms);
     }
     const PclTimes t = run_pcl(*g, cap);
-    const double ours_ms = median(ours);
+    const double ours_ms = median_inplace(std::span<double>(ours));
     ratios.push_back(t.total / ours_ms);
     pcl_totals.push_back(t.total);
     ours_all.push_back(ours_ms);
@@ -192,7 +188,8 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   std::printf("\nmedian over %zu cases: PCL %.0f ms, palvol %.2f ms (all three methods), ratio %.0fx (min %.0fx)\n",
-              ratios.size(), median(pcl_totals), median(ours_all), median(ratios),
+              ratios.size(), median_inplace(std::span<double>(pcl_totals)), median_inplace(std::span<double>(ours_all)),
+              median_inplace(std::span<double>(ratios)),
               *std::min_element(ratios.begin(), ratios.end()));
   return 0;
 }

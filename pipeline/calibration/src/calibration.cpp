@@ -3,6 +3,8 @@
 // box's frame from its planes, the ICP bookkeeping. PCL is reached through pcl_backend.hpp.
 #include "palvol/calibration/calibration.hpp"
 
+#include "palvol/base/numeric.hpp"
+
 #include "pcl_backend.hpp"
 
 #include <Eigen/Eigenvalues>
@@ -10,7 +12,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <ctime>
 #include <map>
 #include <set>
@@ -22,12 +23,6 @@ namespace palvol::calib {
 namespace {
 
 constexpr double kDeg = 180.0 / M_PI;
-
-std::string fmt(const char* f, double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
 
 Eigen::Vector3f to_world(const Pose& p, const Eigen::Vector3f& q) { return (p * q.cast<double>()).cast<float>(); }
 
@@ -111,9 +106,9 @@ Result<> refine_icp(std::span<const CameraView> views, std::vector<Pose>& poses,
       return fail("camera " + views[c].model.name + ": ICP diverged: it did not converge in " +
                   std::to_string(opt.max_iterations) + " iterations");
     if (cc.icp_change_mm > opt.max_change_mm || cc.icp_change_deg > opt.max_change_deg)
-      return fail("camera " + views[c].model.name + ": ICP diverged: it moved the camera by " + fmt("%.1f", cc.icp_change_mm) +
-                  " mm and " + fmt("%.2f", cc.icp_change_deg) + " deg (bounds " + fmt("%.1f", opt.max_change_mm) + " mm, " +
-                  fmt("%.2f", opt.max_change_deg) + " deg): the seed pose is too far off or the views do not overlap");
+      return fail("camera " + views[c].model.name + ": ICP diverged: it moved the camera by " + format_number(cc.icp_change_mm, 1) +
+                  " mm and " + format_number(cc.icp_change_deg, 2) + " deg (bounds " + format_number(opt.max_change_mm, 1) + " mm, " +
+                  format_number(opt.max_change_deg, 2) + " deg): the seed pose is too far off or the views do not overlap");
     poses[c] = refined;
   }
   return {};
@@ -263,14 +258,14 @@ Result<GroundResult> calibrate_ground(std::span<const CameraView> views, const G
     // holds too few points, stands upright or floats above the expected floor is something else.
     if (gc.inlier_ratio < opt.min_inlier_ratio)
       gc.refusal = "camera " + gc.name + ": the floor is not the dominant plane: the largest plane holds only " +
-                   fmt("%.0f", 100 * gc.inlier_ratio) + " % of the points (needs " + fmt("%.0f", 100 * opt.min_inlier_ratio) +
+                   format_number(100 * gc.inlier_ratio, 0) + " % of the points (needs " + format_number(100 * opt.min_inlier_ratio, 0) +
                    " %); clear the arch and capture again";
     else if (gc.tilt_deg > opt.max_tilt_deg)
-      gc.refusal = "camera " + gc.name + ": the dominant plane is not the floor: its normal is " + fmt("%.1f", gc.tilt_deg) +
-                   " deg from the vertical (at most " + fmt("%.1f", opt.max_tilt_deg) + "); a wall or object fills the view";
+      gc.refusal = "camera " + gc.name + ": the dominant plane is not the floor: its normal is " + format_number(gc.tilt_deg, 1) +
+                   " deg from the vertical (at most " + format_number(opt.max_tilt_deg, 1) + "); a wall or object fills the view";
     else if (std::abs(gc.height_m) > opt.max_height_m)
-      gc.refusal = "camera " + gc.name + ": the dominant plane is not the floor: it lies " + fmt("%.2f", gc.height_m) +
-                   " m from the floor of the camera's nominal pose (at most " + fmt("%.2f", opt.max_height_m) +
+      gc.refusal = "camera " + gc.name + ": the dominant plane is not the floor: it lies " + format_number(gc.height_m, 2) +
+                   " m from the floor of the camera's nominal pose (at most " + format_number(opt.max_height_m, 2) +
                    " m); a table or load fills the view";
     res.cameras.push_back(gc);
   }
@@ -288,7 +283,7 @@ Result<Eigen::Vector3d> keypoint_3d(const CameraView& v, const Keypoint& k, int 
   const Intrinsics& in = v.model.intrinsics;
   const int u = static_cast<int>(std::lround(k.u)), w = static_cast<int>(std::lround(k.v));
   const std::string what = "keypoint " + k.id + " (line " + std::to_string(k.line) + ") in camera " + k.camera + " at (" +
-                           fmt("%.1f", k.u) + ", " + fmt("%.1f", k.v) + ")";
+                           format_number(k.u, 1) + ", " + format_number(k.v, 1) + ")";
   if (u < 0 || w < 0 || u >= in.width || w >= in.height)
     return fail(what + ": outside the " + std::to_string(in.width) + "x" + std::to_string(in.height) + " image");
   std::vector<int> d;
@@ -376,7 +371,7 @@ Result<Calibration> calibrate_extrinsics(std::span<const CameraView> views, std:
     const double spread = sv[1] / std::sqrt(static_cast<double>(src.size()));
     if (spread < opt.min_spread_m)
       return fail("camera " + name + ": its " + std::to_string(src.size()) + " keypoints are collinear (RMS " +
-                  fmt("%.1f", spread * 1000) + " mm off their common line, needs " + fmt("%.0f", opt.min_spread_m * 1000) +
+                  format_number(spread * 1000, 1) + " mm off their common line, needs " + format_number(opt.min_spread_m * 1000, 0) +
                   " mm); add points off that line");
     PALVOL_TRY(T, detail::arun(src, dst));
     double ss = 0, worst = 0;
@@ -390,8 +385,8 @@ Result<Calibration> calibrate_extrinsics(std::span<const CameraView> views, std:
     cc.keypoints = static_cast<int>(src.size());
     cc.residual_rms_mm = std::sqrt(ss / static_cast<double>(src.size())) * 1000.0;
     if (cc.residual_rms_mm > opt.max_residual_mm)
-      return fail("camera " + name + ": keypoint residual RMS " + fmt("%.1f", cc.residual_rms_mm) + " mm is above the bound " +
-                  fmt("%.1f", opt.max_residual_mm) + " mm (worst: " + worst_id + ", " + fmt("%.1f", worst * 1000) +
+      return fail("camera " + name + ": keypoint residual RMS " + format_number(cc.residual_rms_mm, 1) + " mm is above the bound " +
+                  format_number(opt.max_residual_mm, 1) + " mm (worst: " + worst_id + ", " + format_number(worst * 1000, 1) +
                   " mm); a keypoint is mislabelled or misplaced");
     poses[static_cast<std::size_t>(best)] = T;
     posed[static_cast<std::size_t>(best)] = true;
@@ -455,7 +450,7 @@ Result<BoxFrame> box_in_camera(const CameraView& v, const Target& t) {
     }
   }
   if (top2.size() < 50)
-    return fail(who + "no top face at the target's height " + fmt("%.3f", H) + " m (" + std::to_string(top2.size()) +
+    return fail(who + "no top face at the target's height " + format_number(H, 3) + " m (" + std::to_string(top2.size()) +
                 " points); is the target file's size right?");
   if (sigma > 0.01) {
     // A noisy camera (the ToF, 2-3 cm on the dark floor, less on the brighter, nearer box top):
