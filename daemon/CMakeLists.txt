@@ -33,8 +33,10 @@ add_subdirectory(study)
 add_subdirectory(report)
 add_subdirectory(commissioning)
 
-# palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
-add_library(palvol_cli STATIC
+# palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices,
+# record). It parses arguments, calls the libraries and prints.
+add_executable(palvol
+  tools/main.cpp
   tools/cli.cpp
   tools/cmd_measure.cpp
   tools/cmd_bench.cpp
@@ -43,23 +45,18 @@ add_library(palvol_cli STATIC
   tools/cmd_record.cpp
   tools/cmd_study.cpp
 )
-target_include_directories(palvol_cli PUBLIC tools)
-target_compile_definitions(palvol_cli PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
-target_link_libraries(palvol_cli
-  PUBLIC palvol_study palvol_report palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core
-         palvol_usb
-  PRIVATE palvol_warnings nlohmann_json::nlohmann_json)
+target_compile_definitions(palvol PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
+target_link_libraries(palvol PRIVATE
+  palvol_study palvol_report palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core
+  palvol_usb palvol_warnings nlohmann_json::nlohmann_json)
 # Commissioning needs PCL, which only the host build has (docs/building.md).
 if(TARGET palvol_commissioning)
-  target_sources(palvol_cli PRIVATE tools/cmd_calibrate.cpp)
-  target_link_libraries(palvol_cli PUBLIC palvol_commissioning)
-  target_compile_definitions(palvol_cli PUBLIC PALVOL_WITH_CALIBRATION=1)
+  target_sources(palvol PRIVATE tools/cmd_calibrate.cpp)
+  target_link_libraries(palvol PRIVATE palvol_commissioning)
+  target_compile_definitions(palvol PRIVATE PALVOL_WITH_CALIBRATION=1)
 else()
-  target_compile_definitions(palvol_cli PUBLIC PALVOL_WITH_CALIBRATION=0)
+  target_compile_definitions(palvol PRIVATE PALVOL_WITH_CALIBRATION=0)
 endif()
-
-add_executable(palvol tools/main.cpp)
-target_link_libraries(palvol PRIVATE palvol_cli palvol_warnings)
 
 # The README's run command: the appliance (palvold on etc/palvol-sim.toml) driven over Modbus by a
 # PLC stand-in for a few passes, each printed with its error against the scene's ground truth.
