@@ -35,7 +35,6 @@ struct Sample {
   double dl[kMethodCount] = {}, dw[kMethodCount] = {}, dh[kMethodCount] = {};
   double time_ms[kMethodCount] = {};
   double total_ms = 0;
-  bool valid = true;
 };
 
 // One pipeline for every frame set the simulated arch renders.
