@@ -5,7 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
+#include <functional>
 #include <limits>
+#include <random>
 #include <string>
 
 namespace palvol {
@@ -117,6 +120,54 @@ TEST_F(JsonReaderTest, FallbacksOnlyForAbsentFields) {
   EXPECT_EQ(*root().string_or("absent", "x"), "x");
   EXPECT_EQ(*root().choice_or("kind", "sl", {"sl", "tof"}), "tof");
   EXPECT_TRUE(*root().boolean("flag"));
+}
+
+// Seeded random edits of a valid document (bytes flipped, dropped, doubled, a digit or a bracket
+// put in): each is a value or an error, nothing throws, and a reader walking whatever parsed
+// (every getter on every member and element) only ever returns errors.
+TEST(JsonParse, MutatedDocumentsAreErrorsNeverExceptions) {
+  const std::string valid = R"({"format": "x/1", "n": [1, 2.5, -3e2], "o": {"s": "t", "b": true, "z": null},
+    "a": [{"k": [0, 1]}, [], {}], "u": 18446744073709551615})";
+  std::mt19937_64 rng(7);
+  const std::string inserts = "{}[]\",:0-e.9\\ \n";
+  int parsed = 0;
+  for (int round = 0; round < 3000; ++round) {
+    std::string text = valid;
+    for (int edits = 1 + static_cast<int>(rng() % 3); edits > 0; --edits) {
+      const std::size_t at = rng() % text.size();
+      switch (rng() % 4) {
+        case 0: text[at] = static_cast<char>(rng() % 256); break;
+        case 1: text.erase(at, 1 + rng() % 4); break;
+        case 2: text.insert(at, text.substr(at, 1 + rng() % 8)); break;
+        default: text.insert(at, 1, inserts[rng() % inserts.size()]); break;
+      }
+      if (text.empty()) text = "{";
+    }
+    Result<nlohmann::json> doc = fail("");
+    ASSERT_NO_THROW(doc = parse_json(text, "m.json")) << text;
+    if (!doc) {
+      EXPECT_EQ(doc.error().message.rfind("m.json: ", 0), 0u) << doc.error().message;
+      continue;
+    }
+    ++parsed;
+    const std::function<void(const JsonReader&, int)> walk = [&](const JsonReader& r, int depth) {
+      for (const char* key : {"format", "n", "o", "s", "b", "z", "a", "k", "u"}) {
+        (void)r.number(key);
+        (void)r.number(key, 0, 10);
+        (void)r.integer(key, 0, 5, "an integer");
+        (void)r.string(key);
+        (void)r.boolean(key);
+        (void)r.choice(key, {"x/1", "t"});
+        (void)r.numbers(key, 3, "3 numbers");
+        (void)r.numbers(key, 2, 0, 1);
+        if (auto m = r.optional(key); m && depth < 4) walk(*m, depth + 1);
+      }
+      (void)r.reject_unknown({"format"});
+      for (std::size_t i = 0; i <= r.size() && depth < 4; ++i) walk(r.element(i), depth + 1);
+    };
+    ASSERT_NO_THROW(walk(JsonReader(*doc, "m.json"), 0)) << text;
+  }
+  EXPECT_GT(parsed, 100);  // the edits leave enough documents valid to walk
 }
 
 }  // namespace

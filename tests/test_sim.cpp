@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <numbers>
+#include <random>
 #include <string>
 #include <unistd.h>
 #include <vector>
@@ -198,6 +199,33 @@ TEST(SceneValidation, OtherMalformedScenesNameTheirField) {
   EXPECT_TRUE(contains(parse_error(scene_json(R"({"type": "crate"})", R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4]})")),
                        "inline: pallet.type: expected \"eur\", \"plastic\" or \"none\""));
   EXPECT_TRUE(contains(parse_error("{\"format\": "), "inline: invalid JSON"));
+}
+
+TEST(SceneValidation, MutatedScenesAreErrorsNeverExceptions) {
+  // Seeded random edits of a shipped scene (bytes flipped, dropped, doubled, digits put in): every
+  // result is a scene or an error naming the source; parse_scene has no catch to fall back on.
+  std::ifstream in(fs::path(PALVOL_SOURCE_DIR) / "etc" / "scenes" / "hard03-operator.json");
+  const std::string valid((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_FALSE(valid.empty());
+  std::mt19937_64 rng(3);
+  int accepted = 0;
+  for (int round = 0; round < 1000; ++round) {
+    std::string text = valid;
+    for (int edits = 1 + static_cast<int>(rng() % 3); edits > 0 && !text.empty(); --edits) {
+      const std::size_t at = rng() % text.size();
+      switch (rng() % 4) {
+        case 0: text[at] = static_cast<char>(rng() % 256); break;
+        case 1: text.erase(at, 1 + rng() % 4); break;
+        case 2: text.insert(at, text.substr(at, 1 + rng() % 8)); break;
+        default: text.insert(at, 1, "{}[]\",:0-e.9"[rng() % 13]); break;
+      }
+    }
+    Result<Scene> r = fail("");
+    ASSERT_NO_THROW(r = parse_scene(text, "inline")) << text;
+    if (r) ++accepted;
+    else EXPECT_TRUE(contains(r.error().message, "inline: ")) << r.error().message;
+  }
+  EXPECT_GT(accepted, 0);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -276,7 +276,14 @@ Result<std::vector<double>> JsonReader::ranged_numbers(std::size_t count, double
   return out;
 }
 
-JsonReader JsonReader::element(std::size_t i) const { return JsonReader(&(*value_)[i], element_path(path_, i), source_); }
+std::size_t JsonReader::size() const { return value_->is_array() ? value_->size() : 0; }
+
+JsonReader JsonReader::element(std::size_t i) const {
+  // Past the end, or not an array: a null value (whose getters fail) rather than nlohmann's throw.
+  static const Json kNone;
+  const Json* v = value_->is_array() && i < value_->size() ? &(*value_)[i] : &kNone;
+  return JsonReader(v, element_path(path_, i), source_);
+}
 
 // --- Members -----------------------------------------------------------------------------------
 

@@ -54,11 +54,12 @@ class JsonReader {
   // finite number, got null").
   [[nodiscard]] Result<std::vector<double>> as_numbers(std::size_t count, std::string_view what) const;
 
-  // Elements of an array (require_array() first).
-  [[nodiscard]] std::size_t size() const { return value_->size(); }
+  // Elements of an array (require_array() first): size() is 0 for any other value, and an
+  // element past the end reads as null.
+  [[nodiscard]] std::size_t size() const;
   [[nodiscard]] JsonReader element(std::size_t i) const;
 
-  // Members of an object (require_object() first).
+  // Members of an object (require_object() first; of any other value every key is missing).
   [[nodiscard]] bool has(std::string_view key) const;
   [[nodiscard]] Result<JsonReader> member(std::string_view key, std::string_view what) const;
   [[nodiscard]] std::optional<JsonReader> optional(std::string_view key) const;
