@@ -2,7 +2,7 @@
 // (Figs. 4-11). Precision is the per-pixel standard deviation of depth over N frames of a static
 // scene, accuracy the mean error against a known flat target, interference the change of both when
 // another emitter runs; the sweep does the same on the simulator. Numbers only: the pictures are
-// palvol/report/study_maps.hpp's. Tool path: allocates per study, never on the measuring path.
+// palvol/report/study_pictures.hpp's. Tool path: allocates per study, never on the measuring path.
 #pragma once
 
 #include "palvol/hal/capture.hpp"
