@@ -23,13 +23,21 @@ endif()
 
 # palvold: the appliance (docs/config.md, docs/modbus.md).
 add_executable(palvold palvold/main.cpp)
-# No palvol_cli: the box draws no pictures (its evidence is the frames; docs/config.md), so palvold
-# loads no OpenCV.
+# No palvol_report: the box draws no pictures (its evidence is the frames; docs/config.md), so
+# palvold loads no OpenCV.
 target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
 target_compile_definitions(palvold PRIVATE PALVOL_VERSION="${PROJECT_VERSION}" PALVOL_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 
-# palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices).
-add_library(palvol_cli STATIC
+# The tools' libraries: the sensor study, the pictures (the only OpenCV user), commissioning in
+# the simulator (host only: PCL).
+add_subdirectory(study)
+add_subdirectory(report)
+add_subdirectory(commissioning)
+
+# palvol: the command-line tool (measure, simulate, bench, demo, study, journal, calibrate, devices,
+# record). It parses arguments, calls the libraries and prints.
+add_executable(palvol
+  tools/main.cpp
   tools/cli.cpp
   tools/cmd_measure.cpp
   tools/cmd_bench.cpp
@@ -37,26 +45,20 @@ add_library(palvol_cli STATIC
   tools/cmd_journal.cpp
   tools/cmd_devices.cpp
   tools/cmd_record.cpp
-  tools/report.cpp
-  tools/png_mat.cpp
-  tools/cmd_study.cpp tools/study.cpp tools/study_report.cpp
+  tools/cmd_study.cpp
 )
-target_include_directories(palvol_cli PUBLIC tools)
-target_compile_definitions(palvol_cli PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
-target_link_libraries(palvol_cli
-  PUBLIC palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core palvol_usb
-  PRIVATE palvol_warnings nlohmann_json::nlohmann_json opencv_core opencv_imgproc)
+target_compile_definitions(palvol PRIVATE PALVOL_DEFAULT_DATA_DIR="${PROJECT_SOURCE_DIR}/etc")
+target_link_libraries(palvol PRIVATE
+  palvol_study palvol_report palvol_arch palvol_sim palvol_capture palvol_pipeline palvol_platform palvold_core
+  palvol_usb palvol_warnings nlohmann_json::nlohmann_json)
 # Commissioning needs PCL, which only the host build has (docs/building.md).
-if(PALVOL_WITH_PCL)
-  target_sources(palvol_cli PRIVATE tools/cmd_calibrate.cpp tools/commissioning.cpp)
-  target_link_libraries(palvol_cli PUBLIC palvol_calibration)
-  target_compile_definitions(palvol_cli PUBLIC PALVOL_WITH_CALIBRATION=1)
+if(TARGET palvol_commissioning)
+  target_sources(palvol PRIVATE tools/cmd_calibrate.cpp)
+  target_link_libraries(palvol PRIVATE palvol_commissioning)
+  target_compile_definitions(palvol PRIVATE PALVOL_WITH_CALIBRATION=1)
 else()
-  target_compile_definitions(palvol_cli PUBLIC PALVOL_WITH_CALIBRATION=0)
+  target_compile_definitions(palvol PRIVATE PALVOL_WITH_CALIBRATION=0)
 endif()
-
-add_executable(palvol tools/main.cpp)
-target_link_libraries(palvol PRIVATE palvol_cli palvol_warnings)
 
 # The README's run command: the appliance (palvold on etc/palvol-sim.toml) driven over Modbus by a
 # PLC stand-in for a few passes, each printed with its error against the scene's ground truth.

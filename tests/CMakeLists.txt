@@ -26,11 +26,11 @@ palvol_unit_test(test_imgproc SOURCES test_imgproc.cpp LIBS palvol_pipeline open
 # codec; the aarch64 build has no imgcodecs (docs/building.md), so it is a host test.
 if(TARGET opencv_imgcodecs)
   palvol_unit_test(test_capture SOURCES test_capture.cpp LIBS palvol_capture opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json)
-  # The tools' cv::Mat adapter (daemon/tools/png_mat.cpp), checked with OpenCV's reader.
-  palvol_unit_test(test_png_mat SOURCES test_png_mat.cpp LIBS palvol_cli opencv_core opencv_imgcodecs)
+  # The reports' cv::Mat adapter (daemon/report/src/png_mat.cpp), checked with OpenCV's reader.
+  palvol_unit_test(test_png_mat SOURCES test_png_mat.cpp LIBS palvol_report opencv_core opencv_imgcodecs)
 endif()
 # The sensor study renders target series: minutes under qemu, so an integration test there.
-palvol_unit_test(test_study SOURCES test_study.cpp LIBS palvol_cli palvol_sim palvol_capture LABEL integration)
+palvol_unit_test(test_study SOURCES test_study.cpp LIBS palvol_study palvol_sim palvol_capture LABEL integration)
 
 if(PALVOL_BUILD_BENCH)
   add_subdirectory(bench)
@@ -41,6 +41,7 @@ palvol_unit_test(test_pipeline_alloc SOURCES test_pipeline_alloc.cpp LIBS palvol
 palvol_unit_test(test_sim SOURCES test_sim.cpp LIBS palvol_sim)
 palvol_unit_test(test_random_scene SOURCES test_random_scene.cpp LIBS palvol_sim palvol_capture)
 palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_platform)
+palvol_unit_test(test_json_reader SOURCES test_json_reader.cpp LIBS palvol_platform)
 
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
@@ -66,7 +67,7 @@ palvol_unit_test(test_gpiod_trigger SOURCES test_gpiod_trigger.cpp
 
 # Commissioning (PCL, host only): simulated arches with perturbed poses, refusals, the file.
 if(PALVOL_WITH_PCL)
-  palvol_unit_test(test_calibration SOURCES test_calibration.cpp LIBS palvol_cli palvol_calibration palvol_sim palvol_pipeline
+  palvol_unit_test(test_calibration SOURCES test_calibration.cpp LIBS palvol_commissioning palvol_calibration palvol_sim palvol_pipeline
     LABEL integration)
 endif()
 

@@ -2,9 +2,10 @@
 #include "cli.hpp"
 #include "random_bench.hpp"
 #if PALVOL_WITH_CALIBRATION
-#include "commissioning.hpp"
+#include "palvol/commissioning/commissioning.hpp"
 #endif
 
+#include "palvol/base/numeric.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
@@ -35,20 +36,12 @@ struct Sample {
   double dl[kMethodCount] = {}, dw[kMethodCount] = {}, dh[kMethodCount] = {};
   double time_ms[kMethodCount] = {};
   double total_ms = 0;
-  bool valid = true;
 };
 
 // One pipeline for every frame set the simulated arch renders.
 Result<Pipeline> sim_pipeline(const Arch& arch) {
   PALVOL_TRY(geometry, arch.geometry());
   return Pipeline::create(geometry, pipeline_config_for(&arch));
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 }  // namespace
@@ -105,7 +98,7 @@ int cmd_bench(const std::vector<std::string>& argv) {
 #if PALVOL_WITH_CALIBRATION
   for (const char* method : {"manual", "auto"}) {
     if (cal_opt != "all" && cal_opt != method) continue;
-    auto sc = simulated_calibration(*arch, method, 1);
+    auto sc = commissioning::simulated_calibration(*arch, method, 1);
     if (!sc) {
       std::cerr << "palvol bench accuracy: " << method << " calibration refused: " << sc.error().message << "\n";
       return 3;
