@@ -49,8 +49,7 @@ Result<> SoftwareTrigger::start() {
   if (!read_fd_) return fail(std::string("software trigger: cannot create its pipe: ") + std::strerror(pipe_errno_));
   // Records fired while stopped are refused, but drop anything left from before a restart.
   SoftwareRecord r{};
-  while (::read(read_fd_.get(), &r, sizeof r) == static_cast<ssize_t>(sizeof r)) {
-  }
+  while (::read(read_fd_.get(), &r, sizeof r) == static_cast<ssize_t>(sizeof r)) {}
   present_.store(false, std::memory_order_relaxed);
   running_.store(true, std::memory_order_release);
   return {};

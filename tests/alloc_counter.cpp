@@ -24,7 +24,7 @@ namespace {
 
 std::atomic<int> g_all_threads{0};  // open Threads::All counters
 std::atomic<long> g_all_count{0};
-thread_local int t_open = 0;        // open Threads::This counters on this thread
+thread_local int t_open = 0;  // open Threads::This counters on this thread
 thread_local long t_count = 0;
 thread_local bool t_in_hook = false;  // backtrace() may allocate: do not record that
 
@@ -72,7 +72,8 @@ std::string where(void* pc, bool first) {
     pclose(p);
   }
   while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
-  if (out.empty() || out.rfind("??", 0) == 0) out = std::string(info.dli_sname ? info.dli_sname : "?") + " in " + (info.dli_fname ? info.dli_fname : "?");
+  if (out.empty() || out.rfind("??", 0) == 0)
+    out = std::string(info.dli_sname ? info.dli_sname : "?") + " in " + (info.dli_fname ? info.dli_fname : "?");
   return out;
 }
 
@@ -156,7 +157,8 @@ void print_allocation_traces(std::FILE* to) {
     const Trace& r = g_traces[static_cast<std::size_t>(t)];
     std::fprintf(to, "\nallocation %d: %zu bytes\n", t + 1, r.size);
     for (int f = 0; f < r.frames; ++f)
-      std::fprintf(to, "  #%-2d %p %s\n", f, r.pc[static_cast<std::size_t>(f)], where(r.pc[static_cast<std::size_t>(f)], f == 0).c_str());
+      std::fprintf(to, "  #%-2d %p %s\n", f, r.pc[static_cast<std::size_t>(f)],
+                   where(r.pc[static_cast<std::size_t>(f)], f == 0).c_str());
   }
 }
 

@@ -239,7 +239,8 @@ TEST(Check, OverlapResidualsCatchAKnockedCamera) {
     EXPECT_GT(p.overlap_points, 100);
     EXPECT_LT(p.median_mm, 2.0) << p.a << "-" << p.b;
   }
-  poses[0].linear() = (Eigen::AngleAxisd(1.0 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix() * poses[0].linear()).eval();
+  poses[0].linear() =
+      (Eigen::AngleAxisd(1.0 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix() * poses[0].linear()).eval();
   const auto knocked = calib::overlap_residuals(views_of(c), poses);
   EXPECT_GT(knocked[0].median_mm, 5.0);  // left-right
   EXPECT_GT(knocked[1].median_mm, 5.0);  // left-top

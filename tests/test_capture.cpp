@@ -6,11 +6,12 @@
 
 #include <gtest/gtest.h>
 
-#include "test_support.hpp"
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include "test_support.hpp"
 
+#include <unistd.h>
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -18,11 +19,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <vector>
 #include <sstream>
 #include <string>
 #include <string_view>
-#include <unistd.h>
+#include <vector>
 
 namespace palvol {
 namespace {
@@ -30,7 +30,6 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 using palvol::testing::TempDir;
-
 
 Pose make_pose(double angle, const Eigen::Vector3d& axis, const Eigen::Vector3d& t) {
   Pose p = Pose::Identity();
@@ -81,8 +80,7 @@ Capture make_capture() {
   side.model.name = "side";
   side.model.technology = Technology::TimeOfFlight;
   side.model.intrinsics = Intrinsics{40, 30, 35.5, 35.25, 19.5, 14.5};
-  side.model.camera_to_world =
-      make_pose(1.9, Eigen::Vector3d(1.0, 0.3, -0.2), Eigen::Vector3d(1.0 / 3.0, 1.45, 1.1));
+  side.model.camera_to_world = make_pose(1.9, Eigen::Vector3d(1.0, 0.3, -0.2), Eigen::Vector3d(1.0 / 3.0, 1.45, 1.1));
   side.model.has_intensity = true;
   side.depth = pattern16(40, 30, 2);
   side.intensity = pattern16(40, 30, 3);
@@ -124,11 +122,11 @@ std::string read_error(const fs::path& dir) {
 }
 
 // Every part must appear in the message (file and field, mainly).
-#define EXPECT_ERROR_HAS(message, ...)                                                           \
-  do {                                                                                           \
-    const std::string msg_ = (message);                                                          \
-    const std::vector<std::string> parts_{__VA_ARGS__}; /* owns the strings: no dangling */   \
-    for (const std::string& part_ : parts_)                                                      \
+#define EXPECT_ERROR_HAS(message, ...)                                                               \
+  do {                                                                                               \
+    const std::string msg_ = (message);                                                              \
+    const std::vector<std::string> parts_{__VA_ARGS__}; /* owns the strings: no dangling */          \
+    for (const std::string& part_ : parts_)                                                          \
       EXPECT_NE(msg_.find(part_), std::string::npos) << "expected \"" << part_ << "\" in: " << msg_; \
   } while (false)
 
@@ -519,9 +517,7 @@ TEST_F(MalformedCapture, MissingManifest) {
   EXPECT_ERROR_HAS(error(), "capture.json", "cannot open");
 }
 
-TEST_F(MalformedCapture, MissingDirectory) {
-  EXPECT_ERROR_HAS(read_error(dir() / "nope"), "nope/capture.json");
-}
+TEST_F(MalformedCapture, MissingDirectory) { EXPECT_ERROR_HAS(read_error(dir() / "nope"), "nope/capture.json"); }
 
 TEST_F(MalformedCapture, InvalidJsonGivesLineAndByte) {
   save_text(dir() / "capture.json", "{\n  \"format\": \"palvol-capture/1\",\n  \"timestamp_ns\": 1\n  \"cameras\": []\n}\n");
@@ -723,8 +719,7 @@ TEST_F(MalformedCapture, HugeExponentInField) {
   const auto line = 1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n');
   const auto column = at - text.rfind('\n', at);
   EXPECT_ERROR_HAS(error(), "capture.json: cameras[1].cy: expected a finite number, got 1e999",
-                   "line " + std::to_string(line) + ", column " + std::to_string(column) + ", byte offset " +
-                       std::to_string(at));
+                   "line " + std::to_string(line) + ", column " + std::to_string(column) + ", byte offset " + std::to_string(at));
 }
 
 TEST_F(MalformedCapture, HugeExponentInArray) {
@@ -845,9 +840,7 @@ TEST_F(MalformedCapture, PoseWithBadLastRow) {
 }
 
 TEST_F(MalformedCapture, PoseIsAReflection) {
-  edit([](json& j) {
-    j["cameras"][0]["camera_to_world"] = json::array({-1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 2, 0, 0, 0, 1});
-  });
+  edit([](json& j) { j["cameras"][0]["camera_to_world"] = json::array({-1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 2, 0, 0, 0, 1}); });
   EXPECT_ERROR_HAS(error(), "capture.json: cameras[0].camera_to_world: expected a rigid transform");
 }
 

@@ -8,12 +8,12 @@
 
 #include "test_support.hpp"
 
+#include <unistd.h>
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
-#include <unistd.h>
 
 namespace palvol {
 namespace {
@@ -35,9 +35,10 @@ ConfigNode parse(const std::string& text, const std::string& source = "test.toml
 }
 
 // Line numbers:                 1            2               3                  4
-const std::string kFlat = "name = \"arch\"\nwidth = 640\nratio = 0.5\nenabled = true\n"
-                          //   5                              6
-                          "fov_deg = [58.0, 45.0]\nmode = \"tof\"\n";
+const std::string kFlat =
+    "name = \"arch\"\nwidth = 640\nratio = 0.5\nenabled = true\n"
+    //   5                              6
+    "fov_deg = [58.0, 45.0]\nmode = \"tof\"\n";
 
 TEST(ConfigReader, GettersReturnTheValuesWritten) {
   const ConfigNode root = parse(kFlat);
@@ -203,18 +204,18 @@ TEST(ConfigReader, SyntaxErrorNamesSourceAndLine) {
 
 // Line numbers of the [[camera]] document, counted by hand.
 const std::string kCameras =
-    "name = \"arch\"\n"          // 1
-    "\n"                         // 2
-    "[[camera]]\n"               // 3
-    "name = \"left\"\n"          // 4
-    "width = 640\n"              // 5
-    "\n"                         // 6
-    "[[camera]]\n"               // 7
-    "name = \"right\"\n"         // 8
-    "height = 480\n"             // 9
-    "width = \"640px\"\n"        // 10
-    "technology = \"laser\"\n"   // 11
-    "colour = true\n";           // 12
+    "name = \"arch\"\n"         // 1
+    "\n"                        // 2
+    "[[camera]]\n"              // 3
+    "name = \"left\"\n"         // 4
+    "width = 640\n"             // 5
+    "\n"                        // 6
+    "[[camera]]\n"              // 7
+    "name = \"right\"\n"        // 8
+    "height = 480\n"            // 9
+    "width = \"640px\"\n"       // 10
+    "technology = \"laser\"\n"  // 11
+    "colour = true\n";          // 12
 
 TEST(ConfigReader, ArrayOfTablesMessagesCarryTheElementPathAndTheKeyLine) {
   const ConfigNode root = parse(kCameras, "etc/arch.toml");
@@ -271,7 +272,6 @@ TEST(ConfigReader, NestedTablePathsAreDotted) {
   ASSERT_FALSE(s.has_value());
   EXPECT_EQ(s.error().message, "test.toml:3: sim.noise.sigma: expected a number in [0, 1], got \"big\"");
 }
-
 
 TEST(ConfigReader, ParseFileUsesThePathInMessages) {
   const TempFile f(kCameras);

@@ -79,23 +79,27 @@ TEST(DaemonConfig, ShippedSiteExampleIsValid) {
 TEST(DaemonConfig, HardwareTableMistakes) {
   const auto dir = std::filesystem::temp_directory_path() / ("palvol-hwcfg-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
-  const std::string head = "[camera]\nbackend = \"devices\"\narch_file = \"" + (kSource / "etc/arch/paper.toml").string() +
-                           "\"\n";
-  const std::string tail = "[calibration]\nfile = \"c.json\"\n[journal]\npath = \"" + (dir / "j.bin").string() +
-                           "\"\n[modbus.tcp]\nport = 0\n";
+  const std::string head =
+      "[camera]\nbackend = \"devices\"\narch_file = \"" + (kSource / "etc/arch/paper.toml").string() + "\"\n";
+  const std::string tail =
+      "[calibration]\nfile = \"c.json\"\n[journal]\npath = \"" + (dir / "j.bin").string() + "\"\n[modbus.tcp]\nport = 0\n";
   struct Case {
     std::string body, expect;
   } cases[] = {
-      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\nusb_serial = \"1\"\n", "expected exactly one of usb_serial, usb_port"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\nusb_serial = \"1\"\n",
+       "expected exactly one of usb_serial, usb_port"},
       {"[[camera.device]]\nrole = \"left\"\nusb_port = \"usb3\"\n", "camera.device[0].usb_port"},
       {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\nformats = \"Z16, MJPG\"\n", "expected Z16 and/or Y16"},
       {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video1\"\n",
        "\"left\" is bound twice"},
       {"scenes_dir = \"x\"\n[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n", "only for backend = \"sim\""},
-      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[trigger]\nbackend = \"gpiod\"\nline = 3\n", "trigger: missing field 'chip'"},
-      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[trigger]\nbackend = \"gpiod\"\nchip = \"gpiochip0\"\nline = 3\nbarrier_spacing_m = 0.4\n",
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[trigger]\nbackend = \"gpiod\"\nline = 3\n",
+       "trigger: missing field 'chip'"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[trigger]\nbackend = \"gpiod\"\nchip = \"gpiochip0\"\nline = "
+       "3\nbarrier_spacing_m = 0.4\n",
        "only with second_line"},
-      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[realtime]\npriority = 120\n", "realtime.priority: expected an integer in [0, 99]"},
+      {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[realtime]\npriority = 120\n",
+       "realtime.priority: expected an integer in [0, 99]"},
       {"[[camera.device]]\nrole = \"left\"\nnode = \"/dev/video0\"\n[capture]\nring_frames = 1\n", "capture.ring_frames"},
   };
   for (const Case& k : cases) {
@@ -127,24 +131,37 @@ TEST(DaemonConfig, EachMistakeNamesFileLineFieldAndExpectation) {
   const std::string t = example();
   const std::string f = R"(\.test-config-\d+\.toml:)";
   expect_error(replaced(t, "seed = 1", "seed = = 1"), f + R"(\d+:\d+: )");
-  expect_error(replaced(t, "queue_depth = 4", "queue_depht = 4"), f + R"(\d+: cycle\.queue_depht: unknown field \(known fields: queue_depth)");
-  expect_error(replaced(t, "queue_depth = 4", "queue_depth = 0"), f + R"(\d+: cycle\.queue_depth: expected an integer in \[1, 64\], got 0)");
-  expect_error(replaced(t, "port = 1502", "port = \"1502\""), f + R"(\d+: modbus\.tcp\.port: expected an integer in \[0, 65535\], got "1502")");
-  expect_error(replaced(t, "pass_interval_s = 5.0", "pass_interval_s = 0.1"), f + R"(\d+: camera\.pass_interval_s: expected 0 \(trigger only\) or a number in \[0\.5, 3600\])");
+  expect_error(replaced(t, "queue_depth = 4", "queue_depht = 4"),
+               f + R"(\d+: cycle\.queue_depht: unknown field \(known fields: queue_depth)");
+  expect_error(replaced(t, "queue_depth = 4", "queue_depth = 0"),
+               f + R"(\d+: cycle\.queue_depth: expected an integer in \[1, 64\], got 0)");
+  expect_error(replaced(t, "port = 1502", "port = \"1502\""),
+               f + R"(\d+: modbus\.tcp\.port: expected an integer in \[0, 65535\], got "1502")");
+  expect_error(replaced(t, "pass_interval_s = 5.0", "pass_interval_s = 0.1"),
+               f + R"(\d+: camera\.pass_interval_s: expected 0 \(trigger only\) or a number in \[0\.5, 3600\])");
   expect_error(replaced(t, "[journal]\npath = ", "[journal]\nfile = "), f + R"(\d+: journal\.file: unknown field)");
-  expect_error(replaced(t, "path = \"/tmp/palvol-sim-journal.bin\"", "path = \"/nonexistent/dir/j.bin\""), f + R"(\d+: journal\.path: expected a file in an existing directory)");
-  expect_error(replaced(t, "max_bytes = 1048576", "max_bytes = 10"), f + R"(\d+: journal\.max_bytes: expected an integer in \[1024, )");
-  expect_error(replaced(t, "bind = \"127.0.0.1\"", "bind = \"127.0.0.256\""), f + R"(\d+: modbus\.tcp\.bind: expected an IPv4 address)");
-  expect_error(replaced(t, "arch_file = \"arch/paper.toml\"", "arch_file = \"arch/nope.toml\""), f + R"(\d+: camera\.arch_file: expected an existing arch file)");
-  expect_error(replaced(t, "[modbus.tcp]\nbind", "[modbus.tcp]\nenabled = false\nbind"), f + R"(\d+: modbus: expected \[modbus\.tcp\] or \[modbus\.rtu\] enabled)");
+  expect_error(replaced(t, "path = \"/tmp/palvol-sim-journal.bin\"", "path = \"/nonexistent/dir/j.bin\""),
+               f + R"(\d+: journal\.path: expected a file in an existing directory)");
+  expect_error(replaced(t, "max_bytes = 1048576", "max_bytes = 10"),
+               f + R"(\d+: journal\.max_bytes: expected an integer in \[1024, )");
+  expect_error(replaced(t, "bind = \"127.0.0.1\"", "bind = \"127.0.0.256\""),
+               f + R"(\d+: modbus\.tcp\.bind: expected an IPv4 address)");
+  expect_error(replaced(t, "arch_file = \"arch/paper.toml\"", "arch_file = \"arch/nope.toml\""),
+               f + R"(\d+: camera\.arch_file: expected an existing arch file)");
+  expect_error(replaced(t, "[modbus.tcp]\nbind", "[modbus.tcp]\nenabled = false\nbind"),
+               f + R"(\d+: modbus: expected \[modbus\.tcp\] or \[modbus\.rtu\] enabled)");
   expect_error(t + "\n[modbus.rtu]\nbaud = 9600\n", f + R"(\d+: modbus\.rtu: missing field 'device' \(expected a string\))");
-  expect_error(t + "\n[modbus.rtu]\ndevice = \"/dev/ttyS0\"\nstop_bits = 3\n", f + R"(\d+: modbus\.rtu\.stop_bits: expected an integer in \[1, 2\], got 3)");
+  expect_error(t + "\n[modbus.rtu]\ndevice = \"/dev/ttyS0\"\nstop_bits = 3\n",
+               f + R"(\d+: modbus\.rtu\.stop_bits: expected an integer in \[1, 2\], got 3)");
   expect_error(t + "\n[extra]\nx = 1\n", f + R"(\d+: extra: unknown field)");
-  expect_error("[log]\nlevel = \"loud\"\n" + t, f + R"(2: log\.level: expected one of "error", "warning", "notice", "info", "debug", got "loud")");
-  expect_error(t + "\n[trigger]\nbackend = \"gpiod\"\n", f + R"(\d+: trigger\.backend: expected "sim" \(or no \[trigger\] table\))");
+  expect_error("[log]\nlevel = \"loud\"\n" + t,
+               f + R"(2: log\.level: expected one of "error", "warning", "notice", "info", "debug", got "loud")");
+  expect_error(t + "\n[trigger]\nbackend = \"gpiod\"\n",
+               f + R"(\d+: trigger\.backend: expected "sim" \(or no \[trigger\] table\))");
   expect_error(replaced(replaced(t, "max_bytes = 1048576", "max_bytes = 2048"), "queue_depth = 4", "queue_depth = 64"),
                f + R"(\d+: journal\.max_bytes: expected at least 8448 bytes)");
-  expect_error(replaced(t, "ground_tolerance_m = 0.015", "ground_tolerance_m = 2"), f + R"(\d+: pipeline\.ground_tolerance_m: expected a number in \[0\.001, 0\.1\], got 2)");
+  expect_error(replaced(t, "ground_tolerance_m = 0.015", "ground_tolerance_m = 2"),
+               f + R"(\d+: pipeline\.ground_tolerance_m: expected a number in \[0\.001, 0\.1\], got 2)");
 }
 
 TEST(DaemonConfig, TheLogLevelIsReadByItsName) {
@@ -154,7 +171,8 @@ TEST(DaemonConfig, TheLogLevelIsReadByItsName) {
 }
 
 TEST(DaemonConfig, RtuSettings) {
-  auto c = load_text(example() + "\n[modbus.rtu]\ndevice = \"/dev/ttyS0\"\nbaud = 115200\nparity = \"none\"\nstop_bits = 2\nunit_id = 9\n");
+  auto c = load_text(example() +
+                     "\n[modbus.rtu]\ndevice = \"/dev/ttyS0\"\nbaud = 115200\nparity = \"none\"\nstop_bits = 2\nunit_id = 9\n");
   ASSERT_TRUE(c) << c.error().message;
   EXPECT_TRUE(c->modbus.rtu.enabled);
   EXPECT_EQ(c->modbus.rtu.baud, 115200);

@@ -200,11 +200,11 @@ TEST(FrameRing, ReadersNeverSeeATornFrameWhileTheWriterWrites) {
       if (!ring.copy(seq, out)) continue;
       ++copies;
       const auto v = static_cast<std::uint16_t>(out.timestamp_ns & 0xffff);
-      const bool whole = static_cast<std::uint64_t>(out.timestamp_ns) == seq &&
-                         std::all_of(out.depth.begin(), out.depth.end(), [&](std::uint16_t p) { return p == v; }) &&
-                         std::all_of(out.intensity.begin(), out.intensity.end(), [&](std::uint16_t p) { return p == v; }) &&
-                         std::all_of(out.color.begin(), out.color.end(),
-                                     [&](Rgb8 p) { return p.r == static_cast<std::uint8_t>(v); });
+      const bool whole =
+          static_cast<std::uint64_t>(out.timestamp_ns) == seq &&
+          std::all_of(out.depth.begin(), out.depth.end(), [&](std::uint16_t p) { return p == v; }) &&
+          std::all_of(out.intensity.begin(), out.intensity.end(), [&](std::uint16_t p) { return p == v; }) &&
+          std::all_of(out.color.begin(), out.color.end(), [&](Rgb8 p) { return p.r == static_cast<std::uint8_t>(v); });
       if (!whole) ++torn;
     }
   };
@@ -306,8 +306,7 @@ TEST(CameraStream, FollowsTheCameraAndReportsARealtimeFailureWithoutFailing) {
   ASSERT_TRUE(stream.start());
   ASSERT_TRUE(wait_for_frames(stream, 5));
   const auto deadline = std::chrono::steady_clock::now() + 2s;
-  while (stream.counters().disconnects == 0 && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(1ms);
+  while (stream.counters().disconnects == 0 && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(1ms);
   EXPECT_EQ(stream.status(), CameraStatus::Disconnected);
   const CameraStreamCounters c = stream.counters();
   EXPECT_EQ(c.frames, 5u);

@@ -71,8 +71,7 @@ TEST_F(GpiodTriggerTest, TheBackendsGpiodCallsBindToTheEmulation) {
        {"gpiod_chip_open_lookup", "gpiod_chip_close", "gpiod_chip_name", "gpiod_chip_label", "gpiod_chip_num_lines",
         "gpiod_chip_get_line", "gpiod_line_request_both_edges_events_flags", "gpiod_line_request_output_flags",
         "gpiod_line_release", "gpiod_line_consumer", "gpiod_line_event_get_fd", "gpiod_line_event_read_multiple",
-        "gpiod_line_get_value", "gpiod_line_set_value", "gpiod_chip_iter_new", "gpiod_chip_iter_next",
-        "gpiod_chip_iter_free"}) {
+        "gpiod_line_get_value", "gpiod_line_set_value", "gpiod_chip_iter_new", "gpiod_chip_iter_next", "gpiod_chip_iter_free"}) {
     void* sym = dlsym(RTLD_DEFAULT, name);
     ASSERT_NE(sym, nullptr) << name;
     Dl_info info{};
@@ -154,8 +153,8 @@ TEST_F(GpiodTriggerTest, ActiveLowTurnsAFallingLineIntoPalletPresent) {
   ASSERT_TRUE(trig.start());
   EXPECT_FALSE(trig.pallet_present());
   const std::int64_t t0 = now_ns() - 200 * kMs;
-  edge(kBarrier, 0, t0);               // physically falling
-  edge(kBarrier, 1, t0 + 100 * kMs);   // physically rising
+  edge(kBarrier, 0, t0);              // physically falling
+  edge(kBarrier, 1, t0 + 100 * kMs);  // physically rising
   const auto got = drain(trig);
   ASSERT_EQ(got.size(), 2u);
   EXPECT_EQ(got[0].kind, Kind::PalletPresent);
@@ -425,13 +424,11 @@ TEST_F(GpiodTriggerTest, WaitDoesNotAllocateAfterStart) {
   edge(kBarrier, 0, t + 300 * kMs);
   edge(kBarrier, 1, t + 301 * kMs);
   edge(kBarrier, 0, t + 302 * kMs);
-  while (wait_counted(20ms) == TriggerWait::Event) {
-  }
+  while (wait_counted(20ms) == TriggerWait::Event) {}
   // A pass the second barrier misses (the held event's timeout and its warning), live.
   edge(kSecond, 0, now_ns());
   edge(kBarrier, 1, now_ns());
-  while (wait_counted(400ms) == TriggerWait::Event) {
-  }
+  while (wait_counted(400ms) == TriggerWait::Event) {}
   ASSERT_EQ(events, 3u);
   EXPECT_NEAR(speeds[0], 0.5 / 0.2, 1e-4);  // present with speed, gone, present without
   EXPECT_TRUE(std::isnan(speeds[1]));

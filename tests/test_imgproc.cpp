@@ -21,12 +21,8 @@ namespace {
 
 constexpr float kPi = std::numbers::pi_v<float>;
 
-Mask view(cv::Mat& m) {
-  return Mask{m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<int>(m.step1())};
-}
-ConstMask cview(const cv::Mat& m) {
-  return ConstMask{m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<int>(m.step1())};
-}
+Mask view(cv::Mat& m) { return Mask{m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<int>(m.step1())}; }
+ConstMask cview(const cv::Mat& m) { return ConstMask{m.ptr<std::uint8_t>(), m.cols, m.rows, static_cast<int>(m.step1())}; }
 
 // A 0/1 mask with foreground probability `density`, optionally smoothed into blobs so the
 // morphology sees realistic shapes and not only salt-and-pepper noise.
@@ -45,9 +41,7 @@ cv::Mat random_mask(int w, int h, double density, std::mt19937& rng, bool blobs 
   return m;
 }
 
-cv::Mat rect_kernel(int radius) {
-  return cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * radius + 1, 2 * radius + 1));
-}
+cv::Mat rect_kernel(int radius) { return cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * radius + 1, 2 * radius + 1)); }
 
 // Exact pixel comparison with a message naming the first differing pixel.
 ::testing::AssertionResult same_pixels(const cv::Mat& a, const cv::Mat& b) {
@@ -55,9 +49,8 @@ cv::Mat rect_kernel(int radius) {
   for (int y = 0; y < a.rows; ++y)
     for (int x = 0; x < a.cols; ++x)
       if (a.at<std::uint8_t>(y, x) != b.at<std::uint8_t>(y, x))
-        return ::testing::AssertionFailure()
-               << "pixel (" << x << ", " << y << "): " << int{a.at<std::uint8_t>(y, x)} << " vs "
-               << int{b.at<std::uint8_t>(y, x)};
+        return ::testing::AssertionFailure() << "pixel (" << x << ", " << y << "): " << int{a.at<std::uint8_t>(y, x)} << " vs "
+                                             << int{b.at<std::uint8_t>(y, x)};
   return ::testing::AssertionSuccess();
 }
 
@@ -100,8 +93,7 @@ void check_against_opencv(Op op) {
       for (const double density : {0.05, 0.5, 0.95})
         for (const bool blobs : {false, true}) {
           const cv::Mat src = random_mask(s.w, s.h, density, rng, blobs);
-          SCOPED_TRACE(::testing::Message() << s.w << "x" << s.h << " r=" << r << " density=" << density
-                                            << " blobs=" << blobs);
+          SCOPED_TRACE(::testing::Message() << s.w << "x" << s.h << " r=" << r << " density=" << density << " blobs=" << blobs);
           EXPECT_TRUE(same_pixels(run_ours(op, src, r), run_opencv(op, src, r)));
         }
 }
@@ -178,7 +170,7 @@ TEST(GreenArea, EqualsCountNonZeroOnRasterisedShapes) {
   const std::vector<cv::Point> tri = {{150, 20}, {250, 60}, {180, 190}};
   cv::fillPoly(m, std::vector<std::vector<cv::Point>>{tri}, cv::Scalar(1));
   cv::rectangle(m, cv::Rect(10, 150, 100, 40), cv::Scalar(1), cv::FILLED);
-  cv::circle(m, cv::Point(60, 170), 12, cv::Scalar(0), cv::FILLED);  // a hole
+  cv::circle(m, cv::Point(60, 170), 12, cv::Scalar(0), cv::FILLED);     // a hole
   cv::rectangle(m, cv::Rect(0, 0, 260, 3), cv::Scalar(1), cv::FILLED);  // touches the borders
   cv::rectangle(m, cv::Rect(255, 0, 5, 200), cv::Scalar(1), cv::FILLED);
   EXPECT_EQ(green_area(cview(m)), cv::countNonZero(m));
@@ -202,8 +194,7 @@ TEST(PolygonArea, HandComputedPolygons) {
   EXPECT_DOUBLE_EQ(polygon_area(poly({{0, 0}, {0, 1}, {1, 1}, {1, 0}})), -1.0) << "clockwise square";
   EXPECT_DOUBLE_EQ(polygon_area(poly({{0, 0}, {0, 3}, {4, 0}})), -6.0) << "clockwise triangle";
   // Far from the origin (metric floor coordinates): still exact for a 0.5 m x 0.25 m rectangle.
-  EXPECT_NEAR(polygon_area(poly({{1000.f, 2000.f}, {1000.5f, 2000.f}, {1000.5f, 2000.25f}, {1000.f, 2000.25f}})),
-              0.125, 1e-9);
+  EXPECT_NEAR(polygon_area(poly({{1000.f, 2000.f}, {1000.5f, 2000.f}, {1000.5f, 2000.25f}, {1000.f, 2000.25f}})), 0.125, 1e-9);
   EXPECT_EQ(polygon_area(poly({})), 0.0);
   EXPECT_EQ(polygon_area(poly({{1, 2}, {3, 4}})), 0.0) << "two points enclose nothing";
 }

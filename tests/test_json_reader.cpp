@@ -32,8 +32,7 @@ TEST(JsonParse, RefusesDuplicateKeysOverflowAndDeepNesting) {
   EXPECT_EQ(parse_error(R"({"a": {"b": 1, "b": 2}})"), "f.json: a.b: duplicate key (each field may appear once per object)");
   EXPECT_EQ(parse_error(R"({"a": [1, 1e999]})"),
             "f.json: a[1]: expected a finite number, got 1e999 (line 1, column 11, byte offset 10)");
-  EXPECT_NE(parse_error(std::string(100, '[') + std::string(100, ']')).find("nested deeper than 64 levels"),
-            std::string::npos);
+  EXPECT_NE(parse_error(std::string(100, '[') + std::string(100, ']')).find("nested deeper than 64 levels"), std::string::npos);
 }
 
 TEST(JsonParse, AcceptsAValidDocument) {
@@ -49,7 +48,8 @@ class JsonReaderTest : public ::testing::Test {
       "name": "top", "count": 3, "big": 18446744073709551615, "half": 1.5, "neg": -2,
       "flag": true, "kind": "tof", "pose": [1, 2, "x"], "size": [0.4, -0.3, 0.2],
       "cameras": [{"fx": 0}, 7], "long": "0123456789012345678901234567890123456789012345678901234567890123456789"
-    })", "f.json");
+    })",
+                        "f.json");
     ASSERT_TRUE(r.has_value()) << r.error().message;
     doc_ = std::move(*r);
   }
@@ -94,8 +94,7 @@ TEST_F(JsonReaderTest, ArraysReportLengthAndElements) {
   EXPECT_EQ(message(root().numbers("pose", 3, "3 numbers")), "f.json: pose[2]: expected a finite number, got \"x\"");
   EXPECT_EQ(message(root().numbers("name", 3, "3 numbers")), "f.json: name: expected 3 numbers, got \"top\"");
   // A range belongs to the whole array's description.
-  EXPECT_EQ(message(root().numbers("size", 3, 0.01, 3)),
-            "f.json: size: expected 3 numbers in [0.01, 3], got [0.4,-0.3,0.2]");
+  EXPECT_EQ(message(root().numbers("size", 3, 0.01, 3)), "f.json: size: expected 3 numbers in [0.01, 3], got [0.4,-0.3,0.2]");
   EXPECT_EQ(*root().numbers_or("absent", {1.0, 2.0}, 0, 5), (std::vector<double>{1.0, 2.0}));
 }
 

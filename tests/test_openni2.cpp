@@ -51,8 +51,7 @@ TEST(OpenNi2, ByUriOrSerialNamesWhatWasAskedFor) {
   s.serial = "1210060123";
   auto r = OpenNi2Camera(s).start();
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().message.find("no device with serial 1210060123 (attached: none)"), std::string::npos)
-      << r.error().message;
+  EXPECT_NE(r.error().message.find("no device with serial 1210060123 (attached: none)"), std::string::npos) << r.error().message;
   s.serial.clear();
   s.uri = "1d27/0601@2/5";
   r = OpenNi2Camera(s).start();

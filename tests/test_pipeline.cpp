@@ -531,8 +531,8 @@ PipelineConfig reflection_config(bool on) {
   PipelineConfig c;
   c.deck_filter = false;
   c.reflection_filter = on;
-  c.intensity_min = 800;               // pallet: amplitude below this
-  c.reflection_closing_px = 8;         // closes a hole of radius ≤ 8·√2 px (Chebyshev dilation)
+  c.intensity_min = 800;        // pallet: amplitude below this
+  c.reflection_closing_px = 8;  // closes a hole of radius ≤ 8·√2 px (Chebyshev dilation)
   c.reflection_centre_fraction = 0.45f;
   c.reflection_height_m = 0.06f;
   return c;
@@ -634,7 +634,8 @@ struct SceneRun {
 
 SceneRun run_scene(const std::string& boxes) {
   const std::string json = R"({"format": "palvol-scene/1", "name": "unit",
-      "pallet": {"type": "plastic", "center": [0, 0], "lift_m": 0.05}, "boxes": [)" + boxes + "]}";
+      "pallet": {"type": "plastic", "center": [0, 0], "lift_m": 0.05}, "boxes": [)" +
+                           boxes + "]}";
   auto scene = sim::parse_scene(json, "inline");
   if (!scene) {
     ADD_FAILURE() << scene.error().message;
@@ -695,7 +696,7 @@ class VolumeMethods : public ::testing::Test {
 SceneRun* VolumeMethods::single_ = nullptr;
 SceneRun* VolumeMethods::stairs_ = nullptr;
 
-constexpr double kSingleE = 2 * 0.6 * 0.4 + 2 * 0.4 * 0.4;                                 // m²
+constexpr double kSingleE = 2 * 0.6 * 0.4 + 2 * 0.4 * 0.4;                                          // m²
 constexpr double kStairsE = 2 * 0.3 * (0.5 + 0.35 + 0.2) + 0.4 * 0.5 + 0.4 * 0.2 + 2 * 0.4 * 0.15;  // m²
 constexpr double kMm = 1e-3;
 
@@ -821,7 +822,6 @@ TEST_F(VolumeMethods, PlanesStaircaseWithinPitchBound) {
   EXPECT_GE(x.volume_m3, V - s * kStairsE - A * 4 * kMm);
   EXPECT_LE(x.volume_m3, V + (s + cp) * kStairsE + 4 * (s + cp) * (s + cp) * H + A * 4 * kMm);
 }
-
 
 // The clustering's books are fixed at create(): a load that needs more occupied voxels than
 // max_voxels is flagged (and not trusted), never written past the end.

@@ -4,9 +4,9 @@
 
 #include <gtest/gtest.h>
 
-#include "test_support.hpp"
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include "test_support.hpp"
 
 #include <string>
 

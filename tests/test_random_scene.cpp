@@ -257,7 +257,8 @@ TEST(RandomScene, TruthAgreesWithItsOwnGeometryFor50Seeds) {
 TEST(RandomScene, EveryDistributionReachesItsExtremesIn200Seeds) {
   std::set<int> classes, pallets, handlings, persons, styles, cameras;
   bool top_sl = false, top_tof = false, next = false, wall = false, rack = false, carton = false, film = false;
-  bool upright = false, lying = false, wrapped = false, leaning = false, turned = false, dark = false, bright = false, tall = false;
+  bool upright = false, lying = false, wrapped = false, leaning = false, turned = false, dark = false, bright = false,
+       tall = false;
   double top_lo = 9, top_hi = 0, yaw_lo = 9, yaw_hi = -9, handle_lo = 99, handle_hi = 0, foot_lo = 9, foot_hi = 0;
   double mast_lo = 9, mast_hi = 0, height_lo = 9, height_hi = 0, gap_hi = 0, overhang_hi = 0, off_lo = 9, off_hi = -9;
   int stacks_hi = 0;

@@ -8,11 +8,11 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <new>
-#include <unistd.h>
 
 #include "alloc_counter.hpp"
 
@@ -281,8 +281,7 @@ TEST(ReplayRefusal, AMissingOrEmptyDirectoryIsRefused) {
   s.path = "/nonexistent/palvol-replay";
   auto a = ReplayArch::open(s);
   ASSERT_FALSE(a);
-  EXPECT_NE(a.error().message.find("/nonexistent/palvol-replay: no such directory"), std::string::npos)
-      << a.error().message;
+  EXPECT_NE(a.error().message.find("/nonexistent/palvol-replay: no such directory"), std::string::npos) << a.error().message;
   const fs::path empty = make_temp_dir();
   s.path = empty;
   a = ReplayArch::open(s);

@@ -9,6 +9,7 @@
 
 #include "test_support.hpp"
 
+#include <unistd.h>
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -19,7 +20,6 @@
 #include <numbers>
 #include <random>
 #include <string>
-#include <unistd.h>
 #include <vector>
 
 namespace palvol::sim {
@@ -94,7 +94,7 @@ TEST(SceneTruth, TiltedBoxHeightAndFootprintFollowFromItsRotatedCorners) {
   // vertical extent is 0.3·sin20° + 0.2·cos20° and its horizontal extent 0.3·cos20° + 0.2·sin20°;
   // x stays 0.4. "at" is the lowest point, on the deck.
   const double t = deg(20);
-  const double h = 0.3 * std::sin(t) + 0.2 * std::cos(t);  // 0.29054
+  const double h = 0.3 * std::sin(t) + 0.2 * std::cos(t);   // 0.29054
   const double wy = 0.3 * std::cos(t) + 0.2 * std::sin(t);  // 0.35030
   const Scene s = parse_ok(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.3, 0.2], "tilt_deg": 20})"));
   EXPECT_NEAR(s.truth.volume_m3, 0.4 * 0.3 * 0.2, 1e-12);
@@ -143,7 +143,8 @@ TEST(SceneValidation, OverlappingSkewedBoxesNameBothBoxes) {
 TEST(SceneValidation, OverlappingUprightBoxesNameBothBoxes) {
   // Two upright 0.4 m cubes 0.2 m apart share the slab 0 <= x <= 0.2: plainly overlapping.
   auto s = parse_scene(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4]},
-      {"at": [0.2, 0, 0], "size": [0.4, 0.4, 0.4]})"), "inline");
+      {"at": [0.2, 0, 0], "size": [0.4, 0.4, 0.4]})"),
+                       "inline");
   // (overlaps() once subtracted the slack on degenerate edge-pair axes too, so boxes with parallel
   // edges, i.e. every pair of upright boxes, never overlapped.)
   ASSERT_FALSE(s.has_value()) << "two upright cubes overlapping by 0.2 m were accepted";
@@ -164,17 +165,21 @@ TEST(SceneValidation, BoxesThatOnlyTouchAreAccepted) {
 }
 
 TEST(SceneValidation, UnknownMaterialNamesTheFieldAndListsTheKnownOnes) {
-  const std::string e = parse_error(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4], "material": "granite"})"));
+  const std::string e =
+      parse_error(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4], "material": "granite"})"));
   EXPECT_TRUE(contains(e, "inline: boxes[0].material: unknown material \"granite\""));
   EXPECT_TRUE(contains(e, "cardboard"));
 }
 
 TEST(SceneValidation, UnknownFieldIsRejectedWithItsPath) {
-  const std::string e = parse_error(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4], "colour": [1, 2, 3]})"));
+  const std::string e =
+      parse_error(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4], "colour": [1, 2, 3]})"));
   EXPECT_TRUE(contains(e, "inline: boxes[0].colour: unknown field"));
-  const std::string top = parse_error(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4]})", R"("trucks": true)"));
+  const std::string top =
+      parse_error(scene_json(kPlasticPallet, R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4]})", R"("trucks": true)"));
   EXPECT_TRUE(contains(top, "inline: trucks: unknown field"));
-  const std::string pal = parse_error(scene_json(R"({"type": "plastic", "lift": 0.05})", R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4]})"));
+  const std::string pal =
+      parse_error(scene_json(R"({"type": "plastic", "lift": 0.05})", R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4]})"));
   EXPECT_TRUE(contains(pal, "inline: pallet.lift: unknown field"));
 }
 
@@ -194,8 +199,7 @@ TEST(SceneValidation, OtherMalformedScenesNameTheirField) {
   EXPECT_TRUE(contains(parse_error(scene_json(kPlasticPallet, "")), "inline: boxes: the load needs at least one box"));
   EXPECT_TRUE(contains(parse_error(scene_json(kPlasticPallet, R"({"at": [0, 0, -0.1], "size": [0.4, 0.4, 0.4]})")),
                        "inline: boxes[0].at: the box's base must be on or above the deck"));
-  EXPECT_TRUE(contains(parse_error(scene_json(kPlasticPallet, R"({"size": [0.4, 0.4, 0.4]})")),
-                       "inline: boxes[0].at: missing"));
+  EXPECT_TRUE(contains(parse_error(scene_json(kPlasticPallet, R"({"size": [0.4, 0.4, 0.4]})")), "inline: boxes[0].at: missing"));
   EXPECT_TRUE(contains(parse_error(scene_json(R"({"type": "crate"})", R"({"at": [0, 0, 0], "size": [0.4, 0.4, 0.4]})")),
                        "inline: pallet.type: expected \"eur\", \"plastic\" or \"none\""));
   EXPECT_TRUE(contains(parse_error("{\"format\": "), "inline: invalid JSON"));
@@ -222,8 +226,10 @@ TEST(SceneValidation, MutatedScenesAreErrorsNeverExceptions) {
     }
     Result<Scene> r = fail("");
     ASSERT_NO_THROW(r = parse_scene(text, "inline")) << text;
-    if (r) ++accepted;
-    else EXPECT_TRUE(contains(r.error().message, "inline: ")) << r.error().message;
+    if (r)
+      ++accepted;
+    else
+      EXPECT_TRUE(contains(r.error().message, "inline: ")) << r.error().message;
   }
   EXPECT_GT(accepted, 0);
 }
@@ -301,23 +307,23 @@ TEST(ArchFile, PaperArchCamerasAreWhereThePaperPutsThem) {
   EXPECT_NEAR(to.normalized().dot(left.camera_to_world.linear().col(2)), 1.0, 1e-12);
 }
 
-
 // A minimal arch; `width_line` is line 9, so the tests know where the camera's keys are.
 std::string arch_toml(const std::string& width_line) {
-  return "name = \"unit\"\n"                        // 1
-         "[working_volume]\n"                       // 2
-         "min_m = [-1.0, -1.0, 0.0]\n"              // 3
-         "max_m = [1.0, 1.0, 2.0]\n"                // 4
-         "\n"                                       // 5
-         "[[camera]]\n"                             // 6
-         "name = \"top\"\n"                         // 7
-         "technology = \"tof\"\n"                   // 8
-         + width_line + "\n"                        // 9
-         "height = 144\n"                           // 10
-         "fov_deg = [43.6, 34.6]\n"                 // 11
-         "position_m = [0.0, 0.0, 2.5]\n"           // 12
-         "look_at_m = [0.0, 0.0, 0.0]\n"            // 13
-         "image_down = [0.0, -1.0, 0.0]\n";         // 14
+  return "name = \"unit\"\n"            // 1
+         "[working_volume]\n"           // 2
+         "min_m = [-1.0, -1.0, 0.0]\n"  // 3
+         "max_m = [1.0, 1.0, 2.0]\n"    // 4
+         "\n"                           // 5
+         "[[camera]]\n"                 // 6
+         "name = \"top\"\n"             // 7
+         "technology = \"tof\"\n"       // 8
+         + width_line +
+         "\n"                                // 9
+         "height = 144\n"                    // 10
+         "fov_deg = [43.6, 34.6]\n"          // 11
+         "position_m = [0.0, 0.0, 2.5]\n"    // 12
+         "look_at_m = [0.0, 0.0, 0.0]\n"     // 13
+         "image_down = [0.0, -1.0, 0.0]\n";  // 14
 }
 
 TEST(ArchFile, MinimalArchLoads) {
@@ -327,7 +333,7 @@ TEST(ArchFile, MinimalArchLoads) {
   ASSERT_EQ(a->cameras.size(), 1u);
   EXPECT_EQ(a->cameras[0].model.intrinsics.width, 176);
   EXPECT_NEAR(a->cameras[0].min_range_m, 0.1, 1e-12);  // the ToF default range
-  EXPECT_TRUE(a->cameras[0].model.has_intensity);       // ToF cameras report amplitude by default
+  EXPECT_TRUE(a->cameras[0].model.has_intensity);      // ToF cameras report amplitude by default
 }
 
 TEST(ArchFile, TypoedKeyNamesFileLineAndKey) {
@@ -396,17 +402,16 @@ Arch one_camera(const ArchCamera& c, SensorEffects fx) {
 // at (1, 3), 72° off the optical axis: out of view (and culled by the renderer, unlike a box behind
 // the camera).
 Scene wall_scene(double d, const char* material) {
-  return parse_ok(scene_json(R"({"type": "none", "center": [1.0, 2.0], "lift_m": 0})", R"({"at": [0, 1.0, 0], "size": [0.1, 0.1, 0.1]})",
-                             R"("clutter": [{"center": [)" + std::to_string(d + 0.05) + R"(, 0, 1.0], "size": [0.1, 4.0, 3.0], "material": ")" +
-                                 material + "\"}]"));
+  return parse_ok(scene_json(R"({"type": "none", "center": [1.0, 2.0], "lift_m": 0})",
+                             R"({"at": [0, 1.0, 0], "size": [0.1, 0.1, 0.1]})",
+                             R"("clutter": [{"center": [)" + std::to_string(d + 0.05) +
+                                 R"(, 0, 1.0], "size": [0.1, 4.0, 3.0], "material": ")" + material + "\"}]"));
 }
 
 struct PixelStats {
   std::vector<double> sum, sum2, sum_amp;
   std::vector<int> n;
-  void add(std::size_t i, double v, double amp) {
-    sum[i] += v, sum2[i] += v * v, sum_amp[i] += amp, ++n[i];
-  }
+  void add(std::size_t i, double v, double amp) { sum[i] += v, sum2[i] += v * v, sum_amp[i] += amp, ++n[i]; }
 };
 
 // Mean over the central `half`-pixel square of each pixel's sample standard deviation across
@@ -468,8 +473,8 @@ void expect_nguyen_sigma(double d) {
   // The Xtion's central 160 x 120 pixels (fx = 577.3 px as in the full image).
   const ArchCamera cam = cropped(make_camera(Technology::StructuredLight, {0, 0, 1.0}, {1, 0, 1.0}, {0, 0, -1}), 160, 120);
   const Arch arch = one_camera(cam, only_noise(true));
-  const NoiseResult r = measure_noise(arch, wall_scene(d, "concrete"), 20, 32, false,
-                                      [](double z, double) { return nguyen_sigma_z(z, 0.0); });
+  const NoiseResult r =
+      measure_noise(arch, wall_scene(d, "concrete"), 20, 32, false, [](double z, double) { return nguyen_sigma_z(z, 0.0); });
   ASSERT_GT(r.pixels, 3000);
   EXPECT_NEAR(r.predicted, 0.0012 + 0.0019 * (d - 0.4) * (d - 0.4), 2e-4);  // Nguyen 2012, by hand
   EXPECT_NEAR(r.measured / r.predicted, 1.0, 0.15)
@@ -500,8 +505,8 @@ TEST(SensorNoise, TimeOfFlightRangeSigmaFollowsTheReturnedAmplitude) {
     ASSERT_GT(r.pixels, 2000);
     EXPECT_NEAR(r.measured / r.predicted, 1.0, 0.15)
         << "measured σ " << r.measured * 1000 << " mm, tof_sigma_range " << r.predicted * 1000 << " mm";
-    std::printf("[ measured ] ToF %s wall at 2 m: mean per-pixel range σ %.3f mm, tof_sigma_range %.3f mm (ratio %.3f)\n",
-                c.name, r.measured * 1000, r.predicted * 1000, r.measured / r.predicted);
+    std::printf("[ measured ] ToF %s wall at 2 m: mean per-pixel range σ %.3f mm, tof_sigma_range %.3f mm (ratio %.3f)\n", c.name,
+                r.measured * 1000, r.predicted * 1000, r.measured / r.predicted);
     // The amplitude near the centre (off-axis ≤ 3°, cos³ ≥ 0.996): 32000·ρ/2².
     const NoiseResult amp = measure_noise(arch, scene, 2, 4, true, [](double, double a) { return a; });
     const double expected = 32000.0 * material(c.id).ir_albedo / 4.0;
@@ -519,9 +524,7 @@ Scene box_on_floor(const char* material = "cardboard", double side = 0.3, double
                                  material + "\"}"));
 }
 
-int zeros(const CameraCapture& c) {
-  return static_cast<int>(std::count(c.depth.begin(), c.depth.end(), std::uint16_t{0}));
-}
+int zeros(const CameraCapture& c) { return static_cast<int>(std::count(c.depth.begin(), c.depth.end(), std::uint16_t{0})); }
 
 // World point of pixel (u, v) at depth d (m) for a camera looking straight down from (0, 0, H)
 // with image_down = -y: x_cam = +x, y_cam = -y, so X = xn·d, Y = -yn·d, Z = H - d.
@@ -549,7 +552,8 @@ TEST(SensorEffectsSwitch, NoiseFreeDepthIsTheExactGeometry) {
         const Eigen::Vector3d p = down_point(k, 1.5, u, v, d * 0.001);
         if (d < 1250) {
           ++top;
-          EXPECT_LE(std::max(std::abs(p.x()), std::abs(p.y())), 0.15 + 0.003);  // ToF: a pixel is top when 2 of its 4 sub-samples are
+          EXPECT_LE(std::max(std::abs(p.x()), std::abs(p.y())),
+                    0.15 + 0.003);  // ToF: a pixel is top when 2 of its 4 sub-samples are
         } else {
           ++floor;
           // A floor pixel must not be inside the box's top silhouette (|x|,|y| < 0.15·1.5/1.0 at the floor).
@@ -589,7 +593,8 @@ TEST(SensorEffectsSwitch, ProjectorShadowRemovesTheFloorStripTheProjectorCannotS
       }
       const Eigen::Vector3d p = down_point(k, 1.5, u, v, off.cameras[0].depth[i] * 0.001);
       // 3 mm slack for the projector map's sampling (its 3x3 farthest-occluder tolerance).
-      outside += !(std::abs(p.z()) < 1e-3 && p.x() > -0.2625 - 0.003 && p.x() < -0.225 + 0.003 && std::abs(p.y()) < 0.225 + 0.003);
+      outside +=
+          !(std::abs(p.z()) < 1e-3 && p.x() > -0.2625 - 0.003 && p.x() < -0.225 + 0.003 && std::abs(p.y()) < 0.225 + 0.003);
     }
   EXPECT_EQ(outside, 0) << "shadow pixels outside the hand-computed strip";
 }
@@ -667,7 +672,8 @@ TEST(SensorEffectsSwitch, MaterialDropoutLosesTheMaterialsFractionOfPixels) {
   const ArchCamera cam = make_camera(Technology::StructuredLight, {0, 0, 1.5}, {0, 0, 0}, {0, -1, 0});
   SensorEffects fx = SensorEffects::none();
   fx.material_dropout = true;
-  for (const auto& [name, id] : {std::pair{"black_plastic", MaterialId::BlackPlastic}, std::pair{"cardboard", MaterialId::Cardboard}}) {
+  for (const auto& [name, id] :
+       {std::pair{"black_plastic", MaterialId::BlackPlastic}, std::pair{"cardboard", MaterialId::Cardboard}}) {
     SCOPED_TRACE(name);
     const Scene scene = box_on_floor(name, 0.4, 0.5);
     const Capture on = simulate(one_camera(cam, fx), scene, 11);
@@ -718,8 +724,10 @@ TEST(SensorEffectsSwitch, MultipathMakesTheFloorBesideAWallReadTooFar) {
       if (d0 != 2500) continue;
       const Eigen::Vector3d p = down_point(k, 2.5, u, v, 2.5);
       const double r = std::max(std::abs(p.x()), std::abs(p.y()));  // ≥ 0.25 (silhouette on the floor)
-      if (r < 0.25 + 0.06) longer_near += d1 > d0 + 1;
-      else if (r > 0.25 + 0.15) changed_far += d1 != d0;  // beyond the 4 px (≈ 4·11 mm) window
+      if (r < 0.25 + 0.06)
+        longer_near += d1 > d0 + 1;
+      else if (r > 0.25 + 0.15)
+        changed_far += d1 != d0;  // beyond the 4 px (≈ 4·11 mm) window
     }
   EXPECT_GT(longer_near, 50);
   EXPECT_EQ(changed_far, 0);

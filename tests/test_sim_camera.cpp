@@ -209,7 +209,7 @@ TEST(PipelineContract, ARefusedGeometryLeavesTheOldOneWhole) {
   rig.pipeline->measure(rig.views, kAllMethods, before);
   ArchGeometry bad = *rig.arch.geometry();
   bad.cameras[0].camera_to_world.translation().x() += 0.5;  // a new pose for the first camera...
-  bad.cameras[2].intrinsics.fx = 0;                          // ...and a broken last one
+  bad.cameras[2].intrinsics.fx = 0;                         // ...and a broken last one
   EXPECT_FALSE(rig.pipeline->set_geometry(bad));
   rig.pipeline->measure(rig.views, kAllMethods, after);
   EXPECT_DOUBLE_EQ(after.result(VolumeMethod::HeightMap).volume_m3, before.result(VolumeMethod::HeightMap).volume_m3);

@@ -9,11 +9,11 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <numbers>
-#include <unistd.h>
 
 namespace palvol::study {
 namespace {
@@ -187,14 +187,16 @@ TEST(StudyInterference, FindsTheSecondXtionWhereItsPatternLands) {
     for (int u = 0; u < 640; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * 640 + u;
       if (!r.alone.analysed[i] || !r.together.analysed[i] || r.alone.contour[i] || r.together.contour[i]) continue;
-      const double a2 = double(r.alone.sigma_mm[i]) * r.alone.sigma_mm[i], t2 = double(r.together.sigma_mm[i]) * r.together.sigma_mm[i];
+      const double a2 = double(r.alone.sigma_mm[i]) * r.alone.sigma_mm[i],
+                   t2 = double(r.together.sigma_mm[i]) * r.together.sigma_mm[i];
       if (u >= 340) ra += a2, rt += t2;
       if (u < 270) la += a2, lt += t2;
     }
-  std::printf("interference on: mean σ %.2f -> %.2f mm (%+.1f %%), lit columns σ x %.3f, unlit x %.3f, dropout %.1f -> %.1f %%, "
-              "depth change %+.2f mm, affected %.1f %% (columns %d-%d)\n",
-              r.sigma_alone_mm, r.sigma_together_mm, r.sigma_change_pct, std::sqrt(rt / ra), std::sqrt(lt / la),
-              r.dropout_alone_pct, r.dropout_together_pct, r.mean_depth_change_mm, r.affected_pct, r.affected_u0, r.affected_u1);
+  std::printf(
+      "interference on: mean σ %.2f -> %.2f mm (%+.1f %%), lit columns σ x %.3f, unlit x %.3f, dropout %.1f -> %.1f %%, "
+      "depth change %+.2f mm, affected %.1f %% (columns %d-%d)\n",
+      r.sigma_alone_mm, r.sigma_together_mm, r.sigma_change_pct, std::sqrt(rt / ra), std::sqrt(lt / la), r.dropout_alone_pct,
+      r.dropout_together_pct, r.mean_depth_change_mm, r.affected_pct, r.affected_u0, r.affected_u1);
   EXPECT_NEAR(std::sqrt(rt / ra), 1.5, 0.15);
   EXPECT_NEAR(std::sqrt(lt / la), 1.0, 0.05);
   // Accuracy is not affected (paper §2.2: "the accuracy is not affected").
@@ -232,9 +234,10 @@ TEST(StudyInterference, AnXtionPatternOnTheSr4000) {
 
 TEST(StudyInterference, FindsNothingWithTheSwitchOff) {
   const Interference r = interference(false);
-  std::printf("interference off: mean σ %.2f -> %.2f mm (%+.1f %%), dropout %.1f -> %.1f %%, depth change %+.2f mm, affected %.1f %%\n",
-              r.sigma_alone_mm, r.sigma_together_mm, r.sigma_change_pct, r.dropout_alone_pct, r.dropout_together_pct,
-              r.mean_depth_change_mm, r.affected_pct);
+  std::printf(
+      "interference off: mean σ %.2f -> %.2f mm (%+.1f %%), dropout %.1f -> %.1f %%, depth change %+.2f mm, affected %.1f %%\n",
+      r.sigma_alone_mm, r.sigma_together_mm, r.sigma_change_pct, r.dropout_alone_pct, r.dropout_together_pct,
+      r.mean_depth_change_mm, r.affected_pct);
   EXPECT_FALSE(r.found) << r.affected_pct << " % affected";
   EXPECT_LT(std::abs(r.sigma_change_pct), 3.0);
   EXPECT_LT(std::abs(r.mean_depth_change_mm), 0.3);
@@ -283,7 +286,7 @@ TEST(StudyPrecision, AccuracyAndRmsAgainstAWorldPlane) {
   EXPECT_EQ(p->all.pixels, 32 * 24);
   EXPECT_NEAR(p->mean_error_mm, 10.0, 1e-9);
   EXPECT_NEAR(p->all.mean_sigma_mm, std::sqrt(100.0 / 3.0), 1e-5);  // σ maps are float
-  EXPECT_NEAR(p->rms_error_mm, std::sqrt(100.0 + 25.0), 1e-9);  // bias² + population variance
+  EXPECT_NEAR(p->rms_error_mm, std::sqrt(100.0 + 25.0), 1e-9);      // bias² + population variance
   EXPECT_NEAR(p->target_depth_mm, 2000.0, 1e-9);
   EXPECT_DOUBLE_EQ(p->dropout_pct, 0.0);
   // The contour ring: the image border is not a contour; a flat target has none.

@@ -20,8 +20,7 @@ inline std::filesystem::path unique_temp_path(const std::string& tag, const std:
 // A file holding `text`, removed when it goes out of scope.
 class TempFile {
  public:
-  explicit TempFile(const std::string& text, const std::string& suffix = ".toml")
-      : path_(unique_temp_path("file", suffix)) {
+  explicit TempFile(const std::string& text, const std::string& suffix = ".toml") : path_(unique_temp_path("file", suffix)) {
     std::ofstream(path_) << text;
   }
   ~TempFile() {

@@ -4,7 +4,6 @@
 // Each test places known cameras on known ports and nodes, then checks what the code finds.
 #include "palvol/hal/usb_devices.hpp"
 
-
 #include <gtest/gtest.h>
 
 #include "emul/fake_libusb.hpp"
@@ -196,8 +195,8 @@ TEST_F(UsbDevices, ListingMatchesTheEmulatedBus) {
   // RealSense: nodes on two interfaces, numbered against interface order to check the sort.
   plug(0x8086, 0x0b07, "8271030", "2-1", {{"1.0", {4, 5}}, {"1.3", {2, 3}}}, "Intel RealSense D435");
   plug(0x1d27, 0x0601, "1209230123", "1-1.2", {{"1.0", {0}}}, "Xtion PRO LIVE");
-  plug(0x1ad2, 0x0001, "4000123", "1-1.4", {});           // MESA SwissRanger: libusb, no V4L2 node
-  plug(0x046d, 0xc31c, "", "1-1.1", {});                  // a keyboard: not a camera
+  plug(0x1ad2, 0x0001, "4000123", "1-1.4", {});               // MESA SwissRanger: libusb, no V4L2 node
+  plug(0x046d, 0xc31c, "", "1-1.1", {});                      // a keyboard: not a camera
   plug(0x046d, 0x085e, "webcam1", "1-1.3", {{"1.0", {12}}});  // any UVC camera has a node
 
   auto all = list_usb_devices(sysfs.env());

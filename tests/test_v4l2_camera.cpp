@@ -21,7 +21,6 @@
 
 #include "alloc_counter.hpp"
 
-
 namespace palvol {
 namespace {
 
@@ -51,8 +50,8 @@ class TestLocator final : public DeviceLocator {
   char node_[64]{};
 };
 
-constexpr std::uint32_t kYuyv = V4L2_PIX_FMT_YUYV, kMjpg = V4L2_PIX_FMT_MJPEG, kZ16 = V4L2_PIX_FMT_Z16,
-                        kY16 = V4L2_PIX_FMT_Y16, kGrey = V4L2_PIX_FMT_GREY;
+constexpr std::uint32_t kYuyv = V4L2_PIX_FMT_YUYV, kMjpg = V4L2_PIX_FMT_MJPEG, kZ16 = V4L2_PIX_FMT_Z16, kY16 = V4L2_PIX_FMT_Y16,
+                        kGrey = V4L2_PIX_FMT_GREY;
 
 void add_device(const char* path, std::vector<std::uint32_t> formats, std::uint32_t width, std::uint32_t height,
                 std::uint32_t bytesperline = 0, int monotonic = 1, std::uint32_t caps = 0, std::uint32_t device_caps = 0) {
@@ -217,8 +216,7 @@ TEST_F(V4l2Camera, RefusesADeviceWithoutADepthFormatNamingWhatItOffers) {
   V4l2DepthCamera cam(settings(64, 48), locator);
   const Result<> r = cam.start();
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().message.find("/dev/video3 offers YUYV, MJPG; expected Z16 or Y16"), std::string::npos)
-      << r.error().message;
+  EXPECT_NE(r.error().message.find("/dev/video3 offers YUYV, MJPG; expected Z16 or Y16"), std::string::npos) << r.error().message;
   const fake_v4l2_stats st = stats("/dev/video3");
   EXPECT_EQ(st.opens, 1);
   EXPECT_EQ(st.open_handles, 0);  // closed again
@@ -231,8 +229,7 @@ TEST_F(V4l2Camera, RefusesADeviceWithoutADepthFormatNamingWhatItOffers) {
   locator.set("/dev/video5");
   const Result<> grey = cam.start();
   ASSERT_FALSE(grey);
-  EXPECT_NE(grey.error().message.find("/dev/video5 offers GREY; expected Z16 or Y16"), std::string::npos)
-      << grey.error().message;
+  EXPECT_NE(grey.error().message.find("/dev/video5 offers GREY; expected Z16 or Y16"), std::string::npos) << grey.error().message;
 }
 
 TEST_F(V4l2Camera, RefusesASizeTheDriverChangedNamingBoth) {
@@ -251,7 +248,8 @@ TEST_F(V4l2Camera, RefusesASizeTheDriverChangedNamingBoth) {
 
 TEST_F(V4l2Camera, JudgesTheNodeByItsDeviceCaps) {
   // The device as a whole captures video; this node only carries metadata.
-  add_device("/dev/video6", {kZ16}, 8, 4, 0, 1, V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING | V4L2_CAP_META_CAPTURE | V4L2_CAP_DEVICE_CAPS,
+  add_device("/dev/video6", {kZ16}, 8, 4, 0, 1,
+             V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING | V4L2_CAP_META_CAPTURE | V4L2_CAP_DEVICE_CAPS,
              V4L2_CAP_META_CAPTURE | V4L2_CAP_STREAMING);
   TestLocator locator("/dev/video6");
   V4l2DepthCamera cam(settings(8, 4), locator);
@@ -427,19 +425,18 @@ TEST_F(V4l2Camera, GrabAndReopenAfterStartDoNotAllocate) {
 
   long allocations = 0;
   {
-  palvol::testing::AllocationCounter count;
-  for (int i = 0; i < 10; ++i) {
-    if (fake_v4l2_push_frame("/dev/video2", in.data(), 1'000 + i) == 1 && cam.grab(out, 100ms) == CameraStatus::Ok) ++ok;
-  }
-  (void)cam.grab(out, 2ms);  // two stalls: reset and reopen
-  (void)cam.grab(out, 2ms);
-  fake_v4l2_unplug("/dev/video2");
-  (void)cam.grab(out, 10ms);  // the disconnect
-  fake_v4l2_replug("/dev/video2", nullptr);
-  for (int i = 0; i < 50 && cam.grab(out, 10ms) == CameraStatus::Disconnected; ++i) {
-  }
-  if (fake_v4l2_push_frame("/dev/video2", in.data(), 5'000) == 1 && cam.grab(out, 100ms) == CameraStatus::Ok) ++reopened;
-  allocations = count.count();
+    palvol::testing::AllocationCounter count;
+    for (int i = 0; i < 10; ++i) {
+      if (fake_v4l2_push_frame("/dev/video2", in.data(), 1'000 + i) == 1 && cam.grab(out, 100ms) == CameraStatus::Ok) ++ok;
+    }
+    (void)cam.grab(out, 2ms);  // two stalls: reset and reopen
+    (void)cam.grab(out, 2ms);
+    fake_v4l2_unplug("/dev/video2");
+    (void)cam.grab(out, 10ms);  // the disconnect
+    fake_v4l2_replug("/dev/video2", nullptr);
+    for (int i = 0; i < 50 && cam.grab(out, 10ms) == CameraStatus::Disconnected; ++i) {}
+    if (fake_v4l2_push_frame("/dev/video2", in.data(), 5'000) == 1 && cam.grab(out, 100ms) == CameraStatus::Ok) ++reopened;
+    allocations = count.count();
   }
 
   EXPECT_EQ(allocations, 0);

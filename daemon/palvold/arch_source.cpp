@@ -86,8 +86,8 @@ FaultCode ArchFrameSource::check() {
       auto cal = calib::parse_calibration(calibration_.text(), calibration_.file().string());
       ArchGeometry g = base_geometry_;
       if (!cal || !apply_calibration(*cal, g)) {
-        log(LogCategory::Calibration, LogLevel::Error, "%s: %s; measuring waits for a valid calibration", calibration_.file().c_str(),
-            cal ? "does not fit the arch's cameras" : cal.error().message.c_str());
+        log(LogCategory::Calibration, LogLevel::Error, "%s: %s; measuring waits for a valid calibration",
+            calibration_.file().c_str(), cal ? "does not fit the arch's cameras" : cal.error().message.c_str());
         return FaultCode::CalibrationMissing;
       }
       geometry_ = g;
@@ -97,8 +97,8 @@ FaultCode ArchFrameSource::check() {
     const bool again = calibration_.accepted_before();
     calibration_.accept();
     if (again && calibration_.id() != before)
-      log(LogCategory::Calibration, LogLevel::Info, "%s changed: new poses and identity %08x from the next measurement", calibration_.file().c_str(),
-          calibration_.id());
+      log(LogCategory::Calibration, LogLevel::Info, "%s changed: new poses and identity %08x from the next measurement",
+          calibration_.file().c_str(), calibration_.id());
   }
   return FaultCode::None;
 }

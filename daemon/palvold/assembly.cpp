@@ -96,7 +96,8 @@ Result<std::unique_ptr<DepthCamera>> v4l2_camera(Assembly& a, const DeviceSettin
   // The V4L2 backend delivers depth only: the pipeline must not wait for colour or amplitude it
   // will never get (an all-zero colour image would read as a black pallet).
   if (model.has_color || model.has_intensity)
-    log(LogCategory::Camera, LogLevel::Info, "%s: V4L2 gives depth only; its colour/intensity filters are off", model.name.c_str());
+    log(LogCategory::Camera, LogLevel::Info, "%s: V4L2 gives depth only; its colour/intensity filters are off",
+        model.name.c_str());
   model.has_color = model.has_intensity = false;
   V4l2CameraSettings vs;
   vs.model = model;
@@ -122,7 +123,8 @@ Result<std::unique_ptr<DepthCamera>> openni2_camera(const std::string& where, co
   return openni2::make_openni2_camera(os);
 #else
   (void)model;
-  return fail(where + "role \"" + d.role + "\": driver \"openni2\" is not in this build (built without libopenni2; docs/hardware.md)");
+  return fail(where + "role \"" + d.role +
+              "\": driver \"openni2\" is not in this build (built without libopenni2; docs/hardware.md)");
 #endif
 }
 
@@ -162,8 +164,10 @@ Result<CalibrationUse> calibration_use(const DaemonConfig& c) {
   if (c.calibration.file.extension() == ".json") return CalibrationUse::Poses;
   std::error_code ec;
   if (c.camera.backend == CameraBackend::Devices && !std::filesystem::equivalent(c.calibration.file, c.camera.arch_file, ec))
-    return fail(c.source.string() + ": calibration.file: expected the calibration `palvol calibrate` writes (.json) "
-                "or the arch file itself, got \"" + c.calibration.file.string() + "\"");
+    return fail(c.source.string() +
+                ": calibration.file: expected the calibration `palvol calibrate` writes (.json) "
+                "or the arch file itself, got \"" +
+                c.calibration.file.string() + "\"");
   return CalibrationUse::Identity;
 }
 
@@ -186,7 +190,8 @@ Result<Assembly> assemble(DaemonConfig config) {
   }
   if (!a.software) a.software = std::make_unique<SoftwareTrigger>();
   PALVOL_TRY(use, calibration_use(a.config));
-  PALVOL_TRY(source, ArchFrameSource::create(std::move(cams->cameras), cams->geometry, a.config.capture, a.config.calibration, use));
+  PALVOL_TRY(source,
+             ArchFrameSource::create(std::move(cams->cameras), cams->geometry, a.config.capture, a.config.calibration, use));
   a.source = std::move(source);
   return a;
 }

@@ -39,8 +39,8 @@ Result<> read_devices(const ConfigNode& t, std::vector<DeviceSettings>& out) {
   out.clear();
   for (std::size_t i = 0; i < tables.size(); ++i) {
     const ConfigNode& d = tables[i];
-    PALVOL_CHECK(d.reject_unknown({"role", "driver", "usb_serial", "usb_port", "usb_node", "node", "openni_uri", "formats",
-                                   "fps", "buffers", "depth_units_mm"}));
+    PALVOL_CHECK(d.reject_unknown({"role", "driver", "usb_serial", "usb_port", "usb_node", "node", "openni_uri", "formats", "fps",
+                                   "buffers", "depth_units_mm"}));
     DeviceSettings dev;
     PALVOL_TRY(role, d.string("role"));
     dev.role = role;
@@ -81,7 +81,8 @@ Result<> read_devices(const ConfigNode& t, std::vector<DeviceSettings>& out) {
         std::string f = list.substr(start, comma - start);
         f.erase(0, f.find_first_not_of(' '));
         f.erase(f.find_last_not_of(' ') + 1);
-        if (f != "Z16" && f != "Y16") return fail(d.where("formats") + "expected Z16 and/or Y16, comma-separated, got \"" + f + "\"");
+        if (f != "Z16" && f != "Y16")
+          return fail(d.where("formats") + "expected Z16 and/or Y16, comma-separated, got \"" + f + "\"");
         dev.formats.push_back(f);
         start = comma + 1;
       }
@@ -106,7 +107,8 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   PALVOL_TRY(arch, t.string_or("arch_file", ""));
   c.arch_file = resolve(base, arch);
   if (!c.arch_file.empty() && !std::filesystem::is_regular_file(c.arch_file))
-    return fail(t.where("arch_file") + "expected an existing arch file (docs/arch-format.md), got \"" + c.arch_file.string() + "\"");
+    return fail(t.where("arch_file") + "expected an existing arch file (docs/arch-format.md), got \"" + c.arch_file.string() +
+                "\"");
   auto only_for = [&](std::initializer_list<std::string_view> keys, CameraBackend which) -> Result<> {
     for (std::string_view k : keys)
       if (t.has(k))
@@ -125,7 +127,8 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_TRY(dir, t.string("replay_dir"));
     c.replay_dir = resolve(base, dir);
     if (!std::filesystem::is_directory(c.replay_dir))
-      return fail(t.where("replay_dir") + "expected a capture directory or a directory of captures, got \"" + c.replay_dir.string() + "\"");
+      return fail(t.where("replay_dir") + "expected a capture directory or a directory of captures, got \"" +
+                  c.replay_dir.string() + "\"");
     PALVOL_TRY(fps, t.number_or("replay_fps", 30.0, 0.1, 120.0));
     c.replay_fps = fps;
     PALVOL_TRY(loop, t.boolean_or("replay_loop", true));
@@ -134,7 +137,8 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   if (backend != CameraBackend::Sim) {
     PALVOL_TRY(interval, t.number_or("pass_interval_s", 0.0, 0.0, 3600.0));
     if (interval > 0 && interval < 0.5)
-      return fail(t.where("pass_interval_s") + "expected 0 (trigger only) or a number in [0.5, 3600], got " + std::to_string(interval));
+      return fail(t.where("pass_interval_s") + "expected 0 (trigger only) or a number in [0.5, 3600], got " +
+                  std::to_string(interval));
     c.pass_interval_s = interval;
     return {};
   }
@@ -164,7 +168,8 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   }
   PALVOL_TRY(interval, t.number_or("pass_interval_s", 5.0, 0.0, 3600.0));
   if (interval > 0 && interval < 0.5)
-    return fail(t.where("pass_interval_s") + "expected 0 (trigger only) or a number in [0.5, 3600], got " + std::to_string(interval));
+    return fail(t.where("pass_interval_s") + "expected 0 (trigger only) or a number in [0.5, 3600], got " +
+                std::to_string(interval));
   c.pass_interval_s = interval;
   PALVOL_TRY(seed, t.integer_or("seed", 1, 0, 1'000'000'000));
   c.seed = static_cast<std::uint64_t>(seed);
@@ -176,7 +181,8 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
 Result<> read_capture(const ConfigNode& root, CaptureSettings& c) {
   auto t = root.optional_table("capture");
   if (!t) return {};
-  PALVOL_CHECK(t->reject_unknown({"ring_frames", "window_ms", "max_wait_ms", "trigger_delay_ms", "stream_priority", "stream_cpu"}));
+  PALVOL_CHECK(
+      t->reject_unknown({"ring_frames", "window_ms", "max_wait_ms", "trigger_delay_ms", "stream_priority", "stream_cpu"}));
   PALVOL_TRY(ring, t->integer_or("ring_frames", c.ring_frames, 2, 64));
   c.ring_frames = static_cast<int>(ring);
   PALVOL_TRY(window, t->number_or("window_ms", c.window_ms, 1.0, 1000.0));
@@ -215,12 +221,13 @@ Result<> read_trigger(const ConfigNode& root, CameraBackend camera, TriggerSetti
   PALVOL_TRY(backend, t->choice_or("backend", c.backend, kTriggerBackends));
   c.backend = backend;
   if (sim != (backend == TriggerBackend::Sim))
-    return fail(t->where("backend") + (sim ? "expected \"sim\" (or no [trigger] table): camera.backend = \"sim\" is reported by the simulated arch's own barrier"
-                                            : "\"sim\" is the simulated arch's barrier: only with camera.backend = \"sim\""));
+    return fail(t->where("backend") + (sim ? "expected \"sim\" (or no [trigger] table): camera.backend = \"sim\" is reported by "
+                                             "the simulated arch's own barrier"
+                                           : "\"sim\" is the simulated arch's barrier: only with camera.backend = \"sim\""));
   if (backend != TriggerBackend::Gpiod) {
-    for (const char* k : {"chip", "line", "active_low", "debounce_ms", "second_chip", "second_line", "second_active_low",
-                          "barrier_spacing_m", "second_timeout_ms", "output_chip", "output_line", "output_active_low",
-                          "output_pulse_ms"})
+    for (const char* k :
+         {"chip", "line", "active_low", "debounce_ms", "second_chip", "second_line", "second_active_low", "barrier_spacing_m",
+          "second_timeout_ms", "output_chip", "output_line", "output_active_low", "output_pulse_ms"})
       if (t->has(k)) return fail(t->where(k) + "only for backend = \"gpiod\", this is \"" + backend_name(backend) + "\"");
     return {};
   }
@@ -284,14 +291,15 @@ Result<> read_cycle(const ConfigNode& root, CycleSettings& c) {
   PALVOL_TRY(depth, t->integer_or("queue_depth", 4, 1, 64));
   c.queue_depth = static_cast<int>(depth);
   PALVOL_TRY(methods, t->choice_or("methods", "all", {"all", "voxel", "planes", "heightmap"}));
-  c.methods = methods == "all" ? kAllMethods
-              : methods == "voxel" ? method_bit(VolumeMethod::Voxel)
+  c.methods = methods == "all"      ? kAllMethods
+              : methods == "voxel"  ? method_bit(VolumeMethod::Voxel)
               : methods == "planes" ? method_bit(VolumeMethod::Planes)
                                     : method_bit(VolumeMethod::HeightMap);
   PALVOL_TRY(reported, t->choice_or("reported_method", "heightmap", {"voxel", "planes", "heightmap"}));
   c.reported = reported == "voxel" ? VolumeMethod::Voxel : reported == "planes" ? VolumeMethod::Planes : VolumeMethod::HeightMap;
   if ((c.methods & method_bit(c.reported)) == 0)
-    return fail(t->where("reported_method") + "expected a method that `methods` computes (" + methods + "), got \"" + reported + "\"");
+    return fail(t->where("reported_method") + "expected a method that `methods` computes (" + methods + "), got \"" + reported +
+                "\"");
   PALVOL_TRY(budget, t->number_or("compute_budget_s", 2.0, 0.01, 60.0));
   c.compute_budget_s = budget;
   PALVOL_TRY(retry, t->number_or("fault_retry_s", 1.0, 0.1, 60.0));
@@ -373,7 +381,8 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_TRY(baud, rtu->integer_or("baud", 19200, 1200, 921600));
     constexpr int kBauds[] = {1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
     if (std::find(std::begin(kBauds), std::end(kBauds), baud) == std::end(kBauds))
-      return fail(rtu->where("baud") + "expected a standard rate (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600), got " +
+      return fail(rtu->where("baud") +
+                  "expected a standard rate (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600), got " +
                   std::to_string(baud));
     m.rtu.baud = static_cast<int>(baud);
     PALVOL_TRY(parity, rtu->choice_or("parity", "even", {"none", "even", "odd"}));
@@ -425,8 +434,9 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   const std::int64_t least = static_cast<std::int64_t>(kJournalRecordSize) * (2 * c.cycle.queue_depth + 4);
   if (c.journal.max_bytes < least) {
     PALVOL_TRY(jt, root.table("journal"));
-    return fail(jt.where("max_bytes") + "expected at least " + std::to_string(least) + " bytes (64-byte records, twice cycle.queue_depth " +
-                std::to_string(c.cycle.queue_depth) + " plus 4), got " + std::to_string(c.journal.max_bytes));
+    return fail(jt.where("max_bytes") + "expected at least " + std::to_string(least) +
+                " bytes (64-byte records, twice cycle.queue_depth " + std::to_string(c.cycle.queue_depth) + " plus 4), got " +
+                std::to_string(c.journal.max_bytes));
   }
   if (auto ev = root.optional_table("evidence")) {
     PALVOL_CHECK(ev->reject_unknown({"dir", "keep"}));

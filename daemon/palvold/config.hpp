@@ -3,11 +3,11 @@
 // was expected (ConfigNode).
 #pragma once
 
+#include "palvol/base/result.hpp"
 #include "palvol/hal/gpiod_trigger.hpp"
 #include "palvol/hal/usb_devices.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 #include "palvol/platform/log.hpp"
-#include "palvol/base/result.hpp"
 
 #include <cstdint>
 #include <filesystem>
@@ -39,12 +39,12 @@ enum class TriggerBackend : std::uint8_t {
 
 // One physical camera of a real arch ([[camera.device]], backend = "devices").
 struct DeviceSettings {
-  std::string role;             // the camera of the arch file it is (its name: "left", "top", ...)
+  std::string role;  // the camera of the arch file it is (its name: "left", "top", ...)
   CameraDriver driver = CameraDriver::V4l2;
   // Where it is: bound by USB serial or port path (hal/usb), or a fixed node for bench set-ups.
-  UsbBinding usb;               // usb.serial / usb.port_path / usb.node_index; role copied
-  std::string node;             // v4l2: fixed /dev/videoN instead of the USB binding
-  std::string openni_uri;       // openni2: device URI; empty with usb.serial = the device of that serial
+  UsbBinding usb;                                  // usb.serial / usb.port_path / usb.node_index; role copied
+  std::string node;                                // v4l2: fixed /dev/videoN instead of the USB binding
+  std::string openni_uri;                          // openni2: device URI; empty with usb.serial = the device of that serial
   std::vector<std::string> formats{"Z16", "Y16"};  // v4l2: accepted depth formats, in preference order
   int fps = 30;
   int buffers = 4;              // v4l2 mmap buffers
@@ -53,27 +53,27 @@ struct DeviceSettings {
 
 struct CameraSettings {
   CameraBackend backend = CameraBackend::Sim;
-  std::filesystem::path arch_file;        // sim: empty = the built-in paper arch; devices: required
-  std::filesystem::path scenes_dir;       // sim: the pallets that pass
-  std::vector<std::string> scenes;        // sim: file names in scenes_dir; empty = every *.json, sorted
-  double pass_interval_s = 5.0;           // sim: a pallet every this many seconds; devices, replay: a
-                                          // measurement every this many; 0 = only on a trigger
-  std::uint64_t seed = 1;                 // sim: noise seed of the first pass (then +1 per pass)
-  bool sensor_effects = true;             // sim: all sensor effects, or none (noise-free geometry)
-  std::vector<DeviceSettings> devices;    // devices: one per camera of the arch file
-  std::filesystem::path replay_dir;       // replay: a capture directory or a directory of them
-  double replay_fps = 30.0;               // replay: frame sets per second
-  bool replay_loop = true;                // replay: start again after the last capture
+  std::filesystem::path arch_file;      // sim: empty = the built-in paper arch; devices: required
+  std::filesystem::path scenes_dir;     // sim: the pallets that pass
+  std::vector<std::string> scenes;      // sim: file names in scenes_dir; empty = every *.json, sorted
+  double pass_interval_s = 5.0;         // sim: a pallet every this many seconds; devices, replay: a
+                                        // measurement every this many; 0 = only on a trigger
+  std::uint64_t seed = 1;               // sim: noise seed of the first pass (then +1 per pass)
+  bool sensor_effects = true;           // sim: all sensor effects, or none (noise-free geometry)
+  std::vector<DeviceSettings> devices;  // devices: one per camera of the arch file
+  std::filesystem::path replay_dir;     // replay: a capture directory or a directory of them
+  double replay_fps = 30.0;             // replay: frame sets per second
+  bool replay_loop = true;              // replay: start again after the last capture
 };
 
 // Continuous streaming and the choice of frames for a trigger (docs/hardware.md).
 struct CaptureSettings {
-  int ring_frames = 8;            // frames kept per camera
-  double window_ms = 25;          // a camera's frame must lie within ± this of the trigger time
-  double max_wait_ms = 50;        // wait at most this for frames just after the trigger
-  double trigger_delay_ms = 0;    // the load is under the cameras this long after the barrier's edge
-  int stream_priority = 0;        // SCHED_FIFO priority of the streaming threads; 0 = normal
-  int stream_cpu = -1;            // their CPU; -1 = any
+  int ring_frames = 8;          // frames kept per camera
+  double window_ms = 25;        // a camera's frame must lie within ± this of the trigger time
+  double max_wait_ms = 50;      // wait at most this for frames just after the trigger
+  double trigger_delay_ms = 0;  // the load is under the cameras this long after the barrier's edge
+  int stream_priority = 0;      // SCHED_FIFO priority of the streaming threads; 0 = normal
+  int stream_cpu = -1;          // their CPU; -1 = any
 };
 
 // The pallet-present signal: none (Modbus command / automatic passes only) or a light barrier.
@@ -84,9 +84,9 @@ struct TriggerSettings {
 
 // Real-time hygiene of the measuring thread (docs/performance.md).
 struct RealtimeSettings {
-  bool lock_memory = false;       // mlockall(MCL_CURRENT | MCL_FUTURE) at start; fails loudly if refused
-  int priority = 0;               // SCHED_FIFO priority of the main thread; 0 = normal
-  int cpu = -1;                   // its CPU; -1 = any
+  bool lock_memory = false;  // mlockall(MCL_CURRENT | MCL_FUTURE) at start; fails loudly if refused
+  int priority = 0;          // SCHED_FIFO priority of the main thread; 0 = normal
+  int cpu = -1;              // its CPU; -1 = any
 };
 
 struct CalibrationSettings {
@@ -94,11 +94,11 @@ struct CalibrationSettings {
 };
 
 struct CycleSettings {
-  int queue_depth = 4;              // unacknowledged results kept before new pallets are an overrun
-  MethodMask methods = kAllMethods; // methods computed per pass
+  int queue_depth = 4;                              // unacknowledged results kept before new pallets are an overrun
+  MethodMask methods = kAllMethods;                 // methods computed per pass
   VolumeMethod reported = VolumeMethod::HeightMap;  // method published on Modbus
-  double compute_budget_s = 2.0;    // a measurement slower than this is a fault (compute overrun)
-  double fault_retry_s = 1.0;       // how often a fault's cause is checked again
+  double compute_budget_s = 2.0;                    // a measurement slower than this is a fault (compute overrun)
+  double fault_retry_s = 1.0;                       // how often a fault's cause is checked again
 };
 
 struct JournalSettings {
@@ -125,8 +125,8 @@ struct ModbusRtuSettings {
 };
 
 struct ModbusSettings {
-  int unit_id = 1;                   // RTU default; TCP answers every unit id (the connection names the device)
-  double byte_timeout_s = 0.2;       // a request whose bytes stop coming is dropped after this
+  int unit_id = 1;              // RTU default; TCP answers every unit id (the connection names the device)
+  double byte_timeout_s = 0.2;  // a request whose bytes stop coming is dropped after this
   ModbusTcpSettings tcp;
   ModbusRtuSettings rtu;
 };

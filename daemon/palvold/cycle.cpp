@@ -115,9 +115,7 @@ AckResult Cycle::ack(std::uint32_t sequence) {
   return AckResult::NotPublished;
 }
 
-void Cycle::after_result() {
-  state_ = queue_.empty() ? CycleState::Idle : CycleState::WaitingAck;
-}
+void Cycle::after_result() { state_ = queue_.empty() ? CycleState::Idle : CycleState::WaitingAck; }
 
 CycleEvent Cycle::step(Clock::time_point now) {
   if (options_.pass_interval.count() > 0 && now >= next_pass_) {
@@ -132,15 +130,14 @@ CycleEvent Cycle::step(Clock::time_point now) {
       if (!trigger_pending_) return CycleEvent::None;
       trigger_pending_ = false;
       // steady_clock is CLOCK_MONOTONIC, the clock every device timestamp is brought onto.
-      capture_ns_ = trigger_ns_ != 0 ? trigger_ns_
-                                     : std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
+      capture_ns_ =
+          trigger_ns_ != 0 ? trigger_ns_ : std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
       if (queue_.size() >= static_cast<std::size_t>(options_.queue_depth)) {
         // The pallet passes unmeasured: the PLC has not taken the queued results.
         overrun_ = true;
         ++overruns_;
         log(LogCategory::Cycle, LogLevel::Warning,
-            "overrun %u: a pallet passed unmeasured, %zu results wait for the PLC's acknowledgement", overruns_,
-            queue_.size());
+            "overrun %u: a pallet passed unmeasured, %zu results wait for the PLC's acknowledgement", overruns_, queue_.size());
         return CycleEvent::None;
       }
       const FaultCode f = source_.check();
@@ -150,8 +147,7 @@ CycleEvent Cycle::step(Clock::time_point now) {
         return CycleEvent::FaultRaised;
       }
       state_ = CycleState::PalletPresent;
-      log(LogCategory::Cycle, LogLevel::Debug, "trigger at %lld ns (monotonic): measuring",
-          static_cast<long long>(capture_ns_));
+      log(LogCategory::Cycle, LogLevel::Debug, "trigger at %lld ns (monotonic): measuring", static_cast<long long>(capture_ns_));
       return CycleEvent::None;
     }
     case CycleState::PalletPresent:
@@ -186,7 +182,8 @@ CycleEvent Cycle::step(Clock::time_point now) {
       pending_.valid = measurement_.valid() && r.computed ? 1 : 0;
       pending_.method = static_cast<std::uint8_t>(options_.reported);
       pending_.reasons = measurement_.reasons;
-      pending_.compute_time_100us = static_cast<std::uint16_t>(std::clamp(std::lround(measurement_.times.total_ms * 10.0f), 0L, 65535L));
+      pending_.compute_time_100us =
+          static_cast<std::uint16_t>(std::clamp(std::lround(measurement_.times.total_ms * 10.0f), 0L, 65535L));
       pending_.calibration_id = source_.calibration_id();
       // Journaled and fsync'ed before anyone can read it: a published result is never lost.
       if (journal_.append(pending_, queue_, last_sequence_, last_acked_) != JournalStatus::Ok) {

@@ -19,7 +19,15 @@
 
 namespace palvol::daemon {
 
-enum class CycleState : std::uint8_t { Idle = 0, PalletPresent = 1, Capture = 2, Compute = 3, Published = 4, WaitingAck = 5, Fault = 6 };
+enum class CycleState : std::uint8_t {
+  Idle = 0,
+  PalletPresent = 1,
+  Capture = 2,
+  Compute = 3,
+  Published = 4,
+  WaitingAck = 5,
+  Fault = 6
+};
 [[nodiscard]] const char* state_name(CycleState s);
 
 // Published on Modbus (input register 1); docs/modbus.md lists them.
@@ -49,14 +57,14 @@ class FrameSource {
 
 // Status word bits (input register 0).
 enum StatusBit : std::uint16_t {
-  kStatusReady = 1u << 0,           // a trigger now starts a measurement
-  kStatusMeasuring = 1u << 1,       // capture or compute in progress
-  kStatusResultValid = 1u << 2,     // the published result is valid (quality)
+  kStatusReady = 1u << 0,        // a trigger now starts a measurement
+  kStatusMeasuring = 1u << 1,    // capture or compute in progress
+  kStatusResultValid = 1u << 2,  // the published result is valid (quality)
   kStatusFault = 1u << 3,
   kStatusCalibrationOk = 1u << 4,
   kStatusPalletPresent = 1u << 5,
-  kStatusResultAvailable = 1u << 6, // a result is published and waits for its acknowledgement
-  kStatusOverrun = 1u << 7,         // a pallet came while the queue was full (latched; clear fault)
+  kStatusResultAvailable = 1u << 6,  // a result is published and waits for its acknowledgement
+  kStatusOverrun = 1u << 7,          // a pallet came while the queue was full (latched; clear fault)
 };
 
 enum class CycleEvent : std::uint8_t { None, Published, FaultRaised, Recovered };
@@ -123,8 +131,8 @@ class Cycle {
   FaultCode fault_ = FaultCode::None;
   bool calibration_ok_ = false;
   bool trigger_pending_ = false;
-  std::int64_t trigger_ns_ = 0;   // of the pending trigger; 0 = when step() takes it
-  std::int64_t capture_ns_ = 0;   // of the pallet being measured
+  std::int64_t trigger_ns_ = 0;  // of the pending trigger; 0 = when step() takes it
+  std::int64_t capture_ns_ = 0;  // of the pallet being measured
   bool overrun_ = false;
   std::uint32_t overruns_ = 0;
   std::uint32_t last_sequence_ = 0;

@@ -17,9 +17,9 @@ namespace palvol::daemon {
 
 namespace {
 // Record layout, little-endian (docs/modbus.md, "Journal"): offsets into the 64 bytes.
-constexpr std::size_t kOffMagic = 0, kOffKind = 4, kOffSeq = 8, kOffTime = 12, kOffVolume = 20, kOffLength = 24,
-                      kOffWidth = 26, kOffHeight = 28, kOffValid = 30, kOffMethod = 31, kOffReasons = 32,
-                      kOffCompute = 36, kOffCalibration = 40, kOffLastAcked = 44, kOffCrc = 60;
+constexpr std::size_t kOffMagic = 0, kOffKind = 4, kOffSeq = 8, kOffTime = 12, kOffVolume = 20, kOffLength = 24, kOffWidth = 26,
+                      kOffHeight = 28, kOffValid = 30, kOffMethod = 31, kOffReasons = 32, kOffCompute = 36, kOffCalibration = 40,
+                      kOffLastAcked = 44, kOffCrc = 60;
 
 template <typename T>
 void put(RecordBytes& b, std::size_t off, T v) {
@@ -111,8 +111,8 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
     }
     if (got == 0) break;
     if (got < b.size()) {
-      scan.issues.push_back({offset, "torn record (" + std::to_string(got) + " of " + std::to_string(b.size()) +
-                                         " bytes), skipped"});
+      scan.issues.push_back(
+          {offset, "torn record (" + std::to_string(got) + " of " + std::to_string(b.size()) + " bytes), skipped"});
       break;
     }
     JournalRecord r;
@@ -131,12 +131,8 @@ JournalState replay(const JournalScan& scan) {
   JournalState s;
   for (const auto& r : scan.records) {
     switch (r.kind) {
-      case RecordKind::Result:
-        s.last_sequence = std::max(s.last_sequence, r.sequence);
-        break;
-      case RecordKind::Ack:
-        s.last_acked = std::max(s.last_acked, r.sequence);
-        break;
+      case RecordKind::Result: s.last_sequence = std::max(s.last_sequence, r.sequence); break;
+      case RecordKind::Ack: s.last_acked = std::max(s.last_acked, r.sequence); break;
       case RecordKind::Checkpoint:
         s.last_sequence = std::max(s.last_sequence, r.sequence);
         s.last_acked = std::max(s.last_acked, r.last_acked);
@@ -180,8 +176,8 @@ JournalStatus Journal::failure(JournalStatus status, int err, const char* fmt, .
     va_start(args, fmt);
     std::vsnprintf(what, sizeof what, fmt, args);
     va_end(args);
-    log(LogCategory::Journal, LogLevel::Error, "%s: %s: %s (logged once until a record is written again)",
-        path_.c_str(), what, errno_text(err));
+    log(LogCategory::Journal, LogLevel::Error, "%s: %s: %s (logged once until a record is written again)", path_.c_str(), what,
+        errno_text(err));
   }
   failing_ = true;
   return status;
@@ -194,8 +190,7 @@ JournalStatus Journal::write_one(const JournalRecord& r) {
     const int e = errno;
     // A partial record (disk full, file-size limit) would misalign every record after it: cut it
     // off so that the journal stays whole records and the next attempt starts on a boundary.
-    if (::ftruncate(fd_.get(), static_cast<off_t>(size_)) == 0)
-      (void)::lseek(fd_.get(), static_cast<off_t>(size_), SEEK_SET);
+    if (::ftruncate(fd_.get(), static_cast<off_t>(size_)) == 0) (void)::lseek(fd_.get(), static_cast<off_t>(size_), SEEK_SET);
     return failure(JournalStatus::WriteFailed, e, "write failed");
   }
   // fdatasync would do for the data, but the size changes too: fsync covers both.
@@ -206,8 +201,7 @@ JournalStatus Journal::write_one(const JournalRecord& r) {
   return JournalStatus::Ok;
 }
 
-JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence,
-                              std::uint32_t last_acked) {
+JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence, std::uint32_t last_acked) {
   for (std::size_t k = rotated_.size(); k-- > 1;) {
     if (::rename(rotated_[k - 1].c_str(), rotated_[k].c_str()) != 0 && errno != ENOENT)
       return failure(JournalStatus::RotateFailed, errno, "rotation: renaming %s to %s failed", rotated_[k - 1].c_str(),
@@ -219,8 +213,7 @@ JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint3
   if (!fresh) return failure(JournalStatus::RotateFailed, errno, "rotation: cannot create it again");
   fd_ = std::move(fresh);
   size_ = 0;
-  if (::fsync(dir_fd_.get()) != 0)
-    return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of the directory failed");
+  if (::fsync(dir_fd_.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of the directory failed");
   log(LogCategory::Journal, LogLevel::Info, "%s: rotated, %zu unacknowledged results carried over", path_.c_str(),
       pending.size());
   JournalRecord cp;

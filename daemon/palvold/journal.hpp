@@ -25,13 +25,13 @@ enum class RecordKind : std::uint8_t { Result = 1, Ack = 2, Checkpoint = 3 };
 
 struct JournalRecord {
   RecordKind kind = RecordKind::Result;
-  std::uint32_t sequence = 0;      // Result: its number; Ack: the number taken; Checkpoint: last issued
-  std::int64_t time_ns = 0;        // Unix time of the capture (Ack/Checkpoint: when written)
+  std::uint32_t sequence = 0;  // Result: its number; Ack: the number taken; Checkpoint: last issued
+  std::int64_t time_ns = 0;    // Unix time of the capture (Ack/Checkpoint: when written)
   std::uint32_t volume_cm3 = 0;
   std::uint16_t length_mm = 0, width_mm = 0, height_mm = 0;
-  std::uint8_t valid = 0;          // 1 = the pipeline trusts the result
-  std::uint8_t method = 0;         // VolumeMethod
-  std::uint32_t reasons = 0;       // QualityReason bits
+  std::uint8_t valid = 0;     // 1 = the pipeline trusts the result
+  std::uint8_t method = 0;    // VolumeMethod
+  std::uint32_t reasons = 0;  // QualityReason bits
   std::uint16_t compute_time_100us = 0;
   std::uint32_t calibration_id = 0;  // CRC-32 of the calibration file in force
   std::uint32_t last_acked = 0;      // Checkpoint: highest sequence the PLC had taken
@@ -76,8 +76,8 @@ class Journal {
   // Appends and fsyncs one record. When the file would pass max_bytes it is rotated first and the
   // new file starts with a checkpoint and `pending` (the unacknowledged results), so the current
   // file alone always holds what a restart needs. No allocation.
-  [[nodiscard]] JournalStatus append(const JournalRecord& r, std::span<const JournalRecord> pending,
-                                     std::uint32_t last_sequence, std::uint32_t last_acked);
+  [[nodiscard]] JournalStatus append(const JournalRecord& r, std::span<const JournalRecord> pending, std::uint32_t last_sequence,
+                                     std::uint32_t last_acked);
 
   [[nodiscard]] std::uint64_t size() const { return size_; }
 

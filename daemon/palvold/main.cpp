@@ -80,8 +80,8 @@ struct OpenedJournal {
 Result<OpenedJournal> open_journal(const JournalSettings& j) {
   PALVOL_TRY(scan, scan_journal(j.path));
   for (const auto& issue : scan.issues)
-    log(LogCategory::Journal, LogLevel::Warning, "%s: offset %llu: %s", j.path.c_str(), static_cast<unsigned long long>(issue.offset),
-        issue.what.c_str());
+    log(LogCategory::Journal, LogLevel::Warning, "%s: offset %llu: %s", j.path.c_str(),
+        static_cast<unsigned long long>(issue.offset), issue.what.c_str());
   JournalState restored = replay(scan);
   PALVOL_TRY(journal, Journal::open(j.path, j.max_bytes, j.keep_files, scan));
   log(LogCategory::Journal, LogLevel::Info, "%s: %zu records, last sequence %u, last acknowledged %u, %zu to publish again",
@@ -158,7 +158,8 @@ Result<> Daemon::start_triggers() {
     epoll_event e{};
     e.events = EPOLLIN;
     e.data.fd = fd;
-    if (!wake_fd_ || epoll_ctl(wake_fd_.get(), EPOLL_CTL_ADD, fd, &e) != 0) return fail(std::string("epoll: ") + std::strerror(errno));
+    if (!wake_fd_ || epoll_ctl(wake_fd_.get(), EPOLL_CTL_ADD, fd, &e) != 0)
+      return fail(std::string("epoll: ") + std::strerror(errno));
   }
   return {};
 }
@@ -187,7 +188,8 @@ void Daemon::wait_for_cameras() {
   while (a_.source->check() == FaultCode::CameraMissing && Clock::now() < until)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   if (ArchGeometry calibrated; a_.source->take_geometry(calibrated))
-    if (auto r = pipeline_.set_geometry(calibrated); !r) log(LogCategory::Calibration, LogLevel::Error, "%s", r.error().message.c_str());
+    if (auto r = pipeline_.set_geometry(calibrated); !r)
+      log(LogCategory::Calibration, LogLevel::Error, "%s", r.error().message.c_str());
   if (cycle_.monitor(Clock::now()) == CycleEvent::FaultRaised)
     log(LogCategory::Cycle, LogLevel::Warning, "fault %u (%s) at start; it clears by itself once its cause is gone",
         static_cast<unsigned>(cycle_.fault()), fault_name(cycle_.fault()));
@@ -217,13 +219,15 @@ void Daemon::take_trigger_events() {
     TriggerEvent ev{};
     while (t && t->wait(ev, std::chrono::milliseconds(0)) == TriggerWait::Event) {
       if (ev.kind != TriggerEvent::Kind::PalletPresent) continue;
-      if (ev.speed_mps == ev.speed_mps) log(LogCategory::Trigger, LogLevel::Info, "pallet at %.2f m/s", static_cast<double>(ev.speed_mps));
+      if (ev.speed_mps == ev.speed_mps)
+        log(LogCategory::Trigger, LogLevel::Info, "pallet at %.2f m/s", static_cast<double>(ev.speed_mps));
       if (delay_ns == 0 || ev.source == TriggerEvent::Source::Software) {
         cycle_.trigger(ev.timestamp_ns);
       } else if (due_count_ < due_.size()) {
         due_[(due_head_ + due_count_++) % due_.size()] = ev.timestamp_ns + delay_ns;
       } else {
-        log(LogCategory::Trigger, LogLevel::Warning, "%zu pallets within capture.trigger_delay_ms; this one is not measured", due_.size());
+        log(LogCategory::Trigger, LogLevel::Warning, "%zu pallets within capture.trigger_delay_ms; this one is not measured",
+            due_.size());
       }
     }
   }
@@ -241,7 +245,8 @@ void Daemon::reload() {
     a_.config.cycle = fresh->cycle;
     a_.config.camera.pass_interval_s = fresh->camera.pass_interval_s;
     cycle_.set_options(cycle_options(a_.config));
-    log(LogCategory::Config, LogLevel::Info, "SIGHUP: %s re-read; [cycle] applied, the rest takes effect at the next start", path_.c_str());
+    log(LogCategory::Config, LogLevel::Info, "SIGHUP: %s re-read; [cycle] applied, the rest takes effect at the next start",
+        path_.c_str());
   }
   notifier_.notify("READY=1");
 }
@@ -269,8 +274,9 @@ void Daemon::log_result() {
     std::snprintf(truth, sizeof truth, " truth_volume_cm3=%.0f truth_L=%.0f truth_W=%.0f truth_H=%.0f", t.truth.volume_m3 * 1e6,
                   t.truth.length_mm, t.truth.width_mm, t.truth.height_mm);
   }
-  log(LogCategory::Cycle, LogLevel::Info, "result seq=%u%s volume_cm3=%u L=%u W=%u H=%u valid=%d quality=%s compute_ms=%.1f skew_ms=%.1f%s",
-      r.sequence, scene, r.volume_cm3, r.length_mm, r.width_mm, r.height_mm, r.valid, quality_text(m.reasons, reasons),
+  log(LogCategory::Cycle, LogLevel::Info,
+      "result seq=%u%s volume_cm3=%u L=%u W=%u H=%u valid=%d quality=%s compute_ms=%.1f skew_ms=%.1f%s", r.sequence, scene,
+      r.volume_cm3, r.length_mm, r.width_mm, r.height_mm, r.valid, quality_text(m.reasons, reasons),
       static_cast<double>(m.times.total_ms), static_cast<double>(a_.source->last_sync().skew_ns) * 1e-6, truth);
 }
 
@@ -362,9 +368,9 @@ void Daemon::stop() {
   log(LogCategory::Daemon, LogLevel::Info,
       "stopped: %llu results this run, max compute %.1f ms, %llu requests (%llu exceptions, %llu dropped), "
       "%llu clients, peak RSS %ld KiB",
-      static_cast<unsigned long long>(results_), static_cast<double>(max_compute_ms_), static_cast<unsigned long long>(st.requests),
-      static_cast<unsigned long long>(st.exceptions), static_cast<unsigned long long>(st.dropped_requests),
-      static_cast<unsigned long long>(st.clients_accepted), ru.ru_maxrss);
+      static_cast<unsigned long long>(results_), static_cast<double>(max_compute_ms_),
+      static_cast<unsigned long long>(st.requests), static_cast<unsigned long long>(st.exceptions),
+      static_cast<unsigned long long>(st.dropped_requests), static_cast<unsigned long long>(st.clients_accepted), ru.ru_maxrss);
   a_.source->stop();
   if (a_.barrier) a_.barrier->stop();
   a_.software->stop();

@@ -55,8 +55,7 @@ Result<ModbusServer> ModbusServer::open(const ModbusSettings& settings, Register
     ::fcntl(s.listen_fd_.get(), F_SETFD, FD_CLOEXEC);
     sockaddr_in sa{};
     socklen_t len = sizeof sa;
-    if (::getsockname(s.listen_fd_.get(), reinterpret_cast<sockaddr*>(&sa), &len) == 0)
-      s.tcp_port_ = ntohs(sa.sin_port);
+    if (::getsockname(s.listen_fd_.get(), reinterpret_cast<sockaddr*>(&sa), &len) == 0) s.tcp_port_ = ntohs(sa.sin_port);
     s.max_clients_ = t.max_clients;
     s.clients_.reserve(static_cast<std::size_t>(t.max_clients));
   }
@@ -156,8 +155,8 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
       if (static_cast<int>(clients_.size()) >= max_clients_) {
         // Full: refusing is better than serving everyone late. The descriptor closes here.
         ++stats_.clients_refused;
-        log(LogCategory::Modbus, LogLevel::Warning,
-            "client %s refused: %d clients are connected (modbus.tcp.max_clients)", c.peer, max_clients_);
+        log(LogCategory::Modbus, LogLevel::Warning, "client %s refused: %d clients are connected (modbus.tcp.max_clients)",
+            c.peer, max_clients_);
       } else {
         // A client that stops reading must not block the loop on a full send buffer.
         timeval snd{1, 0};
@@ -165,8 +164,8 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
         c.fd = std::move(fd);
         clients_.push_back(std::move(c));
         ++stats_.clients_accepted;
-        log(LogCategory::Modbus, LogLevel::Info, "client %s connected (%zu of %d)", clients_.back().peer,
-            clients_.size(), max_clients_);
+        log(LogCategory::Modbus, LogLevel::Info, "client %s connected (%zu of %d)", clients_.back().peer, clients_.size(),
+            max_clients_);
       }
     }
   }

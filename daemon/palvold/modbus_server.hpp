@@ -23,10 +23,10 @@ namespace palvol::daemon {
 
 // Input registers (function 04), 0-based addresses. 32-bit values: high word first.
 namespace reg {
-inline constexpr int kStatus = 0, kFaultCode = 1, kHeartbeat = 2, kState = 3, kSequenceHi = 4, kSequenceLo = 5,
-                     kVolumeHi = 6, kVolumeLo = 7, kLength = 8, kWidth = 9, kHeight = 10, kValidity = 11, kReason = 12,
-                     kMethod = 13, kComputeTime = 14, kQueued = 15, kOverruns = 16, kTimeHi = 17, kTimeLo = 18,
-                     kCalibrationHi = 19, kCalibrationLo = 20, kLastAckedHi = 21, kLastAckedLo = 22;
+inline constexpr int kStatus = 0, kFaultCode = 1, kHeartbeat = 2, kState = 3, kSequenceHi = 4, kSequenceLo = 5, kVolumeHi = 6,
+                     kVolumeLo = 7, kLength = 8, kWidth = 9, kHeight = 10, kValidity = 11, kReason = 12, kMethod = 13,
+                     kComputeTime = 14, kQueued = 15, kOverruns = 16, kTimeHi = 17, kTimeLo = 18, kCalibrationHi = 19,
+                     kCalibrationLo = 20, kLastAckedHi = 21, kLastAckedLo = 22;
 inline constexpr int kInputCount = 23;
 // Holding registers (functions 03, 06, 16).
 inline constexpr int kCommand = 0, kAckHi = 1, kAckLo = 2;
@@ -87,7 +87,7 @@ class ModbusServer {
     UniqueFd fd;    // accepted by us
     char peer[48];  // "10.0.0.5:50122", for the log
   };
-  std::vector<Client> clients_;  // capacity max_clients, reserved at open
+  std::vector<Client> clients_;      // capacity max_clients, reserved at open
   std::vector<std::uint8_t> query_;  // one request buffer (MODBUS_MAX_ADU_LENGTH)
   ServerStats stats_;
 };

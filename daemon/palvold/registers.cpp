@@ -44,7 +44,9 @@ void CycleRegisters::fill_input(std::span<std::uint16_t, reg::kInputCount> r) {
 std::uint8_t CycleRegisters::command(std::uint16_t value) {
   if (value == reg::kCommandTrigger) {
     // The software trigger: measured like a barrier's edge, through the same event path.
-    if (!software_.fire(TriggerEvent::Kind::PalletPresent)) log(LogCategory::Modbus, LogLevel::Warning, "the trigger command was not taken (the software trigger is stopped or its queue is full)");
+    if (!software_.fire(TriggerEvent::Kind::PalletPresent))
+      log(LogCategory::Modbus, LogLevel::Warning,
+          "the trigger command was not taken (the software trigger is stopped or its queue is full)");
     return 0;
   }
   if (value == reg::kCommandClearFault) {

@@ -65,8 +65,8 @@ Result<long> Args::integer(const std::string& name, long fallback, long lo, long
   char* end = nullptr;
   const long n = std::strtol(v->c_str(), &end, 10);
   if (v->empty() || *end != '\0' || n < lo || n > hi)
-    return fail("option --" + name + ": expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                "], got \"" + *v + "\"");
+    return fail("option --" + name + ": expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got \"" +
+                *v + "\"");
   return n;
 }
 

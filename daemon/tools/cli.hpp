@@ -3,10 +3,10 @@
 // study, report, commissioning) and print.
 #pragma once
 
-#include "palvol/hal/capture.hpp"
-#include "palvol/hal/arch.hpp"
-#include "palvol/pipeline/pipeline.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/hal/arch.hpp"
+#include "palvol/hal/capture.hpp"
+#include "palvol/pipeline/pipeline.hpp"
 
 #include <filesystem>
 #include <map>
@@ -45,7 +45,7 @@ class Args {
 
 // Error of a measurement against a capture's truth.
 struct TruthError {
-  double volume_pct = 0;          // signed, (measured - true) / true
+  double volume_pct = 0;                              // signed, (measured - true) / true
   double length_mm = 0, width_mm = 0, height_mm = 0;  // signed
 };
 [[nodiscard]] TruthError error_against(const MethodResult& r, const Truth& t);

@@ -48,7 +48,8 @@ Result<Pipeline> sim_pipeline(const Arch& arch) {
 
 int cmd_bench(const std::vector<std::string>& argv) {
   if (argv.empty() || argv[0] != "accuracy") {
-    std::cerr << "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none] [--calibration true|manual|auto|all]\n"
+    std::cerr << "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none] [--calibration "
+                 "true|manual|auto|all]\n"
                  "       palvol bench accuracy --random N [--seed S] [--json] [--effects all|none]\n";
     return 2;
   }
@@ -79,8 +80,8 @@ int cmd_bench(const std::vector<std::string>& argv) {
     std::cerr << "palvol bench accuracy: " << pipeline.error().message << "\n";
     return 2;
   }
-  std::printf("palvol bench accuracy: arch %s, %zu scenes x %ld seeds, effects %s\n\n", arch->name.c_str(), files->size(),
-              *seeds, args.value("effects").value_or("all").c_str());
+  std::printf("palvol bench accuracy: arch %s, %zu scenes x %ld seeds, effects %s\n\n", arch->name.c_str(), files->size(), *seeds,
+              args.value("effects").value_or("all").c_str());
   // --calibration: the same measurements with the poses and floor a commissioning run recovered
   // (simulated commissioning scene, poses perturbed by 30 mm / 2 deg), against the true poses.
   struct Calibrated {
@@ -126,13 +127,14 @@ int cmd_bench(const std::vector<std::string>& argv) {
   }
 #else
   if (cal_opt != "true") {
-    std::cerr << "palvol bench accuracy: option --calibration: this build has no commissioning (PCL is host-only, docs/building.md)\n";
+    std::cerr
+        << "palvol bench accuracy: option --calibration: this build has no commissioning (PCL is host-only, docs/building.md)\n";
     return 2;
   }
 #endif
   if (!calibrated.empty()) std::printf("\n");
-  std::printf("%-18s %9s | %8s %7s | %8s %7s | %8s %7s %6s %6s %6s | %7s", "case", "true dm3", "voxel %", "ms",
-              "planes %", "ms", "hmap %", "ms", "dL mm", "dW mm", "dH mm", "total ms");
+  std::printf("%-18s %9s | %8s %7s | %8s %7s | %8s %7s %6s %6s %6s | %7s", "case", "true dm3", "voxel %", "ms", "planes %", "ms",
+              "hmap %", "ms", "dL mm", "dW mm", "dH mm", "total ms");
   for (const auto& c : calibrated) std::printf(" | %9s", ("hmap% " + c.method.substr(0, 3)).c_str());
   std::printf("\n");
   struct Group {
@@ -188,23 +190,25 @@ int cmd_bench(const std::vector<std::string>& argv) {
     }
     std::printf("%-18s %9.1f | %+8.2f %7.2f | %+8.2f %7.2f | %+8.2f %7.2f %+6.1f %+6.1f %+6.1f | %7.2f",
                 file.stem().string().c_str(), scene->truth.volume_m3 * 1000.0, mean.volume_pct[0], mean.time_ms[0],
-                mean.volume_pct[1], mean.time_ms[1], mean.volume_pct[2], mean.time_ms[2], mean.dl[2], mean.dw[2],
-                mean.dh[2], mean.total_ms);
+                mean.volume_pct[1], mean.time_ms[1], mean.volume_pct[2], mean.time_ms[2], mean.dl[2], mean.dw[2], mean.dh[2],
+                mean.total_ms);
     for (const auto& c : calibrated) std::printf(" | %+9.2f", c.row);
     std::printf("\n");
   }
   auto summary = [&](const char* name, const Group& g) {
     if (g.total.empty()) return;
     std::printf("\n%s (%zu measurements, %d flagged invalid)\n", name, g.total.size(), g.invalid);
-    std::printf("  %-10s %8s %10s %10s %10s | %9s %9s %9s | %9s %9s %9s\n", "method", "mean e%", "mean|e|%", "median|e|%", "max|e|%",
-                "mean|dL|", "mean|dW|", "mean|dH|", "max|dL|", "max|dW|", "max|dH|");
+    std::printf("  %-10s %8s %10s %10s %10s | %9s %9s %9s | %9s %9s %9s\n", "method", "mean e%", "mean|e|%", "median|e|%",
+                "max|e|%", "mean|dL|", "mean|dW|", "mean|dH|", "max|dL|", "max|dW|", "max|dH|");
     for (int k = 0; k < kMethodCount; ++k) {
-      const auto mean_of = [](const std::vector<double>& v) { return std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size()); };
+      const auto mean_of = [](const std::vector<double>& v) {
+        return std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+      };
       const auto max_of = [](const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); };
       std::printf("  %-10s %+8.2f %10.2f %10.2f %10.2f | %9.1f %9.1f %9.1f | %9.1f %9.1f %9.1f   (mm)\n",
                   method_name(static_cast<VolumeMethod>(k)), mean_of(g.err[k]), mean_of(g.abs_err[k]), median(g.abs_err[k]),
-                  max_of(g.abs_err[k]), mean_of(g.dl[k]), mean_of(g.dw[k]), mean_of(g.dh[k]), max_of(g.dl[k]),
-                  max_of(g.dw[k]), max_of(g.dh[k]));
+                  max_of(g.abs_err[k]), mean_of(g.dl[k]), mean_of(g.dw[k]), mean_of(g.dh[k]), max_of(g.dl[k]), max_of(g.dw[k]),
+                  max_of(g.dh[k]));
     }
     std::printf("  pipeline time per measurement (all three methods): median %.2f ms, max %.2f ms\n", median(g.total),
                 *std::max_element(g.total.begin(), g.total.end()));
@@ -214,10 +218,14 @@ int cmd_bench(const std::vector<std::string>& argv) {
   for (const auto& c : calibrated)
     for (int gi = 0; gi < 2; ++gi) {
       if (c.abs_err[gi].empty()) continue;
-      const auto mean_of = [](const std::vector<double>& v) { return std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size()); };
-      std::printf("%s heightmap with the %s calibration: mean |e| %.2f %%, median |e| %.2f %%; |e - e(true poses)| mean %.2f, max %.2f points\n",
-                  gi == 0 ? "\nPaper cases," : "Harder cases,", c.method.c_str(), mean_of(c.abs_err[gi]), median(c.abs_err[gi]),
-                  mean_of(c.diff[gi]), *std::max_element(c.diff[gi].begin(), c.diff[gi].end()));
+      const auto mean_of = [](const std::vector<double>& v) {
+        return std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+      };
+      std::printf(
+          "%s heightmap with the %s calibration: mean |e| %.2f %%, median |e| %.2f %%; |e - e(true poses)| mean %.2f, max %.2f "
+          "points\n",
+          gi == 0 ? "\nPaper cases," : "Harder cases,", c.method.c_str(), mean_of(c.abs_err[gi]), median(c.abs_err[gi]),
+          mean_of(c.diff[gi]), *std::max_element(c.diff[gi].begin(), c.diff[gi].end()));
     }
   return 0;
 }
@@ -264,7 +272,8 @@ int cmd_demo(const std::vector<std::string>& argv) {
     const TruthError e = error_against(r, scene->truth);
     char dims[64], tdims[64], reasons[256];
     std::snprintf(dims, sizeof dims, "%.0f x %.0f x %.0f", r.dims.length_m * 1e3, r.dims.width_m * 1e3, r.dims.height_m * 1e3);
-    std::snprintf(tdims, sizeof tdims, "%.0f x %.0f x %.0f", scene->truth.length_mm, scene->truth.width_mm, scene->truth.height_mm);
+    std::snprintf(tdims, sizeof tdims, "%.0f x %.0f x %.0f", scene->truth.length_mm, scene->truth.width_mm,
+                  scene->truth.height_mm);
     std::printf("%-4ld %-18s %10.4f %22s | %10.4f %22s | %+8.2f %+7.1f %+7.1f %+7.1f | %s%s%s (%.1f ms)\n", pass + 1,
                 file.stem().string().c_str(), r.volume_m3, dims, scene->truth.volume_m3, tdims, e.volume_pct, e.length_mm,
                 e.width_mm, e.height_mm, m.valid() ? "valid" : "NOT VALID", m.reasons ? ": " : "",

@@ -18,7 +18,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: palvol calibrate ground EMPTY_CAPTURE [--out FILE] [--reference CAMERA] [--min-inlier-ratio R]\n"
-    "       palvol calibrate extrinsics CAPTURE --points FILE [--out FILE] [--ground FILE] [--reference CAMERA] [--max-residual-mm X]\n"
+    "       palvol calibrate extrinsics CAPTURE --points FILE [--out FILE] [--ground FILE] [--reference CAMERA] "
+    "[--max-residual-mm X]\n"
     "                                   [--max-icp-change-mm X] [--max-icp-change-deg X] [--no-icp]\n"
     "       palvol calibrate auto CAPTURE --target FILE [--out FILE] [--ground FILE] [--reference CAMERA] [--no-icp]\n"
     "       palvol calibrate check CAPTURE [--calibration FILE] [--max-residual-mm X] [--report OUTDIR]\n"
@@ -136,7 +137,8 @@ int cmd_demo_calibration(const Args& a) {
       std::printf("\n%s: refused: %s\n", method, r.error().message.c_str());
       continue;
     }
-    std::printf("\n%s (%s)\n", method, method == std::string("manual") ? "keypoints, Arun's SVD, ICP" : "reference box planes, ICP");
+    std::printf("\n%s (%s)\n", method,
+                method == std::string("manual") ? "keypoints, Arun's SVD, ICP" : "reference box planes, ICP");
     print_calibration(r->calibration);
     for (std::size_t i = 0; i < r->truth.size(); ++i)
       std::printf("  %-8s pose error %.2f mm, %.3f deg\n", r->calibration.cameras[i].name.c_str(),
@@ -189,7 +191,8 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
     o.min_inlier_ratio = *ratio;
     auto g = calib::calibrate_ground(views, o);
     if (!g) return bad(g.error().message);
-    std::printf("ground plane (RANSAC, inliers within max(%.0f mm, 2.5 sigma of the depth noise)), capture %s\n", o.distance_m * 1000, dir.c_str());
+    std::printf("ground plane (RANSAC, inliers within max(%.0f mm, 2.5 sigma of the depth noise)), capture %s\n",
+                o.distance_m * 1000, dir.c_str());
     std::printf("  %-8s %8s %8s %8s %9s %9s\n", "camera", "points", "inliers", "RMS mm", "tilt deg", "height m");
     for (const auto& c : g->cameras)
       std::printf("  %-8s %8d %7.1f%% %8.2f %9.2f %9.3f%s\n", c.name.c_str(), c.points, 100 * c.inlier_ratio, c.rms_mm,
@@ -205,8 +208,8 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
     cal.reference = views[static_cast<std::size_t>(g->reference)].model.name;
     cal.ground = g->ground;
     for (std::size_t i = 0; i < views.size(); ++i)
-      cal.cameras.push_back({views[i].model.name, views[i].model.camera_to_world, static_cast<int>(i) == g->reference, 0, 0,
-                             false, "", 0, 0, 0});
+      cal.cameras.push_back(
+          {views[i].model.name, views[i].model.camera_to_world, static_cast<int>(i) == g->reference, 0, 0, false, "", 0, 0, 0});
     return finish(a, cal, dir);
   }
 
@@ -238,8 +241,8 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
       auto g = calib::read_calibration(*gf);
       if (!g) return bad(g.error().message);
       if (g->reference != cal->reference)
-        return bad(*gf + ": reference_camera: \"" + g->reference + "\", but this calibration's reference is \"" +
-                   cal->reference + "\"");
+        return bad(*gf + ": reference_camera: \"" + g->reference + "\", but this calibration's reference is \"" + cal->reference +
+                   "\"");
       cal->ground = g->ground;
       calib::Calibration c = *cal;
       c.sources = {dir, *gf};
@@ -274,9 +277,9 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
   for (const auto& p : pairs) {
     const bool off = p.overlap_points > 0 && p.median_mm > *bound;
     drift |= off;
-    const std::string name = views[static_cast<std::size_t>(p.a)].model.name + "-" + views[static_cast<std::size_t>(p.b)].model.name;
-    std::printf("  %-16s %9d %10.2f %8.2f%s\n", name.c_str(), p.overlap_points, p.median_mm, p.rms_mm,
-                off ? "  DRIFT" : "");
+    const std::string name =
+        views[static_cast<std::size_t>(p.a)].model.name + "-" + views[static_cast<std::size_t>(p.b)].model.name;
+    std::printf("  %-16s %9d %10.2f %8.2f%s\n", name.c_str(), p.overlap_points, p.median_mm, p.rms_mm, off ? "  DRIFT" : "");
   }
   if (auto r = a.value("report")) {
     if (auto w = write_check_report(*r, views, poses); !w) return bad(w.error().message);

@@ -2,8 +2,8 @@
 // and their V4L2 nodes; with --config, which role each is bound to and which bound role is missing.
 #include "cli.hpp"
 
-#include "palvol/hal/usb_devices.hpp"
 #include "config.hpp"
+#include "palvol/hal/usb_devices.hpp"
 
 #include <cstdio>
 #include <iostream>
@@ -47,7 +47,9 @@ int cmd_devices(const std::vector<std::string>& argv) {
     for (const auto& n : d.video_nodes) nodes += (nodes.empty() ? "" : ",") + n;
     std::string roles;
     for (std::size_t j = 0; j < bindings.size(); ++j)
-      if (where[j] == i) roles += (roles.empty() ? "" : ",") + bindings[j].role + (bindings[j].node_index ? "[" + std::to_string(bindings[j].node_index) + "]" : "");
+      if (where[j] == i)
+        roles += (roles.empty() ? "" : ",") + bindings[j].role +
+                 (bindings[j].node_index ? "[" + std::to_string(bindings[j].node_index) + "]" : "");
     const std::string names = (d.manufacturer.empty() ? "-" : d.manufacturer) + " / " + (d.product.empty() ? "-" : d.product);
     char vidpid[16];
     std::snprintf(vidpid, sizeof vidpid, "%04x:%04x", d.vendor_id, d.product_id);

@@ -50,7 +50,9 @@ int cmd_journal(const std::vector<std::string>& argv) {
   const auto acked = [&](std::uint32_t seq) { return seq <= state.last_acked; };
   char reasons[256];
   if (pos[0] == "export") {
-    std::printf("sequence,time_utc,volume_cm3,length_mm,width_mm,height_mm,valid,quality,method,compute_ms,calibration_id,acknowledged\n");
+    std::printf(
+        "sequence,time_utc,volume_cm3,length_mm,width_mm,height_mm,valid,quality,method,compute_ms,calibration_id,"
+        "acknowledged\n");
     for (const auto& r : scan->records) {
       if (r.kind != daemon::RecordKind::Result) continue;
       std::printf("%u,%s,%u,%u,%u,%u,%u,\"%s\",%s,%.1f,%08x,%d\n", r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3,

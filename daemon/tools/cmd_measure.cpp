@@ -56,9 +56,8 @@ int cmd_simulate(const std::vector<std::string>& argv) {
     std::cerr << "palvol simulate: " << w.error().message << "\n";
     return 1;
   }
-  std::printf("%s: %s, seed %ld -> %s (truth: %.4f m3, %.0f x %.0f x %.0f mm)\n", scene_path->c_str(),
-              scene->name.c_str(), *seed, out->c_str(), scene->truth.volume_m3, scene->truth.length_mm,
-              scene->truth.width_mm, scene->truth.height_mm);
+  std::printf("%s: %s, seed %ld -> %s (truth: %.4f m3, %.0f x %.0f x %.0f mm)\n", scene_path->c_str(), scene->name.c_str(), *seed,
+              out->c_str(), scene->truth.volume_m3, scene->truth.length_mm, scene->truth.width_mm, scene->truth.height_mm);
   return 0;
 }
 
@@ -85,20 +84,23 @@ nlohmann::json to_json(const Measurement& m, const Capture& c, const Pipeline& p
     mj["time_ms"] = r.time_ms;
     if (c.truth) {
       const TruthError e = error_against(r, *c.truth);
-      mj["error"] = {{"volume_pct", e.volume_pct}, {"length_mm", e.length_mm}, {"width_mm", e.width_mm}, {"height_mm", e.height_mm}};
+      mj["error"] = {
+          {"volume_pct", e.volume_pct}, {"length_mm", e.length_mm}, {"width_mm", e.width_mm}, {"height_mm", e.height_mm}};
     }
     j["methods"][method_name(static_cast<VolumeMethod>(k))] = mj;
   }
   j["times_ms"] = {{"deproject", m.times.deproject_ms}, {"pallet", m.times.pallet_ms}, {"reflection", m.times.reflection_ms},
-                   {"cluster", m.times.cluster_ms}, {"volume", m.times.volume_ms}, {"total", m.times.total_ms}};
+                   {"cluster", m.times.cluster_ms},     {"volume", m.times.volume_ms}, {"total", m.times.total_ms}};
   for (int i = 0; i < m.camera_count; ++i) {
     const auto& s = m.cameras[static_cast<std::size_t>(i)];
     j["cameras"][p.geometry().cameras[static_cast<std::size_t>(i)].name] = {
-        {"valid", s.valid}, {"ground", s.ground}, {"outside", s.outside}, {"pallet", s.pallet},
+        {"valid", s.valid},           {"ground", s.ground},   {"outside", s.outside}, {"pallet", s.pallet},
         {"reflection", s.reflection}, {"clutter", s.clutter}, {"load", s.load}};
   }
   if (c.truth)
-    j["truth"] = {{"volume_m3", c.truth->volume_m3}, {"length_mm", c.truth->length_mm}, {"width_mm", c.truth->width_mm},
+    j["truth"] = {{"volume_m3", c.truth->volume_m3},
+                  {"length_mm", c.truth->length_mm},
+                  {"width_mm", c.truth->width_mm},
                   {"height_mm", c.truth->height_mm}};
   return j;
 }
@@ -151,7 +153,8 @@ int cmd_measure(const std::vector<std::string>& argv) {
     return 2;
   }
   if (args.positional().size() != 1) {
-    std::cerr << "usage: palvol measure DIR [--method voxel|planes|heightmap|all] [--json] [--report OUTDIR] [--arch FILE] [--calibration FILE]\n";
+    std::cerr << "usage: palvol measure DIR [--method voxel|planes|heightmap|all] [--json] [--report OUTDIR] [--arch FILE] "
+                 "[--calibration FILE]\n";
     return 2;
   }
   auto methods = parse_methods(args.value("method").value_or("all"));

@@ -25,8 +25,8 @@ bool wait_for_cameras(daemon::ArchFrameSource& source) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   if (source.check() != daemon::FaultCode::CameraMissing) return true;
   for (int i = 0; i < source.camera_count(); ++i)
-    std::cerr << "palvol record: camera " << source.stream(i).model().name << ": " << camera_status_name(source.stream(i).status())
-              << ", " << source.stream(i).counters().frames << " frames\n";
+    std::cerr << "palvol record: camera " << source.stream(i).model().name << ": "
+              << camera_status_name(source.stream(i).status()) << ", " << source.stream(i).counters().frames << " frames\n";
   std::cerr << "palvol record: not every camera is streaming (palvol devices lists what is attached)\n";
   return false;
 }
@@ -75,8 +75,9 @@ int cmd_record(const std::vector<std::string>& argv) {
     const daemon::FaultCode f = at == 0 ? daemon::FaultCode::CaptureIncomplete : source.capture(frames, at);
     if (f != daemon::FaultCode::None) {
       std::cerr << "palvol record: set " << k << ": " << daemon::fault_name(f)
-                << (at == 0 ? " (the trigger brought nothing)"
-                            : f == daemon::FaultCode::CaptureIncomplete ? std::string(" (no frame from ") + source.last_missing() + ")" : "")
+                << (at == 0                                     ? " (the trigger brought nothing)"
+                    : f == daemon::FaultCode::CaptureIncomplete ? std::string(" (no frame from ") + source.last_missing() + ")"
+                                                                : "")
                 << "\n";
       return 1;
     }

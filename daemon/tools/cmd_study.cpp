@@ -27,8 +27,8 @@ Result<double> positive_number(const Args& args, const std::string& name, double
   char* end = nullptr;
   const double x = std::strtod(v.c_str(), &end);
   if (v.empty() || *end != '\0' || !std::isfinite(x) || x < lo || x > hi)
-    return fail("option --" + name + ": expected a number in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                "], got \"" + v + "\"");
+    return fail("option --" + name + ": expected a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got \"" +
+                v + "\"");
   return x;
 }
 
@@ -55,15 +55,14 @@ Result<std::optional<study::Target>> target_from(const Args& args) {
 }
 
 void print_precision(const study::Precision& p) {
-  std::printf("camera \"%s\" (%s, %dx%d), %d frames%s\n", p.camera.c_str(), tech_name(p.technology), p.width, p.height,
-              p.frames, p.has_target ? ", pixels on the target" : ", every pixel with data");
+  std::printf("camera \"%s\" (%s, %dx%d), %d frames%s\n", p.camera.c_str(), tech_name(p.technology), p.width, p.height, p.frames,
+              p.has_target ? ", pixels on the target" : ", every pixel with data");
   std::printf("  %-28s %8s %11s %13s\n", "region", "pixels", "mean σ mm", "median σ mm");
-  const std::pair<const char*, const study::RegionStats*> rows[] = {
-      {"all", &p.all},
-      {"image centre (middle third)", &p.centre},
-      {"image border (outer 10 %)", &p.border},
-      {"interior (off contours)", &p.interior},
-      {"contours (within 2 px)", &p.contours}};
+  const std::pair<const char*, const study::RegionStats*> rows[] = {{"all", &p.all},
+                                                                    {"image centre (middle third)", &p.centre},
+                                                                    {"image border (outer 10 %)", &p.border},
+                                                                    {"interior (off contours)", &p.interior},
+                                                                    {"contours (within 2 px)", &p.contours}};
   for (const auto& [name, r] : rows)
     std::printf("  %-28s %8d %11.2f %13.2f\n", name, r->pixels, r->mean_sigma_mm, r->median_sigma_mm);
   std::printf("  dropout: %.2f %% of these pixels lack data in at least one frame\n", p.dropout_pct);
@@ -82,8 +81,8 @@ int cmd_precision(const std::vector<std::string>& argv) {
   Args args(argv, {"camera", "target-distance", "target-plane", "target-tolerance", "report"}, {});
   if (args.error()) return bad("precision", *args.error());
   if (args.positional().size() < 2)
-    return bad("precision", Error{"needs at least 2 captures of a static scene, got " +
-                                  std::to_string(args.positional().size()) + "\n" + kUsage});
+    return bad("precision", Error{"needs at least 2 captures of a static scene, got " + std::to_string(args.positional().size()) +
+                                  "\n" + kUsage});
   auto target = target_from(args);
   if (!target) return bad("precision", target.error());
   auto p = study::precision_of(args.positional(), args.value("camera").value_or(""), *target);
@@ -123,8 +122,8 @@ int cmd_interference(const std::vector<std::string>& argv) {
     return bad("interference", Error{"unexpected argument \"" + args.positional()[0] + "\"\n" + kUsage});
   for (const auto& [name, l] : {std::pair{"--alone", &alone}, std::pair{"--together", &together}})
     if (l->size() < 2)
-      return bad("interference", Error{std::string(name) + " needs at least 2 captures, got " + std::to_string(l->size()) +
-                                       "\n" + kUsage});
+      return bad("interference",
+                 Error{std::string(name) + " needs at least 2 captures, got " + std::to_string(l->size()) + "\n" + kUsage});
   auto target = target_from(args);
   if (!target) return bad("interference", target.error());
   const std::string camera = args.value("camera").value_or("");
@@ -181,13 +180,12 @@ int cmd_sweep(const std::vector<std::string>& argv) {
       pos = end + 1;
     }
   }
-  const sim::MaterialId materials[] = {sim::MaterialId::Cardboard, sim::MaterialId::WhitePlastic,
-                                       sim::MaterialId::BlackPlastic, sim::MaterialId::Paper};
+  const sim::MaterialId materials[] = {sim::MaterialId::Cardboard, sim::MaterialId::WhitePlastic, sim::MaterialId::BlackPlastic,
+                                       sim::MaterialId::Paper};
   std::vector<study::SweepPoint> points;
-  std::printf("palvol study sweep: a flat target facing one simulated camera, %ld frames per point (paper: 100)\n",
-              *frames);
-  std::printf("  %-16s %-13s %6s %7s %9s %9s %9s %9s %6s %9s %7s\n", "technology", "material", "dist m", "pixels",
-              "σ mm", "median", "interior", "model σ", "ratio", "error mm", "drop %");
+  std::printf("palvol study sweep: a flat target facing one simulated camera, %ld frames per point (paper: 100)\n", *frames);
+  std::printf("  %-16s %-13s %6s %7s %9s %9s %9s %9s %6s %9s %7s\n", "technology", "material", "dist m", "pixels", "σ mm",
+              "median", "interior", "model σ", "ratio", "error mm", "drop %");
   for (const Technology tech : {Technology::StructuredLight, Technology::TimeOfFlight})
     for (const auto mat : materials)
       for (const double d : distances) {
@@ -196,21 +194,22 @@ int cmd_sweep(const std::vector<std::string>& argv) {
         points.push_back(study::sweep_point(tech, mat, d, static_cast<int>(*frames), first_seed));
         const auto& p = points.back();
         if (!p.seen) {
-          std::printf("  %-16s %-13s %6.2f %7s   no data: out of range or too dark\n", tech_name(tech),
-                      sim::material(mat).name, d, "0");
+          std::printf("  %-16s %-13s %6.2f %7s   no data: out of range or too dark\n", tech_name(tech), sim::material(mat).name,
+                      d, "0");
           continue;
         }
         std::printf("  %-16s %-13s %6.2f %7d %9.2f %9.2f %9.2f %9.2f %6.3f %+9.2f %7.2f\n", tech_name(tech),
-                    sim::material(mat).name, d, p.pixels, p.sigma_mm, p.median_sigma_mm, p.interior_sigma_mm,
-                    p.model_sigma_mm, p.interior_sigma_mm / p.model_sigma_mm, p.mean_error_mm, p.dropout_pct);
+                    sim::material(mat).name, d, p.pixels, p.sigma_mm, p.median_sigma_mm, p.interior_sigma_mm, p.model_sigma_mm,
+                    p.interior_sigma_mm / p.model_sigma_mm, p.mean_error_mm, p.dropout_pct);
       }
   // The curves of Figs. 4 and 6: one column per technology and material.
   for (int fig = 0; fig < 2; ++fig) {
-    std::printf("\n%s\n  %6s", fig == 0 ? "Fig. 4 - precision, mean per-pixel σ (mm):" : "Fig. 6 - accuracy, mean error (mm):",
-                "dist m");
+    std::printf("\n%s\n  %6s",
+                fig == 0 ? "Fig. 4 - precision, mean per-pixel σ (mm):" : "Fig. 6 - accuracy, mean error (mm):", "dist m");
     for (const Technology tech : {Technology::StructuredLight, Technology::TimeOfFlight})
       for (const auto mat : materials)
-        std::printf(" %14s", (std::string(tech == Technology::StructuredLight ? "SL " : "ToF ") + sim::material(mat).name).c_str());
+        std::printf(" %14s",
+                    (std::string(tech == Technology::StructuredLight ? "SL " : "ToF ") + sim::material(mat).name).c_str());
     std::printf("\n");
     for (const double d : distances) {
       std::printf("  %6.2f", d);

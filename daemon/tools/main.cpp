@@ -43,7 +43,9 @@ int main(int argc, char** argv) {
   if (cmd == "calibrate") return cmd_calibrate(rest);
 #else
   if (cmd == "calibrate") {
-    std::fputs("palvol calibrate: this build has no commissioning (it needs PCL, which only the host build has; docs/building.md)\n", stderr);
+    std::fputs(
+        "palvol calibrate: this build has no commissioning (it needs PCL, which only the host build has; docs/building.md)\n",
+        stderr);
     return 2;
   }
 #endif

@@ -197,7 +197,9 @@ double round_to(double v, int decimals) {
 }
 
 nlohmann::ordered_json figures_json(const Figures& f, int decimals) {
-  auto j = [&](double v) { return std::isfinite(v) ? nlohmann::ordered_json(round_to(v, decimals)) : nlohmann::ordered_json(nullptr); };
+  auto j = [&](double v) {
+    return std::isfinite(v) ? nlohmann::ordered_json(round_to(v, decimals)) : nlohmann::ordered_json(nullptr);
+  };
   return {{"mean", j(f.mean)}, {"p95", j(f.p95)}, {"max", j(f.max)}};
 }
 
@@ -206,11 +208,16 @@ nlohmann::ordered_json methods_json(std::span<const SceneResult* const> rs) {
   for (int k = 0; k < kMethodCount; ++k) {
     const MethodStats s = method_stats(rs, k);
     j[method_name(static_cast<VolumeMethod>(k))] = {
-        {"volume_abs_pct", figures_json(s.fv, 2)}, {"length_abs_mm", figures_json(s.fl, 1)},
-        {"width_abs_mm", figures_json(s.fw, 1)},    {"height_abs_mm", figures_json(s.fh, 1)},
-        {"volume_abs_pct_median", std::isfinite(s.median_volume) ? nlohmann::ordered_json(round_to(s.median_volume, 2)) : nlohmann::ordered_json(nullptr)},
-        {"false_invalid", s.false_invalid},            {"missed_invalid", s.missed_invalid},
-        {"not_computed", s.not_computed},              {"measured", static_cast<int>(s.volume.size())},
+        {"volume_abs_pct", figures_json(s.fv, 2)},
+        {"length_abs_mm", figures_json(s.fl, 1)},
+        {"width_abs_mm", figures_json(s.fw, 1)},
+        {"height_abs_mm", figures_json(s.fh, 1)},
+        {"volume_abs_pct_median",
+         std::isfinite(s.median_volume) ? nlohmann::ordered_json(round_to(s.median_volume, 2)) : nlohmann::ordered_json(nullptr)},
+        {"false_invalid", s.false_invalid},
+        {"missed_invalid", s.missed_invalid},
+        {"not_computed", s.not_computed},
+        {"measured", static_cast<int>(s.volume.size())},
         {"volume_over_5pct", std::count_if(s.volume.begin(), s.volume.end(), [](double v) { return v > 5.0; })},
         {"volume_over_10pct", std::count_if(s.volume.begin(), s.volume.end(), [](double v) { return v > 10.0; })}};
   }
@@ -222,14 +229,14 @@ void print_table(const char* title, std::span<const SceneResult* const> rs) {
   for (const SceneResult* r : rs) tv += r->expect_valid ? 1 : 0;
   std::printf("\n%s: %zu scenes, %d valid in truth\n", title, rs.size(), tv);
   std::printf("  %-10s %6s | %8s %8s %8s %8s | %8s %8s %8s | %8s %8s | %8s %8s | %6s %6s %6s\n", "method", "n", "mean|e|%",
-              "med|e|%", "p95|e|%", "max|e|%", "mean|dL|", "p95|dL|", "max|dL|", "mean|dW|", "p95|dW|", "mean|dH|",
-              "p95|dH|", "f.inv", "m.inv", "n.c.");
+              "med|e|%", "p95|e|%", "max|e|%", "mean|dL|", "p95|dL|", "max|dL|", "mean|dW|", "p95|dW|", "mean|dH|", "p95|dH|",
+              "f.inv", "m.inv", "n.c.");
   for (int k = 0; k < kMethodCount; ++k) {
     const MethodStats s = method_stats(rs, k);
     std::printf("  %-10s %6zu | %8.2f %8.2f %8.2f %8.2f | %8.1f %8.1f %8.1f | %8.1f %8.1f | %8.1f %8.1f | %6d %6d %6d\n",
                 method_name(static_cast<VolumeMethod>(k)), s.volume.size(), s.fv.mean, s.median_volume, s.fv.p95, s.fv.max,
-                s.fl.mean, s.fl.p95, s.fl.max, s.fw.mean, s.fw.p95, s.fh.mean, s.fh.p95, s.false_invalid,
-                s.missed_invalid, s.not_computed);
+                s.fl.mean, s.fl.p95, s.fl.max, s.fw.mean, s.fw.p95, s.fh.mean, s.fh.p95, s.false_invalid, s.missed_invalid,
+                s.not_computed);
   }
 }
 
@@ -242,7 +249,8 @@ int simulate_random(const Args& args) {
   if (!seed || !off || !out || args.value("scene") || args.value("arch") || args.value("seed")) {
     if (!seed) std::cerr << "palvol simulate: " << seed.error().message << "\n";
     if (!off) std::cerr << "palvol simulate: " << off.error().message << "\n";
-    if (seed && off) std::cerr << "usage: palvol simulate --random SEED [--effects all|none] --out DIR (no --scene, --arch or --seed)\n";
+    if (seed && off)
+      std::cerr << "usage: palvol simulate --random SEED [--effects all|none] --out DIR (no --scene, --arch or --seed)\n";
     return 2;
   }
   sim::RandomScene rs = sim::draw_random_scene(static_cast<std::uint64_t>(*seed));
@@ -262,7 +270,8 @@ int simulate_random(const Args& args) {
   for (const auto& r : t.expect_reasons) reasons += (reasons.empty() ? "" : ", ") + r;
   std::printf("%s -> %s (arch: %s)\n  %s\n  truth: %.4f m3, %.0f x %.0f x %.0f mm; %s%s%s\n", rs.scene.name.c_str(), out->c_str(),
               arch_file.c_str(), t.description.c_str(), t.volume_m3, t.length_mm, t.width_mm, t.height_mm,
-              t.expect_valid.value_or(true) ? "valid" : "must be flagged NOT VALID", reasons.empty() ? "" : ": ", reasons.c_str());
+              t.expect_valid.value_or(true) ? "valid" : "must be flagged NOT VALID", reasons.empty() ? "" : ": ",
+              reasons.c_str());
   return 0;
 }
 
@@ -276,7 +285,8 @@ int bench_random(const Args& args) {
       return 2;
     }
   if (args.value("scenes") || args.value("seeds") || args.value("arch") || args.value("calibration")) {
-    std::cerr << "palvol bench accuracy: --random draws its own scenes and arches (no --scenes, --seeds, --arch or --calibration)\n";
+    std::cerr
+        << "palvol bench accuracy: --random draws its own scenes and arches (no --scenes, --seeds, --arch or --calibration)\n";
     return 2;
   }
   const bool json = args.flag("json");
@@ -286,8 +296,7 @@ int bench_random(const Args& args) {
   const auto t0 = std::chrono::steady_clock::now();
   // Two workers (the box's two cores); each renders and measures whole scenes.
   auto work = [&] {
-    for (std::size_t i = next++; i < count; i = next++)
-      results[i] = run_one(static_cast<std::uint64_t>(*first) + i, *off);
+    for (std::size_t i = next++; i < count; i = next++) results[i] = run_one(static_cast<std::uint64_t>(*first) + i, *off);
   };
   std::thread other(work);
   work();
@@ -303,8 +312,9 @@ int bench_random(const Args& args) {
   for (const SceneResult* r : all) by_arch[r->arch_class].push_back(r);
   std::map<VolumeMethod, int> best_count;
   for (const SceneResult* r : all) ++best_count[r->best];
-  const VolumeMethod reported =
-      std::max_element(best_count.begin(), best_count.end(), [](const auto& a, const auto& b) { return a.second < b.second; })->first;
+  const VolumeMethod reported = std::max_element(best_count.begin(), best_count.end(), [](const auto& a, const auto& b) {
+                                  return a.second < b.second;
+                                })->first;
   const int rk = static_cast<int>(reported);
   // The worst: valid in truth, by the reported method's volume error.
   std::vector<const SceneResult*> worst;
@@ -356,13 +366,15 @@ int bench_random(const Args& args) {
     return 0;
   }
 
-  std::printf("palvol bench accuracy --random: %zu random scenes and arches, seeds %ld to %ld, effects %s (docs/simulator.md)\n\n",
-              count, *first, *first + *n - 1, *off ? "none" : "all");
+  std::printf(
+      "palvol bench accuracy --random: %zu random scenes and arches, seeds %ld to %ld, effects %s (docs/simulator.md)\n\n", count,
+      *first, *first + *n - 1, *off ? "none" : "all");
   std::printf("%-7s %-10s %-15s %8s | %8s %8s %8s | %7s %7s %7s | %-9s %s\n", "seed", "arch", "pallet", "true dm3", "voxel %",
               "planes %", "hmap %", "dL mm", "dW mm", "dH mm", "expected", "pipeline says");
   for (const SceneResult* r : all) {
     char reasons[256];
-    const std::string pallet = r->description.substr(r->description.find("]; ") + 3, r->description.find(" pallet") - r->description.find("]; ") - 3);
+    const std::string pallet =
+        r->description.substr(r->description.find("]; ") + 3, r->description.find(" pallet") - r->description.find("]; ") - 3);
     auto pct = [&](int k) { return r->computed[k] ? format_number(r->err[k].volume_pct, 2) : std::string("-"); };
     std::printf("%-7llu %-10s %-15s %8.1f | %8s %8s %8s | %+7.0f %+7.0f %+7.0f | %-9s %s%s%s\n",
                 static_cast<unsigned long long>(r->seed), sim::arch_class_name(r->arch_class), pallet.c_str(),
@@ -372,16 +384,18 @@ int bench_random(const Args& args) {
   }
   print_table("All scenes", all);
   for (const auto& [cls, rs] : by_arch) print_table((std::string("Arch ") + sim::arch_class_name(cls)).c_str(), rs);
-  std::printf("\n  (|e| over the scenes valid in truth; f.inv: valid in truth but flagged not valid; m.inv: must be\n"
-              "   flagged but said valid; n.c.: planes left out where no camera looks down; a method not\n"
-              "   computed elsewhere counts with its zeros)\n");
+  std::printf(
+      "\n  (|e| over the scenes valid in truth; f.inv: valid in truth but flagged not valid; m.inv: must be\n"
+      "   flagged but said valid; n.c.: planes left out where no camera looks down; a method not\n"
+      "   computed elsewhere counts with its zeros)\n");
   std::printf("\nWorst scenes (%s):\n", method_name(reported));
   for (std::size_t i = 0; i < std::min<std::size_t>(worst.size(), 5); ++i) {
     const SceneResult* r = worst[i];
     char reasons[256];
-    std::printf("  seed %llu: %+.2f %%, dL %+.0f dW %+.0f dH %+.0f mm, %s%s%s\n    %s\n", static_cast<unsigned long long>(r->seed),
-                r->err[rk].volume_pct, r->err[rk].length_mm, r->err[rk].width_mm, r->err[rk].height_mm,
-                r->valid ? "valid" : "NOT VALID", r->reasons ? ": " : "", quality_text(r->reasons, reasons), r->description.c_str());
+    std::printf("  seed %llu: %+.2f %%, dL %+.0f dW %+.0f dH %+.0f mm, %s%s%s\n    %s\n",
+                static_cast<unsigned long long>(r->seed), r->err[rk].volume_pct, r->err[rk].length_mm, r->err[rk].width_mm,
+                r->err[rk].height_mm, r->valid ? "valid" : "NOT VALID", r->reasons ? ": " : "", quality_text(r->reasons, reasons),
+                r->description.c_str());
   }
   double render = 0, measure = 0;
   for (const SceneResult* r : all) render += r->render_ms, measure += r->measure_ms;

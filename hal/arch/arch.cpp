@@ -51,9 +51,8 @@ Intrinsics intrinsics_from_fov(int width, int height, double hfov_deg, double vf
 }
 
 namespace {
-ArchCamera make_camera(const char* name, Technology t, int w, int h, double hfov, double vfov, bool color,
-                      bool intensity, Eigen::Vector3d pos, Eigen::Vector3d target, Eigen::Vector3d down,
-                      double rmin, double rmax) {
+ArchCamera make_camera(const char* name, Technology t, int w, int h, double hfov, double vfov, bool color, bool intensity,
+                       Eigen::Vector3d pos, Eigen::Vector3d target, Eigen::Vector3d down, double rmin, double rmax) {
   ArchCamera c;
   c.model.name = name;
   c.model.technology = t;
@@ -72,18 +71,17 @@ Arch paper_arch() {
   a.name = "paper-fig12";
   // Side cameras 1.5 m from the centre line, 1.4 m up, looking down ~30° at the load's side:
   // the pallet's side face is 1.1-1.3 m away, the Xtion's best range (paper §2.1, §2.4).
-  a.cameras.push_back(make_camera("left", Technology::StructuredLight, 640, 480, 58.0, 45.0, true, false,
-                                  {0.0, -1.5, 1.4}, {0.0, 0.0, 0.55}, {0, 0, -1}, 0.8, 3.5));
-  a.cameras.push_back(make_camera("right", Technology::StructuredLight, 640, 480, 58.0, 45.0, false, false,
-                                  {0.0, 1.5, 1.4}, {0.0, 0.0, 0.55}, {0, 0, -1}, 0.8, 3.5));
+  a.cameras.push_back(make_camera("left", Technology::StructuredLight, 640, 480, 58.0, 45.0, true, false, {0.0, -1.5, 1.4},
+                                  {0.0, 0.0, 0.55}, {0, 0, -1}, 0.8, 3.5));
+  a.cameras.push_back(make_camera("right", Technology::StructuredLight, 640, 480, 58.0, 45.0, false, false, {0.0, 1.5, 1.4},
+                                  {0.0, 0.0, 0.55}, {0, 0, -1}, 0.8, 3.5));
   // SR4000 on top, optical axis perpendicular to the floor (paper §2.4, Fig. 12).
-  a.cameras.push_back(make_camera("top", Technology::TimeOfFlight, 176, 144, 43.6, 34.6, false, true,
-                                  {0.0, 0.0, 2.5}, {0.0, 0.0, 0.0}, {0, -1, 0}, 0.1, 5.0));
+  a.cameras.push_back(make_camera("top", Technology::TimeOfFlight, 176, 144, 43.6, 34.6, false, true, {0.0, 0.0, 2.5},
+                                  {0.0, 0.0, 0.0}, {0, -1, 0}, 0.1, 5.0));
   a.working_volume.min = Eigen::Vector3f(-0.95f, -0.75f, 0.0f);
   a.working_volume.max = Eigen::Vector3f(0.95f, 0.75f, 2.0f);
   return a;
 }
-
 
 Result<Arch> load_arch(const std::filesystem::path& path) {
   PALVOL_TRY(root, ConfigNode::parse_file(path));
@@ -105,8 +103,8 @@ Result<Arch> load_arch(const std::filesystem::path& path) {
   if (cams.empty() || cams.size() > static_cast<std::size_t>(kMaxCameras))
     return fail(root.where("camera") + "expected 1 to " + std::to_string(kMaxCameras) + " [[camera]] entries");
   for (const auto& c : cams) {
-    PALVOL_CHECK(c.reject_unknown({"name", "technology", "width", "height", "fov_deg", "color", "intensity",
-                                      "position_m", "look_at_m", "image_down", "range_m", "baseline_m"}));
+    PALVOL_CHECK(c.reject_unknown({"name", "technology", "width", "height", "fov_deg", "color", "intensity", "position_m",
+                                   "look_at_m", "image_down", "range_m", "baseline_m"}));
     ArchCamera sc;
     PALVOL_TRY(cname, c.string("name"));
     for (const auto& other : a.cameras)
@@ -138,7 +136,8 @@ Result<Arch> load_arch(const std::filesystem::path& path) {
     if ((t - p).norm() < 1e-3) return fail(c.where("look_at_m") + "must differ from position_m");
     const Eigen::Vector3d view = (t - p).normalized();
     if ((dn - view * view.dot(dn)).norm() < 1e-3)
-      return fail(c.where("image_down") + "must not be parallel to the viewing direction (set it for a camera looking straight down)");
+      return fail(c.where("image_down") +
+                  "must not be parallel to the viewing direction (set it for a camera looking straight down)");
     sc.model.camera_to_world = look_at(p, t, dn);
     const bool tof = sc.model.technology == Technology::TimeOfFlight;
     std::vector<double> range_default{tof ? 0.1 : 0.8, tof ? 5.0 : 3.5};
@@ -156,12 +155,12 @@ Result<Arch> load_arch(const std::filesystem::path& path) {
   }
   if (auto s = root.optional_table("simulation")) {
     PALVOL_CHECK(s->reject_unknown({"noise", "quantisation", "projector_shadow", "edge_dropout", "material_dropout",
-                                       "flying_pixels", "multipath", "specular", "interference", "placement_jitter"}));
+                                    "flying_pixels", "multipath", "specular", "interference", "placement_jitter"}));
     SensorEffects& e = a.effects;
-    bool* flags[] = {&e.noise, &e.quantisation, &e.projector_shadow, &e.edge_dropout, &e.material_dropout,
-                     &e.flying_pixels, &e.multipath, &e.specular, &e.interference, &e.placement_jitter};
-    const char* names[] = {"noise", "quantisation", "projector_shadow", "edge_dropout", "material_dropout",
-                           "flying_pixels", "multipath", "specular", "interference", "placement_jitter"};
+    bool* flags[] = {&e.noise,         &e.quantisation, &e.projector_shadow, &e.edge_dropout, &e.material_dropout,
+                     &e.flying_pixels, &e.multipath,    &e.specular,         &e.interference, &e.placement_jitter};
+    const char* names[] = {"noise",         "quantisation", "projector_shadow", "edge_dropout", "material_dropout",
+                           "flying_pixels", "multipath",    "specular",         "interference", "placement_jitter"};
     for (std::size_t i = 0; i < std::size(names); ++i) {
       PALVOL_TRY(v, s->boolean_or(names[i], true));
       *flags[i] = v;

@@ -41,7 +41,10 @@ std::string to_json(const Calibration& c) {
     k["keypoints"] = cc.keypoints;
     k["residual_rms_mm"] = cc.residual_rms_mm;
     if (cc.icp_run)
-      k["icp"] = {{"partner", cc.icp_partner}, {"fitness_mm", cc.icp_fitness_mm}, {"change_mm", cc.icp_change_mm}, {"change_deg", cc.icp_change_deg}};
+      k["icp"] = {{"partner", cc.icp_partner},
+                  {"fitness_mm", cc.icp_fitness_mm},
+                  {"change_mm", cc.icp_change_mm},
+                  {"change_deg", cc.icp_change_deg}};
     j["cameras"].push_back(k);
   }
   return j.dump(2) + "\n";
@@ -114,8 +117,7 @@ Result<Calibration> parse_calibration(const std::string& text, const std::string
     }
     c.cameras.push_back(cc);
   }
-  if (!names.count(c.reference))
-    return root.error_at("reference_camera", "\"" + c.reference + "\" is not one of the cameras");
+  if (!names.count(c.reference)) return root.error_at("reference_camera", "\"" + c.reference + "\" is not one of the cameras");
   return c;
 }
 
@@ -155,8 +157,7 @@ Result<std::vector<Keypoint>> parse_keypoints(const std::string& text, const std
         return fail(where + (i ? "V" : "U") + ": expected a pixel coordinate, got \"" + s + "\"");
       (i ? k.v : k.u) = val;
     }
-    if (!seen.insert({k.id, k.camera}).second)
-      return fail(where + "keypoint " + k.id + " is given twice for camera " + k.camera);
+    if (!seen.insert({k.id, k.camera}).second) return fail(where + "keypoint " + k.id + " is given twice for camera " + k.camera);
     out.push_back(k);
   }
   return out;

@@ -56,17 +56,15 @@ constexpr double kUnitNormalTolerance = 1e-3;
 bool usable_camera_name(const std::string& name) {
   if (name.empty() || name.size() > kMaxNameLength) return false;
   return std::all_of(name.begin(), name.end(), [](char ch) {
-    return (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_' ||
-           ch == '-';
+    return (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') || ch == '_' || ch == '-';
   });
 }
 
 // Image references must stay inside the capture directory: a plain file name, no separators.
 bool usable_file_name(const std::string& name) {
   if (name.empty() || name.size() > 255 || name == "." || name == "..") return false;
-  return std::none_of(name.begin(), name.end(), [](char ch) {
-    return ch == '/' || ch == '\\' || ch == '\0' || static_cast<unsigned char>(ch) < 0x20;
-  });
+  return std::none_of(name.begin(), name.end(),
+                      [](char ch) { return ch == '/' || ch == '\\' || ch == '\0' || static_cast<unsigned char>(ch) < 0x20; });
 }
 
 struct CameraFiles {
@@ -134,8 +132,8 @@ Result<> parse_camera(const JsonReader& cam, CameraCapture& out, CameraFiles& fi
   m.camera_to_world.matrix() = mat;
 
   if (cam.has("timestamp_ns")) {
-    PALVOL_TRY(t, cam.integer("timestamp_ns", 0, std::numeric_limits<std::int64_t>::max(),
-                              "a non-negative integer (nanoseconds)"));
+    PALVOL_TRY(t,
+               cam.integer("timestamp_ns", 0, std::numeric_limits<std::int64_t>::max(), "a non-negative integer (nanoseconds)"));
     out.timestamp_ns = t;
   }
   return {};
@@ -206,8 +204,8 @@ Result<Truth> parse_truth(const JsonReader& n) {
       t.expect_reasons.push_back(r);
     }
   }
-  for (const auto& [key, dst] : {std::pair{"arch_class", &t.arch_class}, std::pair{"scene", &t.scene},
-                                 std::pair{"description", &t.description}}) {
+  for (const auto& [key, dst] :
+       {std::pair{"arch_class", &t.arch_class}, std::pair{"scene", &t.scene}, std::pair{"description", &t.description}}) {
     if (auto node = n.optional(key)) {
       PALVOL_TRY(v, node->as_string());
       *dst = v;
@@ -223,8 +221,8 @@ Result<Manifest> parse_manifest(const nlohmann::json& doc, const std::string& fi
 
   Manifest out;
   PALVOL_CHECK(root.choice("format", {kCaptureFormat}));
-  PALVOL_TRY(time, root.integer("timestamp_ns", 0, std::numeric_limits<std::int64_t>::max(),
-                                "a non-negative integer (nanoseconds)"));
+  PALVOL_TRY(time,
+             root.integer("timestamp_ns", 0, std::numeric_limits<std::int64_t>::max(), "a non-negative integer (nanoseconds)"));
   out.capture.timestamp_ns = time;
 
   PALVOL_TRY(cams, root.array("cameras", "a non-empty array of cameras"));
@@ -236,8 +234,8 @@ Result<Manifest> parse_manifest(const nlohmann::json& doc, const std::string& fi
     CameraFiles files;
     PALVOL_CHECK(parse_camera(cam, cc, files));
     if (const auto [it, inserted] = seen.emplace(cc.model.name, i); !inserted)
-      return cam.error_at("name", "duplicate camera name \"" + cc.model.name + "\" (also " +
-                                      cams.element(it->second).path() + ".name)");
+      return cam.error_at("name",
+                          "duplicate camera name \"" + cc.model.name + "\" (also " + cams.element(it->second).path() + ".name)");
     out.capture.cameras.push_back(std::move(cc));
     out.files.push_back(std::move(files));
   }
@@ -278,8 +276,7 @@ std::uint32_t big_endian_u32(const unsigned char* p) {
 
 // Loads one image named by the manifest field `field` (e.g. "cameras[0].depth"). The size is
 // checked from the PNG header before decoding, so a bogus file cannot make us decode a huge image.
-Result<png::Image> load_png(const fs::path& path, const std::string& field, const Intrinsics& in,
-                            const PngLayout& layout) {
+Result<png::Image> load_png(const fs::path& path, const std::string& field, const Intrinsics& in, const PngLayout& layout) {
   const std::string where = " (" + field + " in " + std::string(kManifestName) + ")";
   const std::string p = path.string();
   std::error_code ec;
@@ -302,19 +299,18 @@ Result<png::Image> load_png(const fs::path& path, const std::string& field, cons
   const std::string manifest_size = std::to_string(in.width) + "x" + std::to_string(in.height);
   const std::string camera = field.substr(0, field.rfind('.'));
   if (w != static_cast<std::uint32_t>(in.width) || h != static_cast<std::uint32_t>(in.height))
-    return fail(p + ": image is " + std::to_string(w) + "x" + std::to_string(h) + " but " + kManifestName + " " +
-                camera + ".width/height say " + manifest_size);
+    return fail(p + ": image is " + std::to_string(w) + "x" + std::to_string(h) + " but " + kManifestName + " " + camera +
+                ".width/height say " + manifest_size);
 
   auto decoded = png::read(path);
   if (!decoded) return fail(p + ": cannot decode PNG (" + decoded.error().message + ")" + where);
   png::Image m = std::move(*decoded);
   if (m.empty()) return fail(p + ": cannot decode PNG (corrupt or truncated)" + where);
   if (m.depth != layout.depth || m.channels != layout.channels)
-    return fail(p + ": expected " + std::string(layout.what) + ", got " + describe_layout(m.depth, m.channels) +
-                where);
+    return fail(p + ": expected " + std::string(layout.what) + ", got " + describe_layout(m.depth, m.channels) + where);
   if (m.width != in.width || m.height != in.height)  // defensive: the header said otherwise
-    return fail(p + ": image is " + std::to_string(m.width) + "x" + std::to_string(m.height) + " but " +
-                kManifestName + " " + camera + ".width/height say " + manifest_size);
+    return fail(p + ": image is " + std::to_string(m.width) + "x" + std::to_string(m.height) + " but " + kManifestName + " " +
+                camera + ".width/height say " + manifest_size);
   return m;
 }
 
@@ -459,8 +455,7 @@ Result<> check_buffers(const CameraCapture& cc, std::size_t index) {
   const std::string who = "write_capture: cameras[" + std::to_string(index) + "] (\"" + m.name + "\"): ";
   const auto pixels = static_cast<std::size_t>(m.intrinsics.width) * static_cast<std::size_t>(m.intrinsics.height);
   const std::string dims = std::to_string(m.intrinsics.width) + "x" + std::to_string(m.intrinsics.height);
-  if (cc.depth.size() != pixels)
-    return fail(who + "depth has " + std::to_string(cc.depth.size()) + " pixels, expected " + dims);
+  if (cc.depth.size() != pixels) return fail(who + "depth has " + std::to_string(cc.depth.size()) + " pixels, expected " + dims);
   if (m.has_color != !cc.color.empty())
     return fail(who + "has_color is " + (m.has_color ? "true" : "false") + " but the colour image is " +
                 (cc.color.empty() ? "empty" : "present"));
@@ -543,8 +538,8 @@ FrameView CameraCapture::view() const {
 
 Result<ArchGeometry> Capture::geometry() const {
   if (cameras.size() > static_cast<std::size_t>(kMaxCameras))
-    return fail("capture has " + std::to_string(cameras.size()) + " cameras; at most " +
-                std::to_string(kMaxCameras) + " are supported");
+    return fail("capture has " + std::to_string(cameras.size()) + " cameras; at most " + std::to_string(kMaxCameras) +
+                " are supported");
   ArchGeometry g;
   for (std::size_t i = 0; i < cameras.size(); ++i) g.cameras[i] = cameras[i].model;
   g.camera_count = static_cast<int>(cameras.size());

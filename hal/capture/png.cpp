@@ -132,8 +132,8 @@ Result<> encode(const Image& image, std::vector<unsigned char>& out) {
   const std::size_t expected = image.row_bytes() * static_cast<std::size_t>(image.height);
   if (image.data.size() != expected)
     return fail("PNG encoding: a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " " +
-                std::to_string(image.depth) + "-bit image of " + std::to_string(image.channels) +
-                " channels needs " + std::to_string(expected) + " bytes, got " + std::to_string(image.data.size()));
+                std::to_string(image.depth) + "-bit image of " + std::to_string(image.channels) + " channels needs " +
+                std::to_string(expected) + " bytes, got " + std::to_string(image.data.size()));
   out.clear();
   WriteTarget target{&out};
   std::vector<png_bytep> rows(static_cast<std::size_t>(image.height));

@@ -39,7 +39,7 @@ std::int64_t to_ns(std::chrono::nanoseconds d) { return d.count(); }
 struct Line {
   gpiod_chip* chip = nullptr;
   gpiod_line* line = nullptr;
-  int fd = -1;  // event fd; -1 for the output line
+  int fd = -1;       // event fd; -1 for the output line
   std::string name;  // "gpiochip0:17", for log lines
 
   void release() {
@@ -53,9 +53,9 @@ struct Line {
 
 // The debounce of one line, in logical levels (active = barrier interrupted).
 struct Debouncer {
-  bool stable = false;   // the confirmed level
-  bool pending = false;  // edges seen since, not yet confirmed
-  bool level = false;    // the level after the latest edge
+  bool stable = false;        // the confirmed level
+  bool pending = false;       // edges seen since, not yet confirmed
+  bool level = false;         // the level after the latest edge
   std::int64_t first_ns = 0;  // the burst's first edge
   std::int64_t last_ns = 0;   // its latest edge
 
@@ -100,8 +100,8 @@ std::string list_chips() {
   std::string found;
   for (gpiod_chip* c = gpiod_chip_iter_next(it); c != nullptr; c = gpiod_chip_iter_next(it)) {
     if (!found.empty()) found += ", ";
-    found += std::string(gpiod_chip_name(c)) + " [" + gpiod_chip_label(c) + ", " +
-             std::to_string(gpiod_chip_num_lines(c)) + " lines]";
+    found +=
+        std::string(gpiod_chip_name(c)) + " [" + gpiod_chip_label(c) + ", " + std::to_string(gpiod_chip_num_lines(c)) + " lines]";
   }
   gpiod_chip_iter_free(it);
   return found.empty() ? "found no GPIO chip" : "found " + found;
@@ -194,8 +194,8 @@ struct GpiodTrigger::State {
     if (count == queue.size()) {
       ++dropped;
       log(LogCategory::Trigger, LogLevel::Warning,
-          "light barrier %s: event queue full, %s dropped (%u so far): wait() is not called often enough",
-          barrier.name.c_str(), trigger_kind_name(e.kind), dropped);
+          "light barrier %s: event queue full, %s dropped (%u so far): wait() is not called often enough", barrier.name.c_str(),
+          trigger_kind_name(e.kind), dropped);
       return;
     }
     queue[(head + count) % queue.size()] = e;
@@ -241,8 +241,7 @@ struct GpiodTrigger::State {
     }
     const std::int64_t end = monotonic_ns() + pulse_ns;
     const timespec until{static_cast<time_t>(end / 1'000'000'000), static_cast<long>(end % 1'000'000'000)};
-    while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &until, nullptr) == EINTR) {
-    }
+    while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &until, nullptr) == EINTR) {}
     if (gpiod_line_set_value(output.line, 0) != 0)
       log(LogCategory::Trigger, LogLevel::Error, "camera trigger %s: cannot reset the line: %s", output.name.c_str(),
           std::strerror(errno));
@@ -251,8 +250,8 @@ struct GpiodTrigger::State {
   void release_held() {
     if (!held) return;
     held = false;
-    log(LogCategory::Trigger, LogLevel::Warning,
-        "light barrier: the second barrier %s did not see the pallet in time: no speed", second.name.c_str());
+    log(LogCategory::Trigger, LogLevel::Warning, "light barrier: the second barrier %s did not see the pallet in time: no speed",
+        second.name.c_str());
     push(held_event);
   }
 
@@ -265,8 +264,7 @@ struct GpiodTrigger::State {
       return;
     }
     if (has_output) pulse_camera();
-    TriggerEvent e{TriggerEvent::Kind::PalletPresent, t, TriggerEvent::Source::Barrier,
-                   std::numeric_limits<float>::quiet_NaN()};
+    TriggerEvent e{TriggerEvent::Kind::PalletPresent, t, TriggerEvent::Source::Barrier, std::numeric_limits<float>::quiet_NaN()};
     if (!has_second) {
       push(e);
     } else if (second_active_ns > t && second_active_ns - t <= second_timeout_ns) {
@@ -306,8 +304,7 @@ struct GpiodTrigger::State {
       return false;
     }
     n = static_cast<unsigned>(got);
-    for (unsigned i = 0; i < n; ++i)
-      edges[i] = Edge{to_monotonic(ev[i].ts), ev[i].event_type == GPIOD_LINE_EVENT_RISING_EDGE};
+    for (unsigned i = 0; i < n; ++i) edges[i] = Edge{to_monotonic(ev[i].ts), ev[i].event_type == GPIOD_LINE_EVENT_RISING_EDGE};
     return true;
   }
 
@@ -383,8 +380,10 @@ Result<> GpiodTrigger::start() {
   if (cfg.debounce.count() < 0) return fail("light barrier: debounce must not be negative");
   if (cfg.second_barrier) {
     if (!(cfg.barrier_spacing_m > 0) || !std::isfinite(cfg.barrier_spacing_m))
-      return fail("light barrier: second_barrier needs barrier_spacing_m > 0 (the distance between the barriers "
-                  "in metres), got " + std::to_string(cfg.barrier_spacing_m));
+      return fail(
+          "light barrier: second_barrier needs barrier_spacing_m > 0 (the distance between the barriers "
+          "in metres), got " +
+          std::to_string(cfg.barrier_spacing_m));
     if (cfg.second_barrier_timeout.count() <= 0) return fail("light barrier: second_barrier_timeout must be positive");
     if (same_line(*cfg.second_barrier, cfg.barrier))
       return fail("light barrier: second_barrier is the same line as barrier (" + cfg.barrier.chip + ":" +
@@ -393,8 +392,8 @@ Result<> GpiodTrigger::start() {
   if (cfg.camera_output) {
     const std::int64_t pulse = to_ns(cfg.output_pulse);
     if (pulse <= 0 || pulse > kMaxOutputPulseNs)
-      return fail("camera trigger: output_pulse must be within 1 us .. 100 ms, got " +
-                  std::to_string(cfg.output_pulse.count()) + " us");
+      return fail("camera trigger: output_pulse must be within 1 us .. 100 ms, got " + std::to_string(cfg.output_pulse.count()) +
+                  " us");
     if (same_line(*cfg.camera_output, cfg.barrier) || (cfg.second_barrier && same_line(*cfg.camera_output, *cfg.second_barrier)))
       return fail("camera trigger: camera_output is the same line as a barrier (" + cfg.camera_output->chip + ":" +
                   std::to_string(cfg.camera_output->offset) + ")");
@@ -439,8 +438,8 @@ Result<> GpiodTrigger::start() {
       return fail(std::string("light barrier: epoll_ctl: ") + std::strerror(errno));
     st->fds[st->nfds++] = pollfd{fd, POLLIN, 0};
   }
-  log(LogCategory::Trigger, LogLevel::Info, "light barrier %s%s: started, %s; debounce %lld us%s%s",
-      st->barrier.name.c_str(), cfg.barrier.active_low ? " (active low)" : "", v1 == 1 ? "pallet present" : "no pallet",
+  log(LogCategory::Trigger, LogLevel::Info, "light barrier %s%s: started, %s; debounce %lld us%s%s", st->barrier.name.c_str(),
+      cfg.barrier.active_low ? " (active low)" : "", v1 == 1 ? "pallet present" : "no pallet",
       static_cast<long long>(cfg.debounce.count()), st->has_second ? ", second barrier " : "",
       st->has_second ? st->second.name.c_str() : "");
   state_ = std::move(st);

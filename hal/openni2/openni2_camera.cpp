@@ -123,8 +123,7 @@ Result<> OpenNi2Camera::start() {
 
   auto make_stream = [&](openni::VideoStream& vs, openni::SensorType type, openni::PixelFormat format,
                          const char* what) -> Result<> {
-    if (vs.create(impl->device, type) != openni::STATUS_OK)
-      return fail(who + ": no " + what + " stream: " + extended_error());
+    if (vs.create(impl->device, type) != openni::STATUS_OK) return fail(who + ": no " + what + " stream: " + extended_error());
     openni::VideoMode mode;
     mode.setResolution(s_.model.intrinsics.width, s_.model.intrinsics.height);
     mode.setFps(s_.fps);
@@ -150,8 +149,7 @@ Result<> OpenNi2Camera::start() {
   undo.p = nullptr;
   impl_ = std::move(impl);
   log(LogCategory::Camera, LogLevel::Info, "%s: streaming %dx%d @ %d fps from OpenNI2%s", s_.model.name.c_str(),
-      s_.model.intrinsics.width, s_.model.intrinsics.height, s_.fps,
-      s_.model.has_color ? " with registered colour" : "");
+      s_.model.intrinsics.width, s_.model.intrinsics.height, s_.fps, s_.model.has_color ? " with registered colour" : "");
   return {};
 }
 

@@ -16,8 +16,7 @@ namespace {
 constexpr const char* kManifest = "capture.json";
 
 std::size_t bytes_of(const FrameBuffer& f) {
-  return f.depth.size() * sizeof(std::uint16_t) + f.color.size() * sizeof(Rgb8) +
-         f.intensity.size() * sizeof(std::uint16_t);
+  return f.depth.size() * sizeof(std::uint16_t) + f.color.size() * sizeof(Rgb8) + f.intensity.size() * sizeof(std::uint16_t);
 }
 
 std::string size_text(const CameraModel& m) {
@@ -60,8 +59,8 @@ Result<> check_same_cameras(const Capture& c, const fs::path& dir, const std::ve
                             const fs::path& first_dir) {
   const std::string file = (dir / kManifest).string();
   for (const auto& want : first) {
-    const auto it = std::find_if(c.cameras.begin(), c.cameras.end(),
-                                 [&](const CameraCapture& cc) { return cc.model.name == want.name; });
+    const auto it =
+        std::find_if(c.cameras.begin(), c.cameras.end(), [&](const CameraCapture& cc) { return cc.model.name == want.name; });
     if (it == c.cameras.end())
       return fail(file + ": no camera '" + want.name + "' (the first capture, " + first_dir.string() + ", has " +
                   names_text(first) + ")");
@@ -69,14 +68,14 @@ Result<> check_same_cameras(const Capture& c, const fs::path& dir, const std::ve
       return fail(file + ": camera '" + want.name + "' is " + size_text(it->model) + ", expected " + size_text(want) +
                   " as in the first capture, " + first_dir.string());
     if (it->model.has_color != want.has_color || it->model.has_intensity != want.has_intensity)
-      return fail(file + ": camera '" + want.name + "' has " + images_text(it->model) + ", expected " +
-                  images_text(want) + " as in the first capture, " + first_dir.string());
+      return fail(file + ": camera '" + want.name + "' has " + images_text(it->model) + ", expected " + images_text(want) +
+                  " as in the first capture, " + first_dir.string());
   }
   if (c.cameras.size() != first.size()) {
     for (const auto& cc : c.cameras) {
       if (std::none_of(first.begin(), first.end(), [&](const CameraModel& m) { return m.name == cc.model.name; }))
-        return fail(file + ": camera '" + cc.model.name + "' is not in the first capture, " + first_dir.string() +
-                    " (" + names_text(first) + ")");
+        return fail(file + ": camera '" + cc.model.name + "' is not in the first capture, " + first_dir.string() + " (" +
+                    names_text(first) + ")");
     }
   }
   return {};
@@ -258,8 +257,9 @@ bool ReplayArch::finished() const {
 CameraStatus ReplayArch::grab(int index, FrameBuffer& out, std::chrono::milliseconds timeout) {
   const auto i = static_cast<std::size_t>(index);
   const CameraModel& m = models_[i];
-  if (out.width != m.intrinsics.width || out.height != m.intrinsics.height || out.depth.size() != sets_[0].frames[i].depth.size() ||
-      out.color.size() != sets_[0].frames[i].color.size() || out.intensity.size() != sets_[0].frames[i].intensity.size())
+  if (out.width != m.intrinsics.width || out.height != m.intrinsics.height ||
+      out.depth.size() != sets_[0].frames[i].depth.size() || out.color.size() != sets_[0].frames[i].color.size() ||
+      out.intensity.size() != sets_[0].frames[i].intensity.size())
     return CameraStatus::Error;
   const std::int64_t deadline_ns = monotonic_ns() + std::chrono::nanoseconds(timeout).count();
   const auto deadline = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(deadline_ns));
@@ -319,9 +319,12 @@ void ReplayCamera::stop() {
 CameraStatus ReplayCamera::grab(FrameBuffer& out, std::chrono::milliseconds timeout) {
   if (!started_) return CameraStatus::Error;
   const CameraStatus st = arch_.grab(index_, out, timeout);
-  if (st == CameraStatus::Ok) frames_.fetch_add(1, std::memory_order_relaxed);
-  else if (st == CameraStatus::Timeout) timeouts_.fetch_add(1, std::memory_order_relaxed);
-  else errors_.fetch_add(1, std::memory_order_relaxed);
+  if (st == CameraStatus::Ok)
+    frames_.fetch_add(1, std::memory_order_relaxed);
+  else if (st == CameraStatus::Timeout)
+    timeouts_.fetch_add(1, std::memory_order_relaxed);
+  else
+    errors_.fetch_add(1, std::memory_order_relaxed);
   return st;
 }
 

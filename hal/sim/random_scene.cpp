@@ -71,8 +71,8 @@ struct Frame {
   }
 };
 
-Solid box(const Frame& f, const Eigen::Vector3d& centre, const Eigen::Vector3d& size, MaterialId m, Rgb8 col,
-          Solid::Role role, const Eigen::Matrix3d& local = Eigen::Matrix3d::Identity()) {
+Solid box(const Frame& f, const Eigen::Vector3d& centre, const Eigen::Vector3d& size, MaterialId m, Rgb8 col, Solid::Role role,
+          const Eigen::Matrix3d& local = Eigen::Matrix3d::Identity()) {
   Solid s;
   s.center = f.at(centre);
   s.rotation = f.R() * local;
@@ -273,21 +273,19 @@ struct PalletSpec {
 PalletSpec pallet_spec(PalletKind k, Rng& rng) {
   PalletSpec p;
   p.kind = k;
-  const std::vector<std::pair<double, double>> eur_top = {{-0.3275, 0.145}, {-0.16375, 0.100}, {0.0, 0.145}, {0.16375, 0.100}, {0.3275, 0.145}};
+  const std::vector<std::pair<double, double>> eur_top = {
+      {-0.3275, 0.145}, {-0.16375, 0.100}, {0.0, 0.145}, {0.16375, 0.100}, {0.3275, 0.145}};
   switch (k) {
-    case PalletKind::BlackPlastic:
-      p.mat = MaterialId::BlackPlastic, p.col = material(p.mat).color;
-      break;
-    case PalletKind::EurWood:
-      p.top = eur_top;
-      break;
+    case PalletKind::BlackPlastic: p.mat = MaterialId::BlackPlastic, p.col = material(p.mat).color; break;
+    case PalletKind::EurWood: p.top = eur_top; break;
     case PalletKind::HalfWood:
       p.L = 0.8, p.W = 0.6;
       p.top = {{-0.2275, 0.145}, {-0.075, 0.100}, {0.075, 0.100}, {0.2275, 0.145}};
       break;
     case PalletKind::IndustrialWood:
       p.W = 1.0;
-      p.top = {{-0.4275, 0.145}, {-0.285, 0.100}, {-0.1425, 0.100}, {0.0, 0.145}, {0.1425, 0.100}, {0.285, 0.100}, {0.4275, 0.145}};
+      p.top = {{-0.4275, 0.145}, {-0.285, 0.100}, {-0.1425, 0.100}, {0.0, 0.145},
+               {0.1425, 0.100},  {0.285, 0.100},  {0.4275, 0.145}};
       break;
     case PalletKind::Plastic150:
       p.block = 0.084;
@@ -484,12 +482,13 @@ struct Goods {
     std::pair<MaterialId, Rgb8> m;
     if (drum) {
       const int k = rng.integer(0, 3);
-      m = k == 0 ? std::pair{MaterialId::BlackPlastic, rgb(20, 20, 22)}
-        : k == 1 ? std::pair{MaterialId::PaintedMetal, rgb(40, 70, 160)}
-        : k == 2 ? std::pair{MaterialId::PaintedMetal, rgb(190, 40, 30)}
-                 : std::pair{MaterialId::WhitePlastic, rgb(225, 225, 215)};
+      m = k == 0   ? std::pair{MaterialId::BlackPlastic, rgb(20, 20, 22)}
+          : k == 1 ? std::pair{MaterialId::PaintedMetal, rgb(40, 70, 160)}
+          : k == 2 ? std::pair{MaterialId::PaintedMetal, rgb(190, 40, 30)}
+                   : std::pair{MaterialId::WhitePlastic, rgb(225, 225, 215)};
     } else {
-      m = rng.chance(0.6) ? std::pair{MaterialId::Paper, rgb(236, 232, 220)} : std::pair{MaterialId::Cardboard, rgb(170, 130, 85)};
+      m = rng.chance(0.6) ? std::pair{MaterialId::Paper, rgb(236, 232, 220)}
+                          : std::pair{MaterialId::Cardboard, rgb(170, 130, 85)};
     }
     double z = 0;
     for (int k = 0; k < 2; ++k) {
@@ -509,10 +508,10 @@ struct Goods {
     const int layers = std::clamp(std::min(rng.integer(1, 3), static_cast<int>(hcap / (2 * r))), 1, 3);
     const double len = along * rng.uniform(0.8, 1.0);
     const int k = rng.integer(0, 3);
-    const auto m = k == 0 ? std::pair{MaterialId::Paper, rgb(238, 234, 224)}
-                 : k == 1 ? std::pair{MaterialId::StretchFilm, material(MaterialId::StretchFilm).color}
-                 : k == 2 ? std::pair{MaterialId::Fabric, rgb(120 + rng.integer(-60, 60), 60 + rng.integer(-40, 40), 50)}
-                          : std::pair{MaterialId::Cardboard, rgb(170, 130, 85)};
+    const auto m = k == 0   ? std::pair{MaterialId::Paper, rgb(238, 234, 224)}
+                   : k == 1 ? std::pair{MaterialId::StretchFilm, material(MaterialId::StretchFilm).color}
+                   : k == 2 ? std::pair{MaterialId::Fabric, rgb(120 + rng.integer(-60, 60), 60 + rng.integer(-40, 40), 50)}
+                            : std::pair{MaterialId::Cardboard, rgb(170, 130, 85)};
     const Eigen::Matrix3d axis = along_x ? rot_y(kPi / 2) : rot_x(kPi / 2);
     for (int l = 0; l < layers; ++l)
       for (int i = 0; i < n; ++i) {
@@ -525,7 +524,8 @@ struct Goods {
 
   // One shrink-wrapped unit with the cartons' tops bumping the film.
   void wrapped(Rng& rng, const Rect& r, double h) {
-    const Rect u{r.x0 + rng.uniform(0, 0.03), r.x1 - rng.uniform(0, 0.03), r.y0 + rng.uniform(0, 0.03), r.y1 - rng.uniform(0, 0.03)};
+    const Rect u{r.x0 + rng.uniform(0, 0.03), r.x1 - rng.uniform(0, 0.03), r.y0 + rng.uniform(0, 0.03),
+                 r.y1 - rng.uniform(0, 0.03)};
     const MaterialId film = MaterialId::StretchFilm;
     const Rgb8 col = material(film).color;
     add_box(u, 0, h, film, col);
@@ -552,8 +552,8 @@ Rgb8 vehicle_colour(Rng& rng) {
 // of the pump, leaning `angle` from the vertical away from the pallet.
 // `foot` (the handle's foot, pallet frame) is at least 6 cm beyond `end`. Returns the grip's
 // centre (world).
-Eigen::Vector3d add_hand_truck(Rng& rng, std::vector<Solid>& out, const Frame& f, const PalletSpec& p, double lift,
-                               double end, double foot, double angle, double loop_len, double loop_w) {
+Eigen::Vector3d add_hand_truck(Rng& rng, std::vector<Solid>& out, const Frame& f, const PalletSpec& p, double lift, double end,
+                               double foot, double angle, double loop_len, double loop_w) {
   const MaterialId m = MaterialId::PaintedMetal;
   const Rgb8 col = vehicle_colour(rng);
   const Solid::Role role = Solid::Role::Truck;
@@ -570,7 +570,8 @@ Eigen::Vector3d add_hand_truck(Rng& rng, std::vector<Solid>& out, const Frame& f
   // The wheels stand clear of goods that overhang the pallet's end (their tops rise above a low deck).
   const double wheel_x = std::max(foot, end + 0.10);
   for (double s : {-1.0, 1.0})
-    out.push_back(cylinder(f, {wheel_x, s * 0.045, 0.09}, 0.09, 0.05, MaterialId::BlackPlastic, rgb(25, 25, 25), role, rot_x(kPi / 2)));
+    out.push_back(
+        cylinder(f, {wheel_x, s * 0.045, 0.09}, 0.09, 0.05, MaterialId::BlackPlastic, rgb(25, 25, 25), role, rot_x(kPi / 2)));
   const double zp = zc0 + 0.14;
   out.push_back(cylinder(f, {foot, 0, zp + 0.11}, 0.05, 0.22, m, col, role));
   const Eigen::Matrix3d tilt = rot_y(angle);
@@ -582,7 +583,8 @@ Eigen::Vector3d add_hand_truck(Rng& rng, std::vector<Solid>& out, const Frame& f
   out.push_back(box(f, pivot + d * ((s0 + s1 - bar / 2) / 2), {0.05, 0.05, s1 - bar / 2 - s0}, m, col, role, tilt));
   out.push_back(box(f, pivot + d * s1, {bar, loop_w + bar, bar}, m, col, role, tilt));
   for (double s : {-1.0, 1.0})
-    out.push_back(box(f, pivot + d * ((s1 + s2) / 2) + Eigen::Vector3d(0, s * loop_w / 2, 0), {bar, bar, s2 - s1 - bar}, m, col, role, tilt));
+    out.push_back(box(f, pivot + d * ((s1 + s2) / 2) + Eigen::Vector3d(0, s * loop_w / 2, 0), {bar, bar, s2 - s1 - bar}, m, col,
+                      role, tilt));
   out.push_back(box(f, pivot + d * s2, {bar, loop_w + bar, bar}, m, col, role, tilt));
   return f.at(pivot + d * s2);
 }
@@ -617,7 +619,8 @@ void add_forklift(Rng& rng, std::vector<Solid>& out, const Frame& f, const Palle
   const double xb = xm + 0.15;  // the body's front
   out.push_back(box(f, {xb + 0.7, 0, 0.7}, {1.4, 1.1, 1.2}, m, col, role));
   for (double s : {-1.0, 1.0}) {
-    out.push_back(cylinder(f, {xb + 0.3, s * 0.65, 0.25}, 0.25, 0.18, MaterialId::BlackPlastic, rgb(25, 25, 25), role, rot_x(kPi / 2)));
+    out.push_back(
+        cylinder(f, {xb + 0.3, s * 0.65, 0.25}, 0.25, 0.18, MaterialId::BlackPlastic, rgb(25, 25, 25), role, rot_x(kPi / 2)));
     out.push_back(box(f, {xb + 1.3, s * 0.5, 1.7}, {0.06, 0.06, 0.8}, m, col, role));
   }
   out.push_back(box(f, {xb + 0.85, 0, 2.12}, {1.0, 1.1, 0.04}, m, col, role));  // overhead guard
@@ -656,8 +659,8 @@ std::vector<Solid> person(const Eigen::Vector2d& pos, double facing, double heig
 struct Extremes {
   double x0 = 1e9, x1 = -1e9, y0 = 1e9, y1 = -1e9, top = -1e9;
 };
-constexpr double kBand = 0.03;        // a side is its outermost 3 cm
-constexpr double kSeenArea = 10e-4;   // seen: at least 10 cm² of goods surface in the band
+constexpr double kBand = 0.03;       // a side is its outermost 3 cm
+constexpr double kSeenArea = 10e-4;  // seen: at least 10 cm² of goods surface in the band
 
 // Which of the five bands (-x, +x, -y, +y, top) some camera sees (noise-free, within range).
 std::array<bool, 5> seen_bands(const Arch& arch, const Scene& scene, const Frame& pf, const Extremes& e) {
@@ -705,8 +708,8 @@ void expect(RandomScene& rs) {
       const Eigen::Vector2d q = pf.local(p);
       e.x0 = std::min(e.x0, q.x()), e.x1 = std::max(e.x1, q.x());
       e.y0 = std::min(e.y0, q.y()), e.y1 = std::max(e.y1, q.y());
-      outside_volume = outside_volume || p.x() < wv.min.x() || p.x() > wv.max.x() || p.y() < wv.min.y() ||
-                       p.y() > wv.max.y() || p.z() > wv.max.z();
+      outside_volume = outside_volume || p.x() < wv.min.x() || p.x() > wv.max.x() || p.y() < wv.min.y() || p.y() > wv.max.y() ||
+                       p.z() > wv.max.z();
     }
     e.top = std::max(e.top, s.top());
   }
@@ -785,7 +788,7 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
   d.pallet_length_m = ps.L, d.pallet_width_m = ps.W, d.pallet_height_m = ps.height();
   d.handling = static_cast<Handling>(rng.pick(std::array<double, 3>{0.30, 0.50, 0.20}));
   if (d.pallet == PalletKind::SlipSheet && d.handling == Handling::HandTruck) d.handling = Handling::None;
-  d.lift_m = d.pallet == PalletKind::SlipSheet ? 0.0
+  d.lift_m = d.pallet == PalletKind::SlipSheet   ? 0.0
              : d.handling == Handling::HandTruck ? rng.uniform(0.02, 0.10)
              : d.handling == Handling::Forklift  ? rng.uniform(0.03, 0.30)
                                                  : 0.0;
@@ -824,7 +827,9 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
       return best;
     };
     if (top_cam) {
-      hcap = std::min(hcap, cap_of(*top_cam, {{region.x0, region.y0}, {region.x0, region.y1}, {region.x1, region.y0}, {region.x1, region.y1}}));
+      hcap = std::min(
+          hcap,
+          cap_of(*top_cam, {{region.x0, region.y0}, {region.x0, region.y1}, {region.x1, region.y0}, {region.x1, region.y1}}));
     } else {
       // Side cameras only: as tall as one of them still sees the top of its side of the goods.
       double best = 0;
@@ -848,7 +853,9 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
     d.stacks = 1;
     g.wrapped(rng, region, d.tall ? htall : std::max(0.1, rng.uniform(0.3, std::max(0.31, hcap - 0.04))));
   } else {
-    const int n = d.style == LoadStyle::Cylinders ? rng.integer(1, 4) : rng.pick(std::array<double, 8>{0.15, 0.15, 0.15, 0.15, 0.12, 0.1, 0.1, 0.08}) + 1;
+    const int n = d.style == LoadStyle::Cylinders
+                      ? rng.integer(1, 4)
+                      : rng.pick(std::array<double, 8>{0.15, 0.15, 0.15, 0.15, 0.12, 0.1, 0.1, 0.08}) + 1;
     const auto cells = partition(rng, region, n, gaps, d.max_gap_m);
     d.stacks = static_cast<int>(cells.size());
     for (std::size_t i = 0; i < cells.size(); ++i) {
@@ -893,7 +900,7 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
 
   // The operator.
   {
-    const int pose = d.handling == Handling::HandTruck ? rng.pick(std::array<double, 3>{0.2, 0.6, 0.2})
+    const int pose = d.handling == Handling::HandTruck  ? rng.pick(std::array<double, 3>{0.2, 0.6, 0.2})
                      : d.handling == Handling::Forklift ? rng.pick(std::array<double, 3>{0.8, 0.0, 0.2})
                                                         : rng.pick(std::array<double, 3>{0.6, 0.0, 0.4});
     const double height = rng.uniform(1.6, 1.9);
@@ -993,7 +1000,8 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
     const Frame wf{{0.0, 0.0}, 0.0};
     if (rng.chance(0.5)) {
       const double y = std::max(1.9, cam + 0.3) + rng.uniform(0.0, 0.6);
-      wr.push_back(box(wf, {0, sign * (y + 0.1), 1.5}, {8.0, 0.2, 3.0}, MaterialId::Concrete, rgb(190, 188, 180), Solid::Role::Clutter));
+      wr.push_back(
+          box(wf, {0, sign * (y + 0.1), 1.5}, {8.0, 0.2, 3.0}, MaterialId::Concrete, rgb(190, 188, 180), Solid::Role::Clutter));
       if (!collides(wr, rs.scene.solids)) d.wall = true;
     } else {
       const double y = std::max(1.7, cam + 0.2) + rng.uniform(0.0, 0.6);
@@ -1003,7 +1011,8 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
           wr.push_back(box(wf, {x, sign * yy, 1.2}, {0.08, 0.08, 2.4}, MaterialId::PaintedMetal, col, Solid::Role::Clutter));
       for (double z : {0.12, 1.0, 1.9})
         for (double x : {-0.88, 0.88}) {
-          wr.push_back(box(wf, {x, sign * (y + 0.45), z}, {1.68, 0.74, 0.04}, MaterialId::PaintedMetal, col, Solid::Role::Clutter));
+          wr.push_back(
+              box(wf, {x, sign * (y + 0.45), z}, {1.68, 0.74, 0.04}, MaterialId::PaintedMetal, col, Solid::Role::Clutter));
           if (rng.chance(0.6)) {
             const double h = rng.uniform(0.2, 0.6);
             wr.push_back(box(wf, {x + rng.uniform(-0.4, 0.4), sign * (y + 0.45), z + 0.02 + h / 2},

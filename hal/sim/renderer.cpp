@@ -34,7 +34,7 @@ class Rng {
 };
 
 struct Hit {
-  float t = kNoHit;        // depth along the view's optical axis (ray direction has z = 1)
+  float t = kNoHit;         // depth along the view's optical axis (ray direction has z = 1)
   std::int16_t solid = -2;  // -2 nothing, -1 floor, else index into scene.solids
   std::int8_t axis = 2;
   std::int8_t sign = 1;
@@ -146,7 +146,9 @@ void trace(const View& v, const Scene& scene, std::vector<Hit>& hits, const std:
       umin = std::min(umin, pu), umax = std::max(umax, pu), vmin = std::min(vmin, pv), vmax = std::max(vmax, pv);
     }
     if (!behind) {
-      if (umax < -jmax - 1 || vmax < -jmax - 1 || umin > static_cast<double>(v.w) + jmax || vmin > static_cast<double>(v.h) + jmax) continue;
+      if (umax < -jmax - 1 || vmax < -jmax - 1 || umin > static_cast<double>(v.w) + jmax ||
+          vmin > static_cast<double>(v.h) + jmax)
+        continue;
       u0 = std::max(0, static_cast<int>(std::floor(umin - jmax - 1)));
       u1 = std::min(v.w - 1, static_cast<int>(std::ceil(umax + jmax + 1)));
       r0 = std::max(0, static_cast<int>(std::floor(vmin - jmax - 1)));
@@ -358,8 +360,8 @@ void render_structured_light(const ArchCamera& cam, int index, const Scene& scen
     }
 }
 
-void render_tof(const ArchCamera& cam, const Scene& scene, const SensorEffects& fx,
-                const std::vector<EmitterMap>& emitters, Rng& rng, CameraCapture& out) {
+void render_tof(const ArchCamera& cam, const Scene& scene, const SensorEffects& fx, const std::vector<EmitterMap>& emitters,
+                Rng& rng, CameraCapture& out) {
   const View v = view_of(cam.model);
   const View vs = view_of(cam.model, 2);
   std::vector<Hit> sub;

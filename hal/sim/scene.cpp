@@ -86,7 +86,7 @@ void add_pallet(std::vector<Solid>& out, const PalletFrame& f, MaterialId m, Rgb
   for (int i = 0; i < 3; ++i) add(0, ys[i], board / 2, 1.2, wy[i], board);  // bottom boards
   for (double x : xs)
     for (int i = 0; i < 3; ++i) add(x, ys[i], board + block / 2, 0.145, wy[i], block);  // blocks
-  for (double x : xs) add(x, 0, board + block + board / 2, 0.145, 0.8, board);       // stringer boards
+  for (double x : xs) add(x, 0, board + block + board / 2, 0.145, 0.8, board);          // stringer boards
   const double ztop = 2 * board + block + board / 2;
   if (closed_deck) {
     add(0, 0, ztop, 1.2, 0.8, board);
@@ -344,8 +344,8 @@ Result<Scene> parse_scene(const std::string& json_text, const std::string& sourc
     PALVOL_TRY(col, color_of(b, material(mat).color));
     if (at[2] < 0) return b.error_at("at", "the box's base must be on or above the deck (z >= 0)");
     // Orientation: yaw about the vertical (pallet frame), then lean about the box's own x axis.
-    const Eigen::Matrix3d r = yaw_matrix(pf.yaw + deg2rad(yaw)) *
-                              Eigen::AngleAxisd(deg2rad(tilt), Eigen::Vector3d::UnitX()).toRotationMatrix();
+    const Eigen::Matrix3d r =
+        yaw_matrix(pf.yaw + deg2rad(yaw)) * Eigen::AngleAxisd(deg2rad(tilt), Eigen::Vector3d::UnitX()).toRotationMatrix();
     Solid s = make_solid(Eigen::Vector3d::Zero(), r, Eigen::Vector3d(size[0], size[1], size[2]), mat, col, Solid::Role::Load);
     // "at" is the box's lowest point: (x, y) of the bottom centre in the pallet frame, z above deck.
     double lowest = 1e9;
@@ -382,9 +382,9 @@ Result<Scene> parse_scene(const std::string& json_text, const std::string& sourc
       if (o.role == Solid::Role::Truck || o.role == Solid::Role::Load || o.role == Solid::Role::Pallet ||
           o.role == Solid::Role::Operator || o.role == Solid::Role::Clutter) {
         if (overlaps(scene.solids[i], o, 0.001)) {
-          const std::string what = o.role == Solid::Role::Load ? "boxes[" + std::to_string(j - first_load) + "]"
-                                   : o.role == Solid::Role::Pallet ? std::string("the pallet")
-                                   : o.role == Solid::Role::Truck  ? std::string("the pallet truck")
+          const std::string what = o.role == Solid::Role::Load       ? "boxes[" + std::to_string(j - first_load) + "]"
+                                   : o.role == Solid::Role::Pallet   ? std::string("the pallet")
+                                   : o.role == Solid::Role::Truck    ? std::string("the pallet truck")
                                    : o.role == Solid::Role::Operator ? std::string("the operator")
                                                                      : std::string("clutter");
           return boxes.element(i - first_load).error("overlaps " + what);

@@ -37,7 +37,8 @@ SimArch::~SimArch() {
 
 std::vector<std::unique_ptr<DepthCamera>> SimArch::cameras() {
   std::vector<std::unique_ptr<DepthCamera>> out;
-  for (std::size_t i = 0; i < arch().cameras.size(); ++i) out.push_back(std::make_unique<SimDepthCamera>(*this, static_cast<int>(i)));
+  for (std::size_t i = 0; i < arch().cameras.size(); ++i)
+    out.push_back(std::make_unique<SimDepthCamera>(*this, static_cast<int>(i)));
   return out;
 }
 
@@ -148,7 +149,8 @@ bool SimArch::truth_at(std::int64_t timestamp_ns, GroundTruth& out) const {
     if (h.arrival_ns > timestamp_ns) continue;
     const Scene& s = s_.scenes[h.scene];
     out.truth = s.truth;
-    std::snprintf(out.scene, sizeof out.scene, "%s", s_.scene_names[h.scene].empty() ? s.name.c_str() : s_.scene_names[h.scene].c_str());
+    std::snprintf(out.scene, sizeof out.scene, "%s",
+                  s_.scene_names[h.scene].empty() ? s.name.c_str() : s_.scene_names[h.scene].c_str());
     return true;
   }
   return false;

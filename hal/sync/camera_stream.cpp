@@ -43,9 +43,8 @@ void CameraStream::stop() {
   while (!exited_.load() && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   if (!exited_.load())
-    log(LogCategory::Camera, LogLevel::Error,
-        "%s: streaming thread did not stop within %lld ms (grab overstays its timeout)", camera_.model().name.c_str(),
-        static_cast<long long>(s_.stop_timeout.count()));
+    log(LogCategory::Camera, LogLevel::Error, "%s: streaming thread did not stop within %lld ms (grab overstays its timeout)",
+        camera_.model().name.c_str(), static_cast<long long>(s_.stop_timeout.count()));
   thread_.join();
   camera_.stop();
 }
@@ -68,8 +67,8 @@ void CameraStream::apply_realtime() {
     if (const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p); rc != 0) {
       realtime_ok_.store(false);
       log(LogCategory::Camera, LogLevel::Warning,
-          "%s: SCHED_FIFO priority %d not set: %s (needs CAP_SYS_NICE or an rtprio limit)", name,
-          s_.sched_fifo_priority, std::strerror(rc));
+          "%s: SCHED_FIFO priority %d not set: %s (needs CAP_SYS_NICE or an rtprio limit)", name, s_.sched_fifo_priority,
+          std::strerror(rc));
     }
   }
   if (s_.cpu >= 0) {
@@ -78,8 +77,7 @@ void CameraStream::apply_realtime() {
     CPU_SET(static_cast<std::size_t>(s_.cpu), &set);
     if (const int rc = pthread_setaffinity_np(pthread_self(), sizeof set, &set); rc != 0) {
       realtime_ok_.store(false);
-      log(LogCategory::Camera, LogLevel::Warning, "%s: affinity to CPU %d not set: %s", name, s_.cpu,
-          std::strerror(rc));
+      log(LogCategory::Camera, LogLevel::Warning, "%s: affinity to CPU %d not set: %s", name, s_.cpu, std::strerror(rc));
     }
   }
 }

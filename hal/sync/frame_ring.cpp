@@ -8,13 +8,12 @@ namespace palvol {
 
 namespace {
 std::size_t frame_bytes(const FrameBuffer& f) {
-  return f.depth.size() * sizeof(std::uint16_t) + f.color.size() * sizeof(Rgb8) +
-         f.intensity.size() * sizeof(std::uint16_t);
+  return f.depth.size() * sizeof(std::uint16_t) + f.color.size() * sizeof(Rgb8) + f.intensity.size() * sizeof(std::uint16_t);
 }
 
 bool same_shape(const FrameBuffer& a, const FrameBuffer& b) {
-  return a.width == b.width && a.height == b.height && a.depth.size() == b.depth.size() &&
-         a.color.size() == b.color.size() && a.intensity.size() == b.intensity.size();
+  return a.width == b.width && a.height == b.height && a.depth.size() == b.depth.size() && a.color.size() == b.color.size() &&
+         a.intensity.size() == b.intensity.size();
 }
 }  // namespace
 
@@ -32,9 +31,7 @@ Result<> FrameRing::configure(const CameraModel& model, std::size_t slots) {
   return {};
 }
 
-std::size_t FrameRing::bytes() const {
-  return slot_count_ == 0 ? 0 : (slot_count_ + 1) * frame_bytes(scratch_);
-}
+std::size_t FrameRing::bytes() const { return slot_count_ == 0 ? 0 : (slot_count_ + 1) * frame_bytes(scratch_); }
 
 void FrameRing::publish() {
   const std::uint64_t seq = published_.load(std::memory_order_relaxed);

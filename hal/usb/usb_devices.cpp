@@ -22,9 +22,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string usb_error(const char* what, int code) {
-  return std::string(what) + " failed: " + libusb_error_name(code);
-}
+std::string usb_error(const char* what, int code) { return std::string(what) + " failed: " + libusb_error_name(code); }
 
 // Owns a libusb context for one listing.
 struct ContextGuard {
@@ -181,9 +179,7 @@ bool port_path_well_formed(const std::string& p) {
   return true;
 }
 
-std::string identity(const UsbBinding& b) {
-  return b.serial.empty() ? "port " + b.port_path : "serial " + b.serial;
-}
+std::string identity(const UsbBinding& b) { return b.serial.empty() ? "port " + b.port_path : "serial " + b.serial; }
 
 }  // namespace
 
@@ -194,8 +190,7 @@ bool is_depth_camera_vendor(std::uint16_t vendor_id) {
     case 0x2bc5:  // Orbbec
     case 0x1ad2:  // MESA Imaging (SwissRanger, the paper's time-of-flight camera: libusb, no V4L2)
       return true;
-    default:
-      return false;
+    default: return false;
   }
 }
 
@@ -218,7 +213,8 @@ Result<> validate(const UsbBinding& b) {
     return fail(who + (b.serial.empty() ? "neither usb_serial nor usb_port given" : "both usb_serial and usb_port given") +
                 " (expected exactly one)");
   if (!b.port_path.empty() && !port_path_well_formed(b.port_path))
-    return fail(who + "usb_port \"" + b.port_path + "\" is not a port path like \"1-1.2\" (bus-port.port, as in /sys/bus/usb/devices)");
+    return fail(who + "usb_port \"" + b.port_path +
+                "\" is not a port path like \"1-1.2\" (bus-port.port, as in /sys/bus/usb/devices)");
   if (b.node_index < 0 || b.node_index > 63)
     return fail(who + "usb_node " + std::to_string(b.node_index) + " is outside [0, 63]");
   return {};
@@ -270,8 +266,8 @@ Result<> check_bindings(const std::vector<UsbBinding>& bindings, const std::vect
                     " attached devices (ports " + ports + "): bind it by usb_port instead");
     }
     if (!where[i])
-      log(LogCategory::Usb, LogLevel::Warning, "camera '%s' (%s) is not attached; it is bound when it comes",
-          a.role.c_str(), identity(a).c_str());
+      log(LogCategory::Usb, LogLevel::Warning, "camera '%s' (%s) is not attached; it is bound when it comes", a.role.c_str(),
+          identity(a).c_str());
     else if (static_cast<std::size_t>(a.node_index) >= devices[*where[i]].video_nodes.size() &&
              !devices[*where[i]].video_nodes.empty())
       return fail("camera role '" + a.role + "': usb_node " + std::to_string(a.node_index) + " but the camera at port " +
@@ -388,16 +384,16 @@ struct HotplugAccess {
 };
 
 Result<std::unique_ptr<HotplugMonitor>> HotplugMonitor::create(std::vector<UsbBinding> bindings, UsbEnvironment env,
-                                                              std::chrono::milliseconds period) {
+                                                               std::chrono::milliseconds period) {
   // Duplicates are check_bindings()' job, at start-up, with the devices in hand.
   for (const auto& b : bindings) PALVOL_CHECK(validate(b));
   PALVOL_TRY(ctx, open_context());
   std::unique_ptr<HotplugMonitor> m(new HotplugMonitor(std::move(bindings), std::move(env), period, ctx));
   if (libusb_has_capability(LIBUSB_CAP_HAS_HOTPLUG)) {
-    const int rc = libusb_hotplug_register_callback(
-        ctx, LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED | LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT, LIBUSB_HOTPLUG_NO_FLAGS,
-        LIBUSB_HOTPLUG_MATCH_ANY, LIBUSB_HOTPLUG_MATCH_ANY, LIBUSB_HOTPLUG_MATCH_ANY, &HotplugAccess::on_event, m.get(),
-        &m->hotplug_handle_);
+    const int rc =
+        libusb_hotplug_register_callback(ctx, LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED | LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT,
+                                         LIBUSB_HOTPLUG_NO_FLAGS, LIBUSB_HOTPLUG_MATCH_ANY, LIBUSB_HOTPLUG_MATCH_ANY,
+                                         LIBUSB_HOTPLUG_MATCH_ANY, &HotplugAccess::on_event, m.get(), &m->hotplug_handle_);
     if (rc == 0)
       m->hotplug_registered_ = true;
     else

@@ -74,8 +74,7 @@ void sleep_until_ns(std::int64_t when_ns) {
   timespec ts{};
   ts.tv_sec = static_cast<time_t>(when_ns / 1'000'000'000);
   ts.tv_nsec = static_cast<long>(when_ns % 1'000'000'000);
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-  }
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {}
 }
 
 }  // namespace
@@ -111,7 +110,8 @@ Result<> V4l2DepthCamera::start() {
     wanted_[static_cast<std::size_t>(wanted_count_++)] = code;
   }
   if (settings_.buffers < 1 || settings_.buffers > kV4l2MaxBuffers)
-    return fail(who + "buffers: expected 1 to " + std::to_string(kV4l2MaxBuffers) + ", found " + std::to_string(settings_.buffers));
+    return fail(who + "buffers: expected 1 to " + std::to_string(kV4l2MaxBuffers) + ", found " +
+                std::to_string(settings_.buffers));
   if (settings_.fps <= 0) return fail(who + "fps: expected a positive rate, found " + std::to_string(settings_.fps));
   if (!(settings_.depth_units_mm > 0.0) || !std::isfinite(settings_.depth_units_mm))
     return fail(who + "depth_units_mm: expected a positive number, found " + std::to_string(settings_.depth_units_mm));
@@ -121,9 +121,8 @@ Result<> V4l2DepthCamera::start() {
   if (open_device() != Open::Ok) return fail(who + why_);
   started_ = true;
   consecutive_stalls_ = 0;
-  log(LogCategory::Camera, LogLevel::Info, "%s: streaming %s %dx%d from %s (%s), %d buffers",
-      settings_.model.name.c_str(), fourcc_name(pixel_format_).text, in.width, in.height, node_, locator_.describe(),
-      buffer_count_);
+  log(LogCategory::Camera, LogLevel::Info, "%s: streaming %s %dx%d from %s (%s), %d buffers", settings_.model.name.c_str(),
+      fourcc_name(pixel_format_).text, in.width, in.height, node_, locator_.describe(), buffer_count_);
   return {};
 }
 
@@ -213,23 +212,21 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
   fmt.fmt.pix.field = V4L2_FIELD_NONE;
   if (xioctl(fd, VIDIOC_S_FMT, &fmt) < 0) {
     const int e = errno;
-    std::snprintf(why_, sizeof why_, "%s: VIDIOC_S_FMT %s %ux%u failed (%s)", node_, fourcc_name(chosen).text, width,
-                  height, errno_text(e));
+    std::snprintf(why_, sizeof why_, "%s: VIDIOC_S_FMT %s %ux%u failed (%s)", node_, fourcc_name(chosen).text, width, height,
+                  errno_text(e));
     return refuse(e);
   }
   // Drivers adjust what they cannot do instead of failing: check what was set.
   if (fmt.fmt.pix.pixelformat != chosen || fmt.fmt.pix.width != width || fmt.fmt.pix.height != height) {
-    std::snprintf(why_, sizeof why_,
-                  "%s: asked for %s %ux%u (the camera model's size), the driver set %s %ux%u", node_,
-                  fourcc_name(chosen).text, width, height, fourcc_name(fmt.fmt.pix.pixelformat).text,
-                  fmt.fmt.pix.width, fmt.fmt.pix.height);
+    std::snprintf(why_, sizeof why_, "%s: asked for %s %ux%u (the camera model's size), the driver set %s %ux%u", node_,
+                  fourcc_name(chosen).text, width, height, fourcc_name(fmt.fmt.pix.pixelformat).text, fmt.fmt.pix.width,
+                  fmt.fmt.pix.height);
     return refuse(0);
   }
   const std::uint32_t row_bytes = width * 2;
   const std::uint32_t bytes_per_line = fmt.fmt.pix.bytesperline == 0 ? row_bytes : fmt.fmt.pix.bytesperline;
   if (bytes_per_line < row_bytes) {
-    std::snprintf(why_, sizeof why_, "%s: bytesperline %u is less than a row of %u 16-bit pixels", node_,
-                  bytes_per_line, width);
+    std::snprintf(why_, sizeof why_, "%s: bytesperline %u is less than a row of %u 16-bit pixels", node_, bytes_per_line, width);
     return refuse(0);
   }
 
@@ -244,16 +241,15 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
       std::snprintf(why_, sizeof why_, "%s: went away while negotiating", node_);
       return refuse(e);
     }
-    log(LogCategory::Camera, LogLevel::Warning, "%s: %s refused %d fps (%s); it keeps its own rate",
-        settings_.model.name.c_str(), node_, settings_.fps, errno_text(e));
+    log(LogCategory::Camera, LogLevel::Warning, "%s: %s refused %d fps (%s); it keeps its own rate", settings_.model.name.c_str(),
+        node_, settings_.fps, errno_text(e));
   } else if ((parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME) == 0) {
     log(LogCategory::Camera, LogLevel::Warning, "%s: %s cannot set its frame rate; it keeps its own",
         settings_.model.name.c_str(), node_);
   } else if (parm.parm.capture.timeperframe.numerator * static_cast<std::uint32_t>(settings_.fps) !=
              parm.parm.capture.timeperframe.denominator) {
-    log(LogCategory::Camera, LogLevel::Info, "%s: %s runs at %u/%u s per frame (asked 1/%d)",
-        settings_.model.name.c_str(), node_, parm.parm.capture.timeperframe.numerator,
-        parm.parm.capture.timeperframe.denominator, settings_.fps);
+    log(LogCategory::Camera, LogLevel::Info, "%s: %s runs at %u/%u s per frame (asked 1/%d)", settings_.model.name.c_str(), node_,
+        parm.parm.capture.timeperframe.numerator, parm.parm.capture.timeperframe.denominator, settings_.fps);
   }
 
   v4l2_requestbuffers req{};
@@ -266,8 +262,8 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
     return refuse(e);
   }
   if (req.count == 0 || req.count > static_cast<std::uint32_t>(kV4l2MaxBuffers)) {
-    std::snprintf(why_, sizeof why_, "%s: asked for %d MMAP buffers, the driver gave %u (this backend maps 1 to %d)",
-                  node_, settings_.buffers, req.count, kV4l2MaxBuffers);
+    std::snprintf(why_, sizeof why_, "%s: asked for %d MMAP buffers, the driver gave %u (this backend maps 1 to %d)", node_,
+                  settings_.buffers, req.count, kV4l2MaxBuffers);
     return refuse(0);
   }
   const std::size_t frame_bytes = static_cast<std::size_t>(bytes_per_line) * (height - 1) + row_bytes;
@@ -282,8 +278,8 @@ V4l2DepthCamera::Open V4l2DepthCamera::open_device() {
       return refuse(e);
     }
     if (buf.length < frame_bytes) {
-      std::snprintf(why_, sizeof why_, "%s: buffer %u has %u bytes, a %ux%u frame at %u bytes per line needs %zu",
-                    node_, i, buf.length, width, height, bytes_per_line, frame_bytes);
+      std::snprintf(why_, sizeof why_, "%s: buffer %u has %u bytes, a %ux%u frame at %u bytes per line needs %zu", node_, i,
+                    buf.length, width, height, bytes_per_line, frame_bytes);
       return refuse(0);
     }
     void* data = ::mmap(nullptr, buf.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd, buf.m.offset);
@@ -352,8 +348,7 @@ bool V4l2DepthCamera::try_reopen(std::int64_t now_ns) {
   }
   reconnects_.fetch_add(1, std::memory_order_relaxed);
   log(LogCategory::Camera, LogLevel::Info, "%s: back on %s (%s %dx%d, %d buffers)", settings_.model.name.c_str(), node_,
-      fourcc_name(pixel_format_).text, settings_.model.intrinsics.width, settings_.model.intrinsics.height,
-      buffer_count_);
+      fourcc_name(pixel_format_).text, settings_.model.intrinsics.width, settings_.model.intrinsics.height, buffer_count_);
   return true;
 }
 
@@ -429,16 +424,16 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
             settings_.model.name.c_str(), node_, consecutive_stalls_, locator_.describe());
         consecutive_stalls_ = 0;
         close_device();
-        if (locator_.reset()) resets_.fetch_add(1, std::memory_order_relaxed);
+        if (locator_.reset())
+          resets_.fetch_add(1, std::memory_order_relaxed);
         else
-          log(LogCategory::Camera, LogLevel::Warning, "%s: %s cannot be reset; reopening it",
-              settings_.model.name.c_str(), locator_.describe());
+          log(LogCategory::Camera, LogLevel::Warning, "%s: %s cannot be reset; reopening it", settings_.model.name.c_str(),
+              locator_.describe());
         const std::int64_t now = monotonic_ns();
         if (open_device() != Open::Ok) {
           // Still away after the reset: a disconnect like any other, retried at the interval.
           disconnects_.fetch_add(1, std::memory_order_relaxed);
-          log(LogCategory::Camera, LogLevel::Warning, "%s: not back after the reset: %s", settings_.model.name.c_str(),
-              why_);
+          log(LogCategory::Camera, LogLevel::Warning, "%s: not back after the reset: %s", settings_.model.name.c_str(), why_);
           next_reopen_ns_ = now + settings_.reopen_interval.count() * kNsPerMs;
           logged_reopen_failure_ = true;
         }
@@ -464,13 +459,13 @@ CameraStatus V4l2DepthCamera::grab(FrameBuffer& out, std::chrono::milliseconds t
       }
       errors_.fetch_add(1, std::memory_order_relaxed);
       if (!logged_grab_error_)
-        log(LogCategory::Camera, LogLevel::Error, "%s: VIDIOC_DQBUF on %s failed (%s)", settings_.model.name.c_str(),
-            node_, errno_text(e));
+        log(LogCategory::Camera, LogLevel::Error, "%s: VIDIOC_DQBUF on %s failed (%s)", settings_.model.name.c_str(), node_,
+            errno_text(e));
       logged_grab_error_ = true;
       return CameraStatus::Error;
     }
-    const std::size_t frame_bytes =
-        static_cast<std::size_t>(bytes_per_line_) * static_cast<std::size_t>(in.height - 1) + static_cast<std::size_t>(in.width) * 2;
+    const std::size_t frame_bytes = static_cast<std::size_t>(bytes_per_line_) * static_cast<std::size_t>(in.height - 1) +
+                                    static_cast<std::size_t>(in.width) * 2;
     const bool good = buf.index < static_cast<std::uint32_t>(buffer_count_) && (buf.flags & V4L2_BUF_FLAG_ERROR) == 0 &&
                       buf.bytesused >= frame_bytes;
     if (good) {

@@ -106,7 +106,8 @@ void join_neighbours(VoxelGrid& vg) {
     for (int dz = -1; dz <= 0; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx)
-          if (!(dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))) steps[static_cast<std::size_t>(j++)] = {dx, dy, dz, dx * sx + dy * sy + dz * sz};
+          if (!(dz == 0 && (dy > 0 || (dy == 0 && dx >= 0))))
+            steps[static_cast<std::size_t>(j++)] = {dx, dy, dz, dx * sx + dy * sy + dz * sz};
   }
   for (std::size_t k = 0; k < vg.count; ++k) {
     const int lin = vg.occupied[k];
@@ -160,8 +161,8 @@ void sum_clusters(VoxelGrid& vg) {
 }
 
 struct LoadChoice {
-  int clusters = 0;                                               // clusters of substance
-  std::int32_t best = -1, best_points = 0, second_points = 0;     // the largest candidate, the runner-up
+  int clusters = 0;                                            // clusters of substance
+  std::int32_t best = -1, best_points = 0, second_points = 0;  // the largest candidate, the runner-up
   std::int32_t load_points = 0;
   bool touches_edge = false;  // a load voxel on the working volume's side or top face
 };

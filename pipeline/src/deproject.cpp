@@ -31,12 +31,12 @@ struct RowPass {
   float x0, x1, y0, y1, z0, z1;     // the working volume (z0 includes the ground tolerance)
   float ground, band_top;           // the floor's tolerance, the top of the pallet band
   int width;
-  const float* xn;                  // (u - cx) / fx
-  float *X, *Y, *Z;                 // the row's points
-  std::uint8_t* keep;               // 1 where the pixel's point is kept
-  std::uint8_t* run;                // per column: length of the current run of band pixels
-  float *edge, *edge_x, *edge_y;    // per column: the pallet's bottom edge so far, where it is
-  std::int32_t* edge_v;             // ... and its image row
+  const float* xn;                // (u - cx) / fx
+  float *X, *Y, *Z;               // the row's points
+  std::uint8_t* keep;             // 1 where the pixel's point is kept
+  std::uint8_t* run;              // per column: length of the current run of band pixels
+  float *edge, *edge_x, *edge_y;  // per column: the pallet's bottom edge so far, where it is
+  std::int32_t* edge_v;           // ... and its image row
 };
 struct RowCounts {
   int valid = 0, grounded = 0, outside = 0;
@@ -54,8 +54,7 @@ template <typename F>
 }
 // Inside the working volume (the half-open box; z0 is above the ground tolerance).
 template <typename F>
-[[gnu::always_inline]] inline auto in_working_volume(F x, F y, F z, float x0, float x1, float y0, float y1, float z0,
-                                                     float z1) {
+[[gnu::always_inline]] inline auto in_working_volume(F x, F y, F z, float x0, float x1, float y0, float y1, float z0, float z1) {
   return (x >= x0) & (x < x1) & (y >= y0) & (y < y1) & (z >= z0) & (z < z1);
 }
 
@@ -170,8 +169,8 @@ inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
       u8x16 rb;
       std::memcpy(&rb, run + u, sizeof rb);
       rb = (rb + (grow & reinterpret_cast<u8x16>(rb != 255) & 1)) & ~(has & (floor | ~band));
-      const u8x16 lower =
-          grow & reinterpret_cast<u8x16>(rb >= kEdgeRunPixels) & narrow_masks(a.below_edge, b.below_edge, c.below_edge, d.below_edge);
+      const u8x16 lower = grow & reinterpret_cast<u8x16>(rb >= kEdgeRunPixels) &
+                          narrow_masks(a.below_edge, b.below_edge, c.below_edge, d.below_edge);
       std::memcpy(keep + u, &kb, sizeof kb);
       std::memcpy(lrow + u, &lb, sizeof lb);
       std::memcpy(run + u, &rb, sizeof rb);

@@ -56,8 +56,7 @@ constexpr std::size_t kMinPoints = 200;
 // sample): the median and the 0.2 % quantiles below need thousands of points, not the 100 k a
 // close face gives, and their selection is the costliest step of the height map.
 std::size_t face_candidates(const Pipeline::Workspace& ws, int camera, const Eigen::Vector2f& normal, const Dimensions& d,
-                            float half_side, float deck, Eigen::Vector2f* __restrict side, std::size_t room,
-                            double& range_sum) {
+                            float half_side, float deck, Eigen::Vector2f* __restrict side, std::size_t room, double& range_sum) {
   constexpr std::size_t kSampleTarget = 24'000;
   const Cloud& cl = ws.cloud;
   const Grid2& g = ws.hmap;
@@ -121,8 +120,8 @@ void place_side(Pipeline::Workspace& ws, int s, const Eigen::Vector2f* pts, std:
 // that camera's points on the face. Cell occupancy puts a side where the face's noise reaches
 // (a face's points scatter by the camera's depth noise, half of them outside it); the median of
 // a face's points is where the face is.
-void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen::Vector2f& centre, float deck,
-                  float lost_pixels, MethodResult& out) {
+void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen::Vector2f& centre, float deck, float lost_pixels,
+                  MethodResult& out) {
   Dimensions& d = out.dims;
   if (d.length_m <= 0 || d.width_m <= 0) return;
   const Eigen::Vector2f a(std::cos(d.yaw_rad), std::sin(d.yaw_rad)), b(-a.y(), a.x());

@@ -45,7 +45,8 @@ Rect accumulate_cells(const ArchGeometry& geo, Pipeline::Workspace& ws, const Ei
   // The accumulators were written only inside the last dirty rectangle.
   for (int y = ws.hm_dirty.y0; y < ws.hm_dirty.y1; ++y) {
     const auto a = static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + ws.hm_dirty.x0);
-    std::fill(ws.hm_cells.begin() + a, ws.hm_cells.begin() + a + (ws.hm_dirty.x1 - ws.hm_dirty.x0), Pipeline::Workspace::HmCell{});
+    std::fill(ws.hm_cells.begin() + a, ws.hm_cells.begin() + a + (ws.hm_dirty.x1 - ws.hm_dirty.x0),
+              Pipeline::Workspace::HmCell{});
   }
   auto* cells = ws.hm_cells.data();
   std::array<Eigen::Vector2f, kMaxCameras> toward{};
@@ -178,7 +179,8 @@ void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, std::size_t& foot
     std::size_t kept = 0;
     for (std::size_t t = 0; t < pending; ++t) {
       const auto c = static_cast<std::size_t>(todo[t]);
-      const int x = static_cast<int>(c % static_cast<std::size_t>(g.nx)), y = static_cast<int>(c / static_cast<std::size_t>(g.nx));
+      const int x = static_cast<int>(c % static_cast<std::size_t>(g.nx)),
+                y = static_cast<int>(c / static_cast<std::size_t>(g.nx));
       float sum = 0;
       int k = 0;
       for (int dy = -1; dy <= 1; ++dy)
@@ -278,15 +280,17 @@ double integrate_volume(const Pipeline::Workspace& ws, const Rect& box, const Di
   const Eigen::Vector2f a(std::cos(d.yaw_rad), std::sin(d.yaw_rad)), b(-a.y(), a.x());
   const float hl = d.length_m / 2, hw = d.width_m / 2, half_cell = g.cell / 2;
   auto overlap = [half_cell](float centre_coord, float half_extent) {
-    return std::clamp((std::min(centre_coord + half_cell, half_extent) - std::max(centre_coord - half_cell, -half_extent)) /
-                          (2 * half_cell), 0.0f, 1.0f);
+    return std::clamp(
+        (std::min(centre_coord + half_cell, half_extent) - std::max(centre_coord - half_cell, -half_extent)) / (2 * half_cell),
+        0.0f, 1.0f);
   };
   double volume = 0;
   for (int y = box.y0; y < box.y1; ++y)
     for (int x = box.x0; x < box.x1; ++x) {
       const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
       if (!ws.hm_mask[c]) continue;
-      const Eigen::Vector2f q = g.origin + Eigen::Vector2f((static_cast<float>(x) + 0.5f) * g.cell, (static_cast<float>(y) + 0.5f) * g.cell) - d.center;
+      const Eigen::Vector2f q =
+          g.origin + Eigen::Vector2f((static_cast<float>(x) + 0.5f) * g.cell, (static_cast<float>(y) + 0.5f) * g.cell) - d.center;
       const float w = overlap(q.dot(a), hl) * overlap(q.dot(b), hw);
       volume += static_cast<double>(w) * g.cell * g.cell * std::max(0.0f, ws.hm_height[c] - deck);
     }
@@ -303,8 +307,8 @@ double integrate_volume(const Pipeline::Workspace& ws, const Rect& box, const Di
 // (refine_faces). Volume = Σ cell² · (h − deck) inside the refined rectangle, with the deck
 // measured, not the lowest point. All grid work runs on the box of the cells the load touches,
 // not on the whole working volume's footprint (a pallet covers a third of it).
-void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws, float deck,
-                      MethodResult& out, std::uint32_t& reasons) {
+void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws, float deck, MethodResult& out,
+                      std::uint32_t& reasons) {
   const Grid2& g = ws.hmap;
   const Eigen::Vector2f centre = load_centre(geo, ws);
   const Rect touched = accumulate_cells(geo, ws, centre);  // inclusive

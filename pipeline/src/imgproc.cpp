@@ -122,8 +122,8 @@ void horizontal_pass(ConstMask src, Mask out, int r) {
 // compile-time width (kWidth > 0) for the full blocks and __restrict (a uint8_t store could
 // otherwise alias the counts) let -O2 vectorise the loop.
 template <bool kErode, int kWidth>
-inline void vertical_row(int* __restrict counts, int bw, const std::uint8_t* __restrict enter,
-                         std::uint8_t* __restrict out, const std::uint8_t* __restrict leave) {
+inline void vertical_row(int* __restrict counts, int bw, const std::uint8_t* __restrict enter, std::uint8_t* __restrict out,
+                         const std::uint8_t* __restrict leave) {
   const int n = kWidth > 0 ? kWidth : bw;
   if (enter && leave) {
     for (int k = 0; k < n; ++k) {
@@ -177,9 +177,7 @@ template <bool kErode>
 void morph(ConstMask src, Mask dst, int radius, Mask scratch) {
   if (src.empty() || dst.empty() || scratch.empty() || src.width <= 0 || src.height <= 0) return;
   // Mismatched buffers are a caller bug; refusing is safer than writing out of bounds.
-  if (dst.width != src.width || dst.height != src.height || scratch.width < src.width ||
-      scratch.height < src.height)
-    return;
+  if (dst.width != src.width || dst.height != src.height || scratch.width < src.width || scratch.height < src.height) return;
   // A window wider than the image sees the whole row/column, so clamping changes nothing but
   // keeps the index arithmetic far from overflow for absurd radii.
   const int r = std::max(radius, 0);
@@ -359,8 +357,8 @@ RotatedRect min_area_rect(std::span<const Eigen::Vector2f> hull) {
   return rect;
 }
 
-RotatedRect mask_min_area_rect(ConstMask mask, Eigen::Vector2f origin, float cell,
-                               std::span<Eigen::Vector2f> points, std::span<Eigen::Vector2f> hull) {
+RotatedRect mask_min_area_rect(ConstMask mask, Eigen::Vector2f origin, float cell, std::span<Eigen::Vector2f> points,
+                               std::span<Eigen::Vector2f> hull) {
   // Only a row's extreme pixels can be on the hull of the foreground, and their outer corners make
   // the rectangle enclose whole pixels rather than pixel centres (which would be one cell short).
   // The corners are taken in pixel units, where they are small integers and the hull's
@@ -516,8 +514,10 @@ void fill_holes_bfs(Mask mask, std::span<std::int32_t> queue) {
     const std::int32_t p = y * w + x;
     if (q[p] != kUnseen || mask.at(x, y) != 0) return;
     q[p] = kEnd;
-    if (tail == kEnd) head = p;
-    else q[tail] = p;
+    if (tail == kEnd)
+      head = p;
+    else
+      q[tail] = p;
     tail = p;
   };
   for (int x = 0; x < w; ++x) {

@@ -13,10 +13,10 @@ namespace {
 // A structured-light camera's points: below the deck cut, widened by three of Nguyen's σz at the
 // point's depth (the pallet's noise must not become load), or a colour/intensity candidate ->
 // removed. Branch-free over plain arrays, so it vectorises.
-[[gnu::noinline]] void cut_deck_structured_light(const float* __restrict x, const float* __restrict y,
-                                                 const float* __restrict z, std::uint8_t* __restrict flags, std::size_t n,
-                                                 const Eigen::Vector3f& origin, const Eigen::Vector3f& axis, float cut,
-                                                 bool height_filter, std::uint8_t drop_candidates) {
+[[gnu::noinline]] void cut_deck_structured_light(const float* __restrict x, const float* __restrict y, const float* __restrict z,
+                                                 std::uint8_t* __restrict flags, std::size_t n, const Eigen::Vector3f& origin,
+                                                 const Eigen::Vector3f& axis, float cut, bool height_filter,
+                                                 std::uint8_t drop_candidates) {
   const float ox = origin.x(), oy = origin.y(), oz = origin.z(), ax = axis.x(), ay = axis.y(), az = axis.z();
   const std::uint8_t filter = height_filter ? 1 : 0;
   for (std::size_t i = 0; i < n; ++i) {
@@ -45,8 +45,8 @@ void cut_deck_tof(const PipelineConfig& cfg, const CameraWork& cw, const FrameVi
 
 }  // namespace
 
-void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
-                   Pipeline::Workspace& ws, float cut) {
+void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
+                   float cut) {
   Cloud& cl = ws.cloud;
   // Per camera over its own points, so what depends on the camera is decided once.
   for (int ci = 0; ci < g.camera_count; ++ci) {

@@ -185,8 +185,8 @@ bool frames_fit(std::span<const FrameView> frames, const ArchGeometry& g, const 
 
 // Step 6: the chosen volume methods, each timed. MinDist of Algorithms 2 and 3 is `base`; the
 // height map measures from the deck.
-void measure_volume(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, MethodMask methods,
-                    float base, float deck, Measurement& out) {
+void measure_volume(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, MethodMask methods, float base,
+                    float deck, Measurement& out) {
   if (methods & method_bit(VolumeMethod::Voxel)) {
     const auto s = Clock::now();
     voxel_method(cfg, ws, base, out.methods[0]);
@@ -243,7 +243,8 @@ const char* quality_text(std::uint32_t reasons, std::span<char> buf) {
   return buf.data();
 }
 
-Pipeline::Pipeline(const ArchGeometry& g, const PipelineConfig& c) : config_(c), geometry_(g), ws_(std::make_unique<Workspace>()) {}
+Pipeline::Pipeline(const ArchGeometry& g, const PipelineConfig& c)
+    : config_(c), geometry_(g), ws_(std::make_unique<Workspace>()) {}
 Pipeline::Pipeline(Pipeline&&) noexcept = default;
 Pipeline& Pipeline::operator=(Pipeline&&) noexcept = default;
 Pipeline::~Pipeline() = default;
@@ -292,9 +293,7 @@ ImageView<const PixelLabel> Pipeline::labels(int camera) const {
   const CameraWork& cw = ws_->cams[static_cast<std::size_t>(camera)];
   return {cw.labels.data(), cw.width, cw.height, cw.width};
 }
-ImageView<const float> Pipeline::height_map() const {
-  return {ws_->hm_height.data(), ws_->hmap.nx, ws_->hmap.ny, ws_->hmap.nx};
-}
+ImageView<const float> Pipeline::height_map() const { return {ws_->hm_height.data(), ws_->hmap.nx, ws_->hmap.ny, ws_->hmap.nx}; }
 imgproc::ConstMask Pipeline::footprint() const { return {ws_->hm_mask.data(), ws_->hmap.nx, ws_->hmap.ny, ws_->hmap.nx}; }
 
 void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Measurement& out) {

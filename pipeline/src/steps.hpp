@@ -15,8 +15,8 @@ namespace palvol {
 // (§4); floor points (§3.1 ground removal against the calibrated plane) and points outside the
 // working volume are dropped; the colour/intensity filters' pallet candidates (§3.2) and the ToF
 // mixed pixels (ours) are flagged; each image column's bottom edge is tracked for the deck.
-void deproject(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
-               Pipeline::Workspace& ws, Measurement& out);
+void deproject(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
+               Measurement& out);
 
 // The deck height (deck.cpp, ours): measured from the pallet's bottom edge, or the paper's fixed
 // mean pallet height (deck_fallback_m) with kDeckNotFound. Sets out.deck_height_m, deck_estimated.
@@ -25,8 +25,8 @@ void deproject(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const
 // Step 3 (pallet.cpp, §3.2 pallet removal): the height (deck) filter below `cut` on the plain
 // camera (with deck_filter on every camera), and the colour/intensity candidates of every camera
 // but the ToF one, which keeps them for Algorithm 1.
-void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
-                   Pipeline::Workspace& ws, float cut);
+void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
+                   float cut);
 
 // Step 4 (reflection.cpp, §3.3 Algorithm 1): the reflection filter on each ToF camera with
 // intensity, then that camera's candidates are removed too.
@@ -43,14 +43,13 @@ void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, Pipeli
 // §5.1 Algorithm 2 (voxel_method.cpp).
 void voxel_method(const PipelineConfig& cfg, Pipeline::Workspace& ws, float min_dist, MethodResult& out);
 // §5.2 Algorithm 3 (planes_method.cpp).
-void planes_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float min_dist,
-                   MethodResult& out);
+void planes_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float min_dist, MethodResult& out);
 // Ours: the fused height map (heightmap_method.cpp), its sides placed on the faces
 // (refine_faces, faces.cpp).
-void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float deck,
-                      MethodResult& out, std::uint32_t& reasons);
-void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen::Vector2f& centre, float deck,
-                  float lost_pixels, MethodResult& out);
+void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float deck, MethodResult& out,
+                      std::uint32_t& reasons);
+void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen::Vector2f& centre, float deck, float lost_pixels,
+                  MethodResult& out);
 
 // ---------------------------------------------------------------------------------------------
 // The pallet filter (§3.2), written once. Deprojection flags the candidates; pallet removal and

@@ -47,8 +47,7 @@ void voxel_method(const PipelineConfig& cfg, Pipeline::Workspace& ws, float min_
     std::fill(ws.vcol_n.begin() + row + x0, ws.vcol_n.begin() + row + x1, 0);
   }
   std::int16_t* __restrict top = ws.vcol_top.data();
-  for (std::size_t i = 0; i < n; ++i)
-    top[column[i]] = std::max(top[column[i]], static_cast<std::int16_t>(layer[i]));
+  for (std::size_t i = 0; i < n; ++i) top[column[i]] = std::max(top[column[i]], static_cast<std::int16_t>(layer[i]));
   // In the points' order, from 0: the sums the one-pass version (restarting at each higher
   // layer) gives, to the bit.
   float* __restrict sum = ws.vcol_sum.data();
@@ -72,9 +71,9 @@ void voxel_method(const PipelineConfig& cfg, Pipeline::Workspace& ws, float min_
     }
   out.volume_m3 = volume;
   const std::size_t roi0 = static_cast<std::size_t>(y0) * g.nx + x0;
-  out.dims = footprint_dimensions(imgproc::ConstMask{ws.vcol_mask.data() + roi0, x1 - x0, y1 - y0, g.nx},
-                                  g.origin + Eigen::Vector2f(static_cast<float>(x0), static_cast<float>(y0)) * g.cell,
-                                  g.cell, ws);
+  out.dims =
+      footprint_dimensions(imgproc::ConstMask{ws.vcol_mask.data() + roi0, x1 - x0, y1 - y0, g.nx},
+                           g.origin + Eigen::Vector2f(static_cast<float>(x0), static_cast<float>(y0)) * g.cell, g.cell, ws);
   out.dims.height_m = highest - min_dist;
 }
 

@@ -18,11 +18,11 @@ struct CameraWork {
   bool looks_down = false;    // optical axis within ~25° of straight down: a top camera
   int width = 0, height = 0;
   std::vector<PixelLabel> labels;
-  std::vector<float> bottom_edge;  // per image column: lowest height of a vertical run (deck estimate)
-  std::vector<float> bottom_x, bottom_y;  // where that lowest point is (the pallet's extent)
-  std::vector<std::int32_t> bottom_v;  // ... its image row
-  std::vector<float> bottom_dz;  // height one image row spans there (for the edge correction)
-  std::vector<std::uint8_t> run;   // per image column: length of the current run
+  std::vector<float> bottom_edge;          // per image column: lowest height of a vertical run (deck estimate)
+  std::vector<float> bottom_x, bottom_y;   // where that lowest point is (the pallet's extent)
+  std::vector<std::int32_t> bottom_v;      // ... its image row
+  std::vector<float> bottom_dz;            // height one image row spans there (for the edge correction)
+  std::vector<std::uint8_t> run;           // per image column: length of the current run
   std::vector<float> row_x, row_y, row_z;  // one row's points (deprojection's first pass)
   std::vector<std::uint8_t> row_keep;      // ... 1 where the point is kept (width rounded up to 8, padding 0)
   float fy = 0;
@@ -36,7 +36,7 @@ struct CameraWork {
 // per-point scratch (a cell or a layer index).
 struct Cloud {
   std::vector<float> x, y, z;
-  std::vector<std::uint32_t> pix;  // pixel index in its camera's image (whose points are CameraWork::begin..end)
+  std::vector<std::uint32_t> pix;   // pixel index in its camera's image (whose points are CameraWork::begin..end)
   std::vector<std::uint8_t> flags;  // kPalletCandidate, kRemoved, kLoad
   std::vector<std::int32_t> vox;    // index into the voxel grid's occupied list, -1 = none
   std::size_t size = 0;
@@ -50,12 +50,12 @@ struct VoxelGrid {
   int nx = 0, ny = 0, nz = 0;
   float cell = 0;
   Eigen::Vector3f origin = Eigen::Vector3f::Zero();
-  std::vector<std::int32_t> slot;      // voxel -> index in occupied, -1 = empty
-  std::vector<std::int32_t> occupied;  // linear voxel index of each occupied voxel
-  std::vector<std::int32_t> parent;    // union-find over occupied indices
-  std::vector<std::int32_t> points;    // points per occupied voxel, then per root
+  std::vector<std::int32_t> slot;         // voxel -> index in occupied, -1 = empty
+  std::vector<std::int32_t> occupied;     // linear voxel index of each occupied voxel
+  std::vector<std::int32_t> parent;       // union-find over occupied indices
+  std::vector<std::int32_t> points;       // points per occupied voxel, then per root
   std::vector<std::int32_t> over_pallet;  // points over the pallet per occupied voxel, then per root
-  std::vector<std::int16_t> z_lo, z_hi;  // voxel layers spanned, per occupied voxel then per root
+  std::vector<std::int16_t> z_lo, z_hi;   // voxel layers spanned, per occupied voxel then per root
   std::vector<std::uint8_t> is_load;
   std::size_t count = 0;
 };
@@ -116,10 +116,10 @@ struct Pipeline::Workspace {
   // cells in the points' order, and one cache line per point instead of four is what its time
   // is made of.
   struct HmCell {
-    float max = -1.0f;      // highest point
-    float top_sum = 0.0f;   // sum of the points within the top band of it
-    std::int32_t top_n = 0; // how many
-    std::int32_t down = 0;  // points of the top (looking-down) camera
+    float max = -1.0f;       // highest point
+    float top_sum = 0.0f;    // sum of the points within the top band of it
+    std::int32_t top_n = 0;  // how many
+    std::int32_t down = 0;   // points of the top (looking-down) camera
   };
   std::vector<HmCell> hm_cells;
   std::vector<float> hm_height;

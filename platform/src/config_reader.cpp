@@ -127,8 +127,7 @@ Result<std::int64_t> ConfigNode::integer(std::string_view key, std::int64_t lo, 
   return i->get();
 }
 
-Result<std::int64_t> ConfigNode::integer_or(std::string_view key, std::int64_t fallback, std::int64_t lo,
-                                            std::int64_t hi) const {
+Result<std::int64_t> ConfigNode::integer_or(std::string_view key, std::int64_t fallback, std::int64_t lo, std::int64_t hi) const {
   if (!has(key)) return fallback;
   return integer(key, lo, hi);
 }

@@ -2,12 +2,12 @@
 
 #include "palvol/platform/unique_fd.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
 #include <cerrno>
 #include <cstring>
-#include <fcntl.h>
 #include <fstream>
 #include <sstream>
-#include <unistd.h>
 
 namespace palvol {
 
@@ -65,8 +65,7 @@ Result<> write_file_atomic(const std::filesystem::path& path, std::string_view c
     return fail(path.string() + ": rename failed: " + std::strerror(e));
   }
   // The rename is durable once the directory is: best effort, the file itself is whole already.
-  if (const UniqueFd dir_fd(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)); dir_fd)
-    (void)::fsync(dir_fd.get());
+  if (const UniqueFd dir_fd(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)); dir_fd) (void)::fsync(dir_fd.get());
   return {};
 }
 

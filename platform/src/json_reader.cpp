@@ -115,9 +115,7 @@ class JsonSyntaxCheck final : public Json::json_sax_t {
     std::set<std::string> keys;
   };
 
-  static std::string at(const std::string& path, const std::string& what) {
-    return path.empty() ? what : path + ": " + what;
-  }
+  static std::string at(const std::string& path, const std::string& what) { return path.empty() ? what : path + ": " + what; }
 
   bool on_value() {
     if (!stack_.empty() && stack_.back().is_array) ++stack_.back().next_index;
@@ -348,8 +346,7 @@ Result<double> JsonReader::non_negative(std::string_view key) const {
   return d;
 }
 
-Result<std::int64_t> JsonReader::integer(std::string_view key, std::int64_t lo, std::int64_t hi,
-                                         std::string_view what) const {
+Result<std::int64_t> JsonReader::integer(std::string_view key, std::int64_t lo, std::int64_t hi, std::string_view what) const {
   PALVOL_TRY(m, member(key, what));
   return m.as_integer(lo, hi, what);
 }

@@ -65,9 +65,12 @@ MemoryUse memory_use() {
   char line[256];
   while (std::fgets(line, sizeof line, f)) {
     long v = 0;
-    if (std::sscanf(line, "VmRSS: %ld kB", &v) == 1) m.rss_kib = v;
-    else if (std::sscanf(line, "VmHWM: %ld kB", &v) == 1) m.peak_rss_kib = v;
-    else if (std::sscanf(line, "VmLck: %ld kB", &v) == 1) m.locked_kib = v;
+    if (std::sscanf(line, "VmRSS: %ld kB", &v) == 1)
+      m.rss_kib = v;
+    else if (std::sscanf(line, "VmHWM: %ld kB", &v) == 1)
+      m.peak_rss_kib = v;
+    else if (std::sscanf(line, "VmLck: %ld kB", &v) == 1)
+      m.locked_kib = v;
   }
   std::fclose(f);
   return m;

@@ -55,10 +55,12 @@ void deproject(const ArchGeometry& g, const Capture& cap, pcl::PointCloud<pcl::P
     const auto& depth = cap.cameras[static_cast<std::size_t>(i)].depth;
     for (int v = 0; v < k.height; ++v)
       for (int u = 0; u < k.width; ++u) {
-        const std::uint16_t d = depth[static_cast<std::size_t>(v) * static_cast<std::size_t>(k.width) + static_cast<std::size_t>(u)];
+        const std::uint16_t d =
+            depth[static_cast<std::size_t>(v) * static_cast<std::size_t>(k.width) + static_cast<std::size_t>(u)];
         if (d == 0) continue;
         const float z = static_cast<float>(d) * 0.001f;
-        const Eigen::Vector3f p = T * Eigen::Vector3f(static_cast<float>((u - k.cx) / k.fx) * z, static_cast<float>((v - k.cy) / k.fy) * z, z);
+        const Eigen::Vector3f p =
+            T * Eigen::Vector3f(static_cast<float>((u - k.cx) / k.fx) * z, static_cast<float>((v - k.cy) / k.fy) * z, z);
         cloud.push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
       }
   }
@@ -129,8 +131,10 @@ PclTimes run_pcl(const ArchGeometry& g, const Capture& cap) {
 int main(int argc, char** argv) {
   int max_cases = 15, repeats = 21;
   for (int i = 1; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--cases")) max_cases = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--repeats")) repeats = std::max(1, std::atoi(argv[i + 1]));
+    if (!std::strcmp(argv[i], "--cases"))
+      max_cases = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--repeats"))
+      repeats = std::max(1, std::atoi(argv[i + 1]));
     else {
       std::fprintf(stderr, "usage: bench_pcl_baseline [--cases N] [--repeats N]\n");
       return 2;
@@ -189,7 +193,6 @@ int main(int argc, char** argv) {
   }
   std::printf("\nmedian over %zu cases: PCL %.0f ms, palvol %.2f ms (all three methods), ratio %.0fx (min %.0fx)\n",
               ratios.size(), median_inplace(std::span<double>(pcl_totals)), median_inplace(std::span<double>(ours_all)),
-              median_inplace(std::span<double>(ratios)),
-              *std::min_element(ratios.begin(), ratios.end()));
+              median_inplace(std::span<double>(ratios)), *std::min_element(ratios.begin(), ratios.end()));
   return 0;
 }

@@ -12,6 +12,7 @@
 //
 //   bench_pipeline [--benchmark_filter=...] [--benchmark_min_time=0.01] [--benchmark_repetitions=N]
 
+#include "palvol/base/numeric.hpp"
 #include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
@@ -126,7 +127,8 @@ void run_measurements(benchmark::State& state, MethodMask methods, bool record_a
     if (record_all && g_samples.size() < kMaxSamples)
       g_samples.push_back({m.times, {m.methods[0].time_ms, m.methods[1].time_ms, m.methods[2].time_ms}, m.valid()});
     if (single_method >= 0 && g_method_samples[static_cast<std::size_t>(single_method)].size() < kMaxSamples) {
-      g_method_samples[static_cast<std::size_t>(single_method)].push_back(m.methods[static_cast<std::size_t>(single_method)].time_ms);
+      g_method_samples[static_cast<std::size_t>(single_method)].push_back(
+          m.methods[static_cast<std::size_t>(single_method)].time_ms);
       g_method_totals[static_cast<std::size_t>(single_method)].push_back(m.times.total_ms);
     }
   }
@@ -150,21 +152,8 @@ void BM_MeasureMethod(benchmark::State& state) {
 }
 BENCHMARK(BM_MeasureMethod)->DenseRange(0, kMethodCount - 1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-float median_of(std::vector<float> v) {
-  if (v.empty()) return 0.0f;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
-// The q-quantile (nearest rank) of the samples.
-float quantile_of(std::vector<float> v, double q) {
-  if (v.empty()) return 0.0f;
-  const auto k = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))) - 1;
-  auto it = v.begin() + static_cast<std::ptrdiff_t>(std::min(k, v.size() - 1));
-  std::nth_element(v.begin(), it, v.end());
-  return *it;
-}
+float median_of(std::vector<float> v) { return palvol::median_inplace(std::span<float>(v)); }
+float quantile_of(std::vector<float> v, double q) { return palvol::quantile_inplace(std::span<float>(v), q); }
 
 // The memory bandwidth one core gets here: best of a few memcpy of a buffer far larger than the
 // caches (read + write counted), in GB/s.
@@ -299,31 +288,33 @@ int main(int argc, char** argv) {
       for (std::size_t k = 0; k < 3; ++k) v[6 + k].push_back(s.method_ms[k]);
       invalid += !s.valid;
     }
-    std::printf("\np99 ms per stage: deproject %.3f | pallet %.3f | reflection %.3f | cluster %.3f | volume %.3f "
-                "(voxel %.3f, planes %.3f, heightmap %.3f) | total %.3f\n",
-                static_cast<double>(quantile_of(v[0], 0.99)), static_cast<double>(quantile_of(v[1], 0.99)),
-                static_cast<double>(quantile_of(v[2], 0.99)), static_cast<double>(quantile_of(v[3], 0.99)),
-                static_cast<double>(quantile_of(v[4], 0.99)), static_cast<double>(quantile_of(v[6], 0.99)),
-                static_cast<double>(quantile_of(v[7], 0.99)), static_cast<double>(quantile_of(v[8], 0.99)),
-                static_cast<double>(quantile_of(v[5], 0.99)));
+    std::printf(
+        "\np99 ms per stage: deproject %.3f | pallet %.3f | reflection %.3f | cluster %.3f | volume %.3f "
+        "(voxel %.3f, planes %.3f, heightmap %.3f) | total %.3f\n",
+        static_cast<double>(quantile_of(v[0], 0.99)), static_cast<double>(quantile_of(v[1], 0.99)),
+        static_cast<double>(quantile_of(v[2], 0.99)), static_cast<double>(quantile_of(v[3], 0.99)),
+        static_cast<double>(quantile_of(v[4], 0.99)), static_cast<double>(quantile_of(v[6], 0.99)),
+        static_cast<double>(quantile_of(v[7], 0.99)), static_cast<double>(quantile_of(v[8], 0.99)),
+        static_cast<double>(quantile_of(v[5], 0.99)));
     std::printf("\nmedian ms per stage over %zu measurements (all methods, %zu cases round-robin; %zu flagged invalid):\n",
                 g_samples.size(), g_cases.size(), invalid);
-    std::printf("  deproject %.3f | pallet %.3f | reflection %.3f | cluster %.3f | volume %.3f "
-                "(voxel %.3f, planes %.3f, heightmap %.3f) | total %.3f\n",
-                static_cast<double>(median_of(v[0])), static_cast<double>(median_of(v[1])),
-                static_cast<double>(median_of(v[2])), static_cast<double>(median_of(v[3])),
-                static_cast<double>(median_of(v[4])), static_cast<double>(median_of(v[6])),
-                static_cast<double>(median_of(v[7])), static_cast<double>(median_of(v[8])),
-                static_cast<double>(median_of(v[5])));
+    std::printf(
+        "  deproject %.3f | pallet %.3f | reflection %.3f | cluster %.3f | volume %.3f "
+        "(voxel %.3f, planes %.3f, heightmap %.3f) | total %.3f\n",
+        static_cast<double>(median_of(v[0])), static_cast<double>(median_of(v[1])), static_cast<double>(median_of(v[2])),
+        static_cast<double>(median_of(v[3])), static_cast<double>(median_of(v[4])), static_cast<double>(median_of(v[6])),
+        static_cast<double>(median_of(v[7])), static_cast<double>(median_of(v[8])), static_cast<double>(median_of(v[5])));
   }
   for (int k = 0; k < kMethodCount; ++k)
     if (!g_method_samples[static_cast<std::size_t>(k)].empty())
       std::printf("  %s alone: median %.3f ms for the method, %.3f ms end to end (p99 %.3f) (%zu measurements)\n",
-                  method_name(static_cast<VolumeMethod>(k)), static_cast<double>(median_of(g_method_samples[static_cast<std::size_t>(k)])),
+                  method_name(static_cast<VolumeMethod>(k)),
+                  static_cast<double>(median_of(g_method_samples[static_cast<std::size_t>(k)])),
                   static_cast<double>(median_of(g_method_totals[static_cast<std::size_t>(k)])),
                   static_cast<double>(quantile_of(g_method_totals[static_cast<std::size_t>(k)], 0.99)),
                   g_method_samples[static_cast<std::size_t>(k)].size());
-  const double per = g_counted_measurements ? static_cast<double>(g_counted_allocations) / static_cast<double>(g_counted_measurements) : 0.0;
+  const double per =
+      g_counted_measurements ? static_cast<double>(g_counted_allocations) / static_cast<double>(g_counted_measurements) : 0.0;
   std::printf("\nallocations per measurement after warm-up: %g (%llu allocations in %llu measurements)\n", per,
               static_cast<unsigned long long>(g_counted_allocations), static_cast<unsigned long long>(g_counted_measurements));
   {
@@ -332,8 +323,10 @@ int main(int argc, char** argv) {
     const std::size_t bytes = input_bytes(g_cases.front());
     rusage ru{};
     getrusage(RUSAGE_SELF, &ru);
-    std::printf("\nmemcpy bandwidth (one core, 64 MiB, read+write): %.1f GB/s; a frame set is %zu bytes of input "
-                "-> %.3f ms to read once at that rate\n", gbs, bytes, static_cast<double>(bytes) / (gbs * 1e9) * 1e3);
+    std::printf(
+        "\nmemcpy bandwidth (one core, 64 MiB, read+write): %.1f GB/s; a frame set is %zu bytes of input "
+        "-> %.3f ms to read once at that rate\n",
+        gbs, bytes, static_cast<double>(bytes) / (gbs * 1e9) * 1e3);
     std::printf("peak resident memory of this process (%zu rendered cases held): %ld KiB\n", g_cases.size(), ru.ru_maxrss);
   }
   // Continuous processing: every frame set at the sensors' 30 fps for PALVOL_STREAM_SECONDS

@@ -58,7 +58,7 @@ struct Bus {
   std::mutex mutex;
   std::condition_variable event_posted;
   std::deque<std::unique_ptr<libusb_device>> all;  // never freed before clear(): lists may still point at them
-  std::vector<libusb_device*> order;              // attached, in bus order
+  std::vector<libusb_device*> order;               // attached, in bus order
   std::vector<HotplugCallback> callbacks;
   std::deque<PendingEvent> pending;
   int next_id = 1, next_handle = 1;
@@ -360,7 +360,8 @@ int LIBUSB_CALL libusb_handle_events_timeout_completed(libusb_context* ctx, stru
   std::vector<std::pair<HotplugCallback, PendingEvent>> deliver;
   {
     std::unique_lock lock(b.mutex);
-    const auto timeout = tv ? std::chrono::seconds(tv->tv_sec) + std::chrono::microseconds(tv->tv_usec) : std::chrono::microseconds(0);
+    const auto timeout =
+        tv ? std::chrono::seconds(tv->tv_sec) + std::chrono::microseconds(tv->tv_usec) : std::chrono::microseconds(0);
     b.event_posted.wait_for(lock, timeout, [&] { return !b.pending.empty(); });
     for (const auto& e : b.pending)
       for (const auto& c : b.callbacks)

@@ -181,8 +181,7 @@ void signal_fd(int fd) {
 
 void drain_fd(int fd) {
   std::uint64_t v = 0;
-  while (::read(fd, &v, sizeof v) == static_cast<ssize_t>(sizeof v)) {
-  }
+  while (::read(fd, &v, sizeof v) == static_cast<ssize_t>(sizeof v)) {}
 }
 
 void free_queue(Device& d) {
@@ -395,8 +394,7 @@ int device_ioctl(std::unique_lock<std::mutex>& lock, Handle& h, unsigned long re
       }
       return 0;
     }
-    default:
-      return fail(ENOTTY);
+    default: return fail(ENOTTY);
   }
 }
 
@@ -662,8 +660,8 @@ int fake_v4l2_add_device(const fake_v4l2_device_config* c) {
     d.height = c->height;
     d.bytesperline = c->bytesperline != 0 ? c->bytesperline : c->width * 2;
     d.monotonic = c->monotonic_timestamps != 0;
-    d.capabilities = c->capabilities != 0 ? c->capabilities
-                                          : (V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING | V4L2_CAP_DEVICE_CAPS);
+    d.capabilities =
+        c->capabilities != 0 ? c->capabilities : (V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING | V4L2_CAP_DEVICE_CAPS);
     d.device_caps = c->capabilities != 0 ? c->device_caps : (V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING);
     d.pixelformat = d.formats[0];
     return 0;

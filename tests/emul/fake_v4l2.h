@@ -12,30 +12,30 @@ extern "C" {
 #endif
 
 struct fake_v4l2_device_config {
-  const char* path;              /* "/dev/video2" */
-  const uint32_t* formats;       /* FourCCs ENUM_FMT lists, in order */
+  const char* path;        /* "/dev/video2" */
+  const uint32_t* formats; /* FourCCs ENUM_FMT lists, in order */
   int format_count;
-  uint32_t width, height;        /* the one size the "driver" has: S_FMT sets this, whatever is asked */
-  uint32_t bytesperline;         /* 0 = width * 2; larger = padded rows */
-  int monotonic_timestamps;      /* 1: V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC, 0: TIMESTAMP_UNKNOWN */
-  uint32_t capabilities;         /* 0 = VIDEO_CAPTURE | STREAMING (+ DEVICE_CAPS) */
-  uint32_t device_caps;          /* used when capabilities has V4L2_CAP_DEVICE_CAPS */
+  uint32_t width, height;   /* the one size the "driver" has: S_FMT sets this, whatever is asked */
+  uint32_t bytesperline;    /* 0 = width * 2; larger = padded rows */
+  int monotonic_timestamps; /* 1: V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC, 0: TIMESTAMP_UNKNOWN */
+  uint32_t capabilities;    /* 0 = VIDEO_CAPTURE | STREAMING (+ DEVICE_CAPS) */
+  uint32_t device_caps;     /* used when capabilities has V4L2_CAP_DEVICE_CAPS */
 };
 
 /* What the device saw, for tests to check the negotiation. */
 struct fake_v4l2_stats {
-  int present;                   /* the node exists (not unplugged) */
-  int opens;                     /* successful open() calls on the node, ever */
-  int open_handles;              /* descriptors open now */
+  int present;      /* the node exists (not unplugged) */
+  int opens;        /* successful open() calls on the node, ever */
+  int open_handles; /* descriptors open now */
   int streaming;
   int streamons;
   uint32_t s_fmt_width, s_fmt_height, s_fmt_pixelformat; /* the last S_FMT request, as asked */
-  uint32_t reqbufs_count;        /* the last REQBUFS count asked */
-  uint32_t buffers;              /* buffers allocated now */
-  uint32_t parm_numerator, parm_denominator; /* the last S_PARM timeperframe asked */
-  int mapped;                    /* the application's live mmaps of the buffers */
-  int queued, done;              /* buffers waiting for a frame / filled, not dequeued */
-  uint32_t dropped;              /* frames pushed while no buffer was queued */
+  uint32_t reqbufs_count;                                /* the last REQBUFS count asked */
+  uint32_t buffers;                                      /* buffers allocated now */
+  uint32_t parm_numerator, parm_denominator;             /* the last S_PARM timeperframe asked */
+  int mapped;                                            /* the application's live mmaps of the buffers */
+  int queued, done;                                      /* buffers waiting for a frame / filled, not dequeued */
+  uint32_t dropped;                                      /* frames pushed while no buffer was queued */
 };
 
 /* 0 on success, -1 when the table is full or the path is taken. */

@@ -7,10 +7,10 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <unistd.h>
 #include <vector>
 
 namespace palvol {
@@ -78,7 +78,8 @@ TEST_F(EndToEnd, NoiseFreeHeightMapIsWithinQuantisationOfTheTruth) {
     // Boxes turned against each other (hard07) leave no side that a camera sees head-on along
     // its whole length, so the sides are only as good as the cells: two cells per side.
     bool turned = false;
-    for (const auto& b : r.truth.boxes) turned = turned || std::abs(std::remainder(b.yaw_deg - r.truth.boxes[0].yaw_deg, 90.0)) > 1.0;
+    for (const auto& b : r.truth.boxes)
+      turned = turned || std::abs(std::remainder(b.yaw_deg - r.truth.boxes[0].yaw_deg, 90.0)) > 1.0;
     const double dims_bound = turned ? 20.0 : 10.0;
     EXPECT_LE(std::abs(h.dims.length_m * 1e3 - r.truth.length_mm), dims_bound);
     EXPECT_LE(std::abs(h.dims.width_m * 1e3 - r.truth.width_mm), dims_bound);
@@ -100,7 +101,9 @@ TEST_F(EndToEnd, NoiseFreeVoxelMethodIsWithinItsColumnQuantisation) {
     // the column, and the column counts whole), so V_error <= Σ perimeter_i · 1 cm · height_i,
     // plus 1 % for the centroid heights and the side faces' stray points.
     double bound_m3 = 0;
-    for (const auto& b : r.truth.boxes) bound_m3 += 2.0 * (b.size.x() + b.size.y()) * 0.01 * (b.center.z() + b.size.z() / 2 - r.truth.boxes[0].center.z() + r.truth.boxes[0].size.z() / 2);
+    for (const auto& b : r.truth.boxes)
+      bound_m3 += 2.0 * (b.size.x() + b.size.y()) * 0.01 *
+                  (b.center.z() + b.size.z() / 2 - r.truth.boxes[0].center.z() + r.truth.boxes[0].size.z() / 2);
     const double bound = 100.0 * bound_m3 / r.truth.volume_m3 + 1.0;
     EXPECT_LT(std::abs(vol_err(v, r.truth)), bound);
   }

@@ -5,17 +5,17 @@
 // libgpiod (tests/emul/fake_gpiod.cpp) -> the cycle -> the pipeline. The simulator renders what the
 // cameras see: the load only in the frames within 20 ms of the barrier's edge, the empty floor in
 // every other frame, so a wrong choice of frame measures nothing.
+#include "assembly.hpp"
 #include "config.hpp"
 #include "cycle.hpp"
-#include "assembly.hpp"
 #include "journal.hpp"
 
 #include "fake_gpiod.h"
 #include "fake_v4l2.h"
 
+#include "palvol/hal/arch.hpp"
 #include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/gpiod_trigger.hpp"
-#include "palvol/hal/arch.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/platform/clock.hpp"
@@ -83,7 +83,8 @@ struct HardwarePath : ::testing::Test {
     f << "[camera]\nbackend = \"devices\"\narch_file = \"" << (kSource / "etc/arch/paper.toml").string() << "\"\n";
     const char* roles[3] = {"left", "right", "top"};
     for (int i = 0; i < 3; ++i)
-      f << "[[camera.device]]\nrole = \"" << roles[i] << "\"\ndriver = \"v4l2\"\nnode = \"" << kNodes[i] << "\"\nformats = \"Z16\"\n";
+      f << "[[camera.device]]\nrole = \"" << roles[i] << "\"\ndriver = \"v4l2\"\nnode = \"" << kNodes[i]
+        << "\"\nformats = \"Z16\"\n";
     f << "[capture]\nring_frames = 8\nwindow_ms = 25\nmax_wait_ms = 80\n"
       << "[trigger]\nbackend = \"gpiod\"\nchip = \"gpiochip0\"\nline = 17\ndebounce_ms = 2\n"
       << "[calibration]\nfile = \"" << (calibration.empty() ? (kSource / "etc/arch/paper.toml").string() : calibration) << "\"\n"
@@ -303,7 +304,9 @@ TEST_F(HardwarePath, CalibrationFileIsAppliedWhenItAppearsAndRefusedWhenBroken) 
   EXPECT_FALSE(src.take_geometry(g));  // once per change
   for (int i = 0; i < 3; ++i)
     EXPECT_NEAR((g.cameras[static_cast<std::size_t>(i)].camera_to_world.translation() -
-                 arch.cameras[static_cast<std::size_t>(i)].model.camera_to_world.translation()).x(), 0.010, 1e-9);
+                 arch.cameras[static_cast<std::size_t>(i)].model.camera_to_world.translation())
+                    .x(),
+                0.010, 1e-9);
   EXPECT_NE(src.calibration_id(), 0u);
   // A broken file (a half-written copy by hand) stops the measuring until it is fixed.
   std::this_thread::sleep_for(20ms);  // a new mtime
@@ -320,5 +323,6 @@ TEST_F(HardwarePath, ACalibrationThatWouldNeverBeAppliedIsRefused) {
   auto s = assemble(cfg);
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().message.find("calibration.file: expected the calibration `palvol calibrate` writes (.json)"),
-            std::string::npos) << s.error().message;
+            std::string::npos)
+      << s.error().message;
 }

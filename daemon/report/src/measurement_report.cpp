@@ -34,8 +34,7 @@ cv::Mat depth_colour(const CameraCapture& c) {
 cv::Mat segmentation(ImageView<const PixelLabel> labels) {
   const int w = labels.width, h = labels.height;
   // BGR per label: no data, ground, outside, pallet, reflection, clutter, load.
-  const cv::Vec3b colours[] = {{0, 0, 0},      {90, 90, 90},   {60, 40, 40},  {40, 40, 200},
-                               {200, 0, 200},  {0, 200, 255},  {60, 200, 60}};
+  const cv::Vec3b colours[] = {{0, 0, 0}, {90, 90, 90}, {60, 40, 40}, {40, 40, 200}, {200, 0, 200}, {0, 200, 255}, {60, 200, 60}};
   cv::Mat out(h, w, CV_8UC3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) out.at<cv::Vec3b>(y, x) = colours[static_cast<int>(labels.at(x, y))];
@@ -65,8 +64,12 @@ Result<> write_measurement_report(const std::filesystem::path& dir, const Captur
         return fail((dir / (c.model.name + ".depth.png")).string() + ": cannot write");
       cv::Mat seg = segmentation(pipeline.labels(static_cast<int>(i)));
       if (seg.cols >= 320)
-        legend(seg, {{"ground", {90, 90, 90}}, {"outside working volume", {60, 40, 40}}, {"pallet", {40, 40, 200}},
-                     {"reflection", {200, 0, 200}}, {"other cluster", {0, 200, 255}}, {"load", {60, 200, 60}}});
+        legend(seg, {{"ground", {90, 90, 90}},
+                     {"outside working volume", {60, 40, 40}},
+                     {"pallet", {40, 40, 200}},
+                     {"reflection", {200, 0, 200}},
+                     {"other cluster", {0, 200, 255}},
+                     {"load", {60, 200, 60}}});
       if (!write_png(dir / (c.model.name + ".segmentation.png"), seg))
         return fail((dir / (c.model.name + ".segmentation.png")).string() + ": cannot write");
     }
@@ -87,7 +90,8 @@ Result<> write_measurement_report(const std::filesystem::path& dir, const Captur
       for (int x = 0; x < hm.width; ++x) {
         const float v = hm.at(x, y);
         if (!(v == v)) continue;
-        grey.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(std::clamp((v - m.deck_height_m) / (hmax - m.deck_height_m), 0.0f, 1.0f) * 255.0f);
+        grey.at<std::uint8_t>(y, x) =
+            static_cast<std::uint8_t>(std::clamp((v - m.deck_height_m) / (hmax - m.deck_height_m), 0.0f, 1.0f) * 255.0f);
         valid.at<std::uint8_t>(y, x) = 255;
       }
     cv::Mat coloured;

@@ -20,8 +20,7 @@ void swap_red_blue(std::uint8_t* row, int width, int channels) {
 
 Result<png::Image> to_png_image(const cv::Mat& image) {
   const int depth = image.depth();
-  if (image.empty() || (depth != CV_8U && depth != CV_16U) || image.channels() < 1 || image.channels() > 4 ||
-      image.dims != 2)
+  if (image.empty() || (depth != CV_8U && depth != CV_16U) || image.channels() < 1 || image.channels() > 4 || image.dims != 2)
     return fail("PNG report image: expected an 8- or 16-bit image of 1 to 4 channels, got OpenCV type " +
                 cv::typeToString(image.type()) + (image.empty() ? " (empty)" : ""));
   png::Image out{image.cols, image.rows, image.channels(), depth == CV_16U ? 16 : 8, {}};

@@ -53,8 +53,8 @@ cv::Vec3b colour(Palette pal, double t) {  // t in [0, 1]
 
 // The map, enlarged to at least 480 px wide (nearest neighbour: pixels stay pixels), with a
 // title on top and a scale bar underneath.
-cv::Mat map_image(const std::vector<float>& values, int w, int h, double lo, double hi, Palette pal,
-                  const std::string& title, const std::string& unit, const std::vector<std::uint8_t>* outline = nullptr) {
+cv::Mat map_image(const std::vector<float>& values, int w, int h, double lo, double hi, Palette pal, const std::string& title,
+                  const std::string& unit, const std::vector<std::uint8_t>* outline = nullptr) {
   const int s = std::max(1, (480 + w - 1) / w);
   cv::Mat img(h, w, CV_8UC3);
   for (int y = 0; y < h; ++y)
@@ -116,17 +116,16 @@ Result<> precision_maps(const std::filesystem::path& dir, const Precision& p) {
   // σ from black to white as in Fig. 5, saturating at 3 × the median so that the contours come
   // out white without flattening the variability inside the objects.
   const double shi = std::max(0.5, 3.0 * percentile(p.sigma_mm, 0.5));
-  PALVOL_CHECK(write_png(dir / (p.camera + ".sigma.png"),
-                         map_image(p.sigma_mm, p.width, p.height, 0.0, shi, Palette::Grey,
-                                   p.camera + ": per-pixel std of depth (precision)", "mm")));
+  PALVOL_CHECK(write_png(dir / (p.camera + ".sigma.png"), map_image(p.sigma_mm, p.width, p.height, 0.0, shi, Palette::Grey,
+                                                                    p.camera + ": per-pixel std of depth (precision)", "mm")));
   if (p.has_target) {
     std::vector<float> err(p.mean_mm.size(), kNaN);
     for (std::size_t i = 0; i < err.size(); ++i)
       if (p.analysed[i]) err[i] = p.mean_mm[i] - p.expected_mm[i];
     const double e = std::max({1.0, std::abs(percentile(err, 0.02)), std::abs(percentile(err, 0.98))});
-    PALVOL_CHECK(write_png(dir / (p.camera + ".error.png"),
-                           map_image(err, p.width, p.height, -e, e, Palette::Diverging,
-                                     p.camera + ": mean error against the target (accuracy)", "mm")));
+    PALVOL_CHECK(
+        write_png(dir / (p.camera + ".error.png"), map_image(err, p.width, p.height, -e, e, Palette::Diverging,
+                                                             p.camera + ": mean error against the target (accuracy)", "mm")));
   }
   return {};
 }
@@ -137,9 +136,9 @@ Result<> interference_maps(const std::filesystem::path& dir, const Interference&
   const double shi = std::max({0.5, 3.0 * percentile(r.alone.sigma_mm, 0.5), 3.0 * percentile(r.together.sigma_mm, 0.5)});
   PALVOL_CHECK(write_png(dir / "sigma-alone.png", map_image(r.alone.sigma_mm, w, h, 0, shi, Palette::Grey,
                                                             r.alone.camera + " alone: std of depth", "mm")));
-  PALVOL_CHECK(write_png(dir / "sigma-together.png",
-                         map_image(r.together.sigma_mm, w, h, 0, shi, Palette::Grey,
-                                   r.together.camera + " with the other emitter: std of depth", "mm")));
+  PALVOL_CHECK(
+      write_png(dir / "sigma-together.png", map_image(r.together.sigma_mm, w, h, 0, shi, Palette::Grey,
+                                                      r.together.camera + " with the other emitter: std of depth", "mm")));
   const double e = std::max({0.5, std::abs(percentile(r.sigma_change_mm, 0.02)), std::abs(percentile(r.sigma_change_mm, 0.98))});
   return write_png(dir / "sigma-change.png",
                    map_image(r.sigma_change_mm, w, h, -e, e, Palette::Diverging,
@@ -173,9 +172,9 @@ Result<> write_sweep_svg(const std::filesystem::path& file, const std::vector<Sw
   auto py_s = [&](double s) { return T + PH - (std::log10(s) - lsmin) / (lsmax - lsmin) * PH; };
   auto py_e = [&](double e) { return T + PH / 2 - e / emax * PH / 2; };
   const std::map<sim::MaterialId, const char*> col = {{sim::MaterialId::Cardboard, "#b07030"},
-                                                       {sim::MaterialId::WhitePlastic, "#3080c0"},
-                                                       {sim::MaterialId::BlackPlastic, "#202020"},
-                                                       {sim::MaterialId::Paper, "#30a040"}};
+                                                      {sim::MaterialId::WhitePlastic, "#3080c0"},
+                                                      {sim::MaterialId::BlackPlastic, "#202020"},
+                                                      {sim::MaterialId::Paper, "#30a040"}};
   std::ofstream f(file);
   if (!f) return fail(file.string() + ": cannot write");
   f << "<svg xmlns='http://www.w3.org/2000/svg' width='" << 2 * W << "' height='" << H + 60
@@ -195,8 +194,8 @@ Result<> write_sweep_svg(const std::filesystem::path& file, const std::vector<Sw
     for (int m : {1, 2, 5}) {
       const double s = m * std::pow(10.0, l);
       if (s < std::pow(10.0, lsmin) || s > std::pow(10.0, lsmax)) continue;
-      f << "<line x1='" << L << "' x2='" << L + PW << "' y1='" << py_s(s) << "' y2='" << py_s(s)
-        << "' stroke='#eee'/><text x='" << L - 36 << "' y='" << py_s(s) + 4 << "'>" << s << "</text>\n";
+      f << "<line x1='" << L << "' x2='" << L + PW << "' y1='" << py_s(s) << "' y2='" << py_s(s) << "' stroke='#eee'/><text x='"
+        << L - 36 << "' y='" << py_s(s) + 4 << "'>" << s << "</text>\n";
     }
   for (int k = -2; k <= 2; ++k) {
     const double e = emax * k / 2;

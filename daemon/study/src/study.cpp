@@ -28,9 +28,7 @@ RegionStats region(std::vector<double>& sigmas) {
 }
 
 // Ray of pixel (u, v) in the camera frame, z = 1: its hit distance is the depth along the axis.
-Eigen::Vector3d ray(const Intrinsics& k, int u, int v) {
-  return {(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0};
-}
+Eigen::Vector3d ray(const Intrinsics& k, int u, int v) { return {(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0}; }
 
 // The target as a camera-frame plane n·p + d = 0.
 Eigen::Vector4d camera_plane(const Target& t, const CameraModel& m) {
@@ -45,7 +43,8 @@ Eigen::Vector4d camera_plane(const Target& t, const CameraModel& m) {
 std::string target_text(const Target& t) {
   if (t.distance_m) return "target at " + format_number(*t.distance_m, 3) + " m";
   const auto& p = *t.world_plane;
-  return "target plane " + format_number(p[0], 4) + "," + format_number(p[1], 4) + "," + format_number(p[2], 4) + "," + format_number(p[3], 4);
+  return "target plane " + format_number(p[0], 4) + "," + format_number(p[1], 4) + "," + format_number(p[2], 4) + "," +
+         format_number(p[3], 4);
 }
 
 }  // namespace
@@ -59,8 +58,8 @@ Result<Eigen::Vector4d> parse_plane(const std::string& text) {
     char* stop = nullptr;
     const double v = std::strtod(item.c_str(), &stop);
     if (item.empty() || *stop != '\0' || !std::isfinite(v) || (i < 3) != (end != std::string::npos))
-      return fail("option --target-plane: expected four numbers a,b,c,d (world frame, a·x + b·y + c·z + d = 0), got \"" +
-                  text + "\"");
+      return fail("option --target-plane: expected four numbers a,b,c,d (world frame, a·x + b·y + c·z + d = 0), got \"" + text +
+                  "\"");
     p[i] = v;
     pos = end + 1;
   }
@@ -119,13 +118,13 @@ Result<> PrecisionStudy::add(const Capture& capture, const std::string& source) 
     if (m.name != f.name)
       return fail(source + ": camera \"" + m.name + "\" but " + first_source_ + " has \"" + f.name + "\"" + mixed);
     if (m.intrinsics.width != f.intrinsics.width || m.intrinsics.height != f.intrinsics.height)
-      return fail(source + ": camera \"" + m.name + "\" is " + size_text(m.intrinsics) + " but in " + first_source_ +
-                  " it is " + size_text(f.intrinsics) + mixed);
+      return fail(source + ": camera \"" + m.name + "\" is " + size_text(m.intrinsics) + " but in " + first_source_ + " it is " +
+                  size_text(f.intrinsics) + mixed);
     if (m.technology != f.technology)
       return fail(source + ": camera \"" + m.name + "\" has another technology than in " + first_source_ + mixed);
     const auto rel = [](double a, double b) { return std::abs(a - b) > 1e-6 * std::max(1.0, std::abs(b)); };
-    if (rel(m.intrinsics.fx, f.intrinsics.fx) || rel(m.intrinsics.fy, f.intrinsics.fy) ||
-        rel(m.intrinsics.cx, f.intrinsics.cx) || rel(m.intrinsics.cy, f.intrinsics.cy))
+    if (rel(m.intrinsics.fx, f.intrinsics.fx) || rel(m.intrinsics.fy, f.intrinsics.fy) || rel(m.intrinsics.cx, f.intrinsics.cx) ||
+        rel(m.intrinsics.cy, f.intrinsics.cy))
       return fail(source + ": camera \"" + m.name + "\" has other intrinsics than in " + first_source_ + mixed);
     if ((m.camera_to_world.translation() - f.camera_to_world.translation()).norm() > 1e-3 ||
         (m.camera_to_world.linear() - f.camera_to_world.linear()).norm() > 1e-4)
@@ -194,9 +193,11 @@ Result<Precision> PrecisionStudy::finish(const std::optional<Target>& target) co
       return fail(target_text(*target) + ": no pixel of camera \"" + p.camera +
                   "\" looks at it (the plane lies behind the camera or parallel to its view)");
     if (std::find(p.analysed.begin(), p.analysed.end(), 1) == p.analysed.end()) {
-      const std::string why = deviation.empty() ? "none of them has data"
-                                                : "the closest mean depth is " + format_number(*std::min_element(deviation.begin(), deviation.end()) * 100, 1) +
-                                                      " % off the plane";
+      const std::string why = deviation.empty()
+                                  ? "none of them has data"
+                                  : "the closest mean depth is " +
+                                        format_number(*std::min_element(deviation.begin(), deviation.end()) * 100, 1) +
+                                        " % off the plane";
       return fail(target_text(*target) + ": no pixel of camera \"" + p.camera + "\" sees it: " + std::to_string(meets) +
                   " pixels look at the plane but " + why + " (tolerance " + format_number(target->tolerance * 100, 1) +
                   " %); check the plane's frame (world, metres) and sign");
@@ -268,7 +269,8 @@ Result<Precision> precision_of(const std::vector<std::string>& dirs, const std::
 
 double model_sigma_mm(const Precision& p, std::size_t i) {
   if (std::isnan(p.mean_mm[i])) return std::nan("");
-  const int u = static_cast<int>(i % static_cast<std::size_t>(p.width)), v = static_cast<int>(i / static_cast<std::size_t>(p.width));
+  const int u = static_cast<int>(i % static_cast<std::size_t>(p.width)),
+            v = static_cast<int>(i / static_cast<std::size_t>(p.width));
   const Eigen::Vector3d d = ray(p.model.intrinsics, u, v);
   if (p.technology == Technology::StructuredLight) {
     // Incidence from the target's normal when known; below 60° Nguyen's σz does not depend on it.
@@ -283,8 +285,8 @@ double model_sigma_mm(const Precision& p, std::size_t i) {
 
 Result<Interference> compare(Precision alone, Precision together) {
   if (alone.camera != together.camera)
-    return fail("the alone captures are of camera \"" + alone.camera + "\" and the together captures of \"" +
-                together.camera + "\": an interference study compares one camera");
+    return fail("the alone captures are of camera \"" + alone.camera + "\" and the together captures of \"" + together.camera +
+                "\": an interference study compares one camera");
   if (alone.width != together.width || alone.height != together.height)
     return fail("the alone captures are " + std::to_string(alone.width) + "x" + std::to_string(alone.height) +
                 " and the together captures " + std::to_string(together.width) + "x" + std::to_string(together.height));
@@ -396,8 +398,8 @@ sim::Scene target_scene(const Arch& arch, sim::MaterialId material, double dista
   return s;
 }
 
-SweepPoint sweep_point(Technology technology, sim::MaterialId material, double distance_m, int frames,
-                       std::uint64_t first_seed, bool keep_maps) {
+SweepPoint sweep_point(Technology technology, sim::MaterialId material, double distance_m, int frames, std::uint64_t first_seed,
+                       bool keep_maps) {
   SweepPoint pt;
   pt.technology = technology;
   pt.material = material;

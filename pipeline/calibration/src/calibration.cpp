@@ -46,9 +46,8 @@ std::vector<Eigen::Vector3f> voxel_reduce(std::span<const Eigen::Vector3f> pts, 
   out.reserve(cells.size());
   for (const auto& [key, a] : cells) out.push_back((a.sum / a.n).cast<float>());
   // Deterministic order (hash-map order is not), so ICP gives the same answer on every run.
-  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) {
-    return std::tie(a.x(), a.y(), a.z()) < std::tie(b.x(), b.y(), b.z());
-  });
+  std::sort(out.begin(), out.end(),
+            [](const auto& a, const auto& b) { return std::tie(a.x(), a.y(), a.z()) < std::tie(b.x(), b.y(), b.z()); });
   return out;
 }
 
@@ -66,12 +65,7 @@ std::vector<Eigen::Vector3f> world_cloud(const CameraView& v, const Pose& pose, 
 // Orients a plane so that its normal points towards the camera (the camera frame's origin).
 Eigen::Vector4d towards_camera(Eigen::Vector4d p) { return p[3] < 0 ? Eigen::Vector4d(-p) : p; }
 
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  const auto k = static_cast<std::size_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(v.size() - 1));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
-}
+double quantile(std::vector<double> v, double q) { return quantile_inplace(std::span<double>(v), q); }
 
 // ICP on the overlapping surfaces (§4: the SVD pose is ICP's seed). Each camera is registered to
 // a partner: the reference, unless the reference is much noisier than the structured-light cameras
@@ -106,9 +100,10 @@ Result<> refine_icp(std::span<const CameraView> views, std::vector<Pose>& poses,
       return fail("camera " + views[c].model.name + ": ICP diverged: it did not converge in " +
                   std::to_string(opt.max_iterations) + " iterations");
     if (cc.icp_change_mm > opt.max_change_mm || cc.icp_change_deg > opt.max_change_deg)
-      return fail("camera " + views[c].model.name + ": ICP diverged: it moved the camera by " + format_number(cc.icp_change_mm, 1) +
-                  " mm and " + format_number(cc.icp_change_deg, 2) + " deg (bounds " + format_number(opt.max_change_mm, 1) + " mm, " +
-                  format_number(opt.max_change_deg, 2) + " deg): the seed pose is too far off or the views do not overlap");
+      return fail("camera " + views[c].model.name + ": ICP diverged: it moved the camera by " +
+                  format_number(cc.icp_change_mm, 1) + " mm and " + format_number(cc.icp_change_deg, 2) + " deg (bounds " +
+                  format_number(opt.max_change_mm, 1) + " mm, " + format_number(opt.max_change_deg, 2) +
+                  " deg): the seed pose is too far off or the views do not overlap");
     poses[c] = refined;
   }
   return {};
@@ -168,7 +163,6 @@ Calibration start(std::span<const CameraView> views, int ref, const char* method
 }
 
 }  // namespace
-
 
 double depth_noise_m(const CameraView& v) {
   const auto& d = v.frame.depth;
@@ -258,8 +252,8 @@ Result<GroundResult> calibrate_ground(std::span<const CameraView> views, const G
     // holds too few points, stands upright or floats above the expected floor is something else.
     if (gc.inlier_ratio < opt.min_inlier_ratio)
       gc.refusal = "camera " + gc.name + ": the floor is not the dominant plane: the largest plane holds only " +
-                   format_number(100 * gc.inlier_ratio, 0) + " % of the points (needs " + format_number(100 * opt.min_inlier_ratio, 0) +
-                   " %); clear the arch and capture again";
+                   format_number(100 * gc.inlier_ratio, 0) + " % of the points (needs " +
+                   format_number(100 * opt.min_inlier_ratio, 0) + " %); clear the arch and capture again";
     else if (gc.tilt_deg > opt.max_tilt_deg)
       gc.refusal = "camera " + gc.name + ": the dominant plane is not the floor: its normal is " + format_number(gc.tilt_deg, 1) +
                    " deg from the vertical (at most " + format_number(opt.max_tilt_deg, 1) + "); a wall or object fills the view";
@@ -273,7 +267,6 @@ Result<GroundResult> calibrate_ground(std::span<const CameraView> views, const G
   if (r.refusal.empty()) res.ground.coeffs = r.plane_world;
   return res;
 }
-
 
 namespace {
 
@@ -294,8 +287,7 @@ Result<Eigen::Vector3d> keypoint_3d(const CameraView& v, const Keypoint& k, int 
   if (static_cast<int>(d.size()) < need)
     return fail(what + ": no depth there (" + std::to_string(d.size()) + " of " + std::to_string((2 * r + 1) * (2 * r + 1)) +
                 " pixels around it have depth, needs " + std::to_string(need) + "); pick a point on a surface the camera sees");
-  std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
-  const double z = d[d.size() / 2] / 1000.0;
+  const double z = median_inplace(std::span<int>(d)) / 1000.0;
   return Eigen::Vector3d((k.u - in.cx) * z / in.fx, (k.v - in.cy) * z / in.fy, z);
 }
 
@@ -371,8 +363,8 @@ Result<Calibration> calibrate_extrinsics(std::span<const CameraView> views, std:
     const double spread = sv[1] / std::sqrt(static_cast<double>(src.size()));
     if (spread < opt.min_spread_m)
       return fail("camera " + name + ": its " + std::to_string(src.size()) + " keypoints are collinear (RMS " +
-                  format_number(spread * 1000, 1) + " mm off their common line, needs " + format_number(opt.min_spread_m * 1000, 0) +
-                  " mm); add points off that line");
+                  format_number(spread * 1000, 1) + " mm off their common line, needs " +
+                  format_number(opt.min_spread_m * 1000, 0) + " mm); add points off that line");
     PALVOL_TRY(T, detail::arun(src, dst));
     double ss = 0, worst = 0;
     std::string worst_id;
@@ -385,9 +377,9 @@ Result<Calibration> calibrate_extrinsics(std::span<const CameraView> views, std:
     cc.keypoints = static_cast<int>(src.size());
     cc.residual_rms_mm = std::sqrt(ss / static_cast<double>(src.size())) * 1000.0;
     if (cc.residual_rms_mm > opt.max_residual_mm)
-      return fail("camera " + name + ": keypoint residual RMS " + format_number(cc.residual_rms_mm, 1) + " mm is above the bound " +
-                  format_number(opt.max_residual_mm, 1) + " mm (worst: " + worst_id + ", " + format_number(worst * 1000, 1) +
-                  " mm); a keypoint is mislabelled or misplaced");
+      return fail("camera " + name + ": keypoint residual RMS " + format_number(cc.residual_rms_mm, 1) +
+                  " mm is above the bound " + format_number(opt.max_residual_mm, 1) + " mm (worst: " + worst_id + ", " +
+                  format_number(worst * 1000, 1) + " mm); a keypoint is mislabelled or misplaced");
     poses[static_cast<std::size_t>(best)] = T;
     posed[static_cast<std::size_t>(best)] = true;
   }
@@ -399,7 +391,6 @@ Result<Calibration> calibrate_extrinsics(std::span<const CameraView> views, std:
 }
 
 // ---- automatic from a reference box ------------------------------------------------------------
-
 
 namespace {
 
@@ -428,7 +419,8 @@ Result<BoxFrame> box_in_camera(const CameraView& v, const Target& t) {
     const double h = up.dot(p.cast<double>()) + fp[3];
     if (h > std::max(0.03, 4 * sigma) && h < H + std::max(0.04, 3 * sigma)) cand.push_back(p);
   }
-  if (cand.size() < 200) return fail(who + "the target box is not in view (" + std::to_string(cand.size()) + " points above the floor)");
+  if (cand.size() < 200)
+    return fail(who + "the target box is not in view (" + std::to_string(cand.size()) + " points above the floor)");
   // Keep the points near the bulk of what stands on the floor (the box, not distant clutter).
   std::vector<double> xs, ys;
   for (const auto& p : cand) {

@@ -39,7 +39,7 @@ struct IcpResult {
 
 // For each source point with a target neighbour within `max_m`: |distance| to the plane through
 // its 8 nearest target points (pcl::KdTreeFLANN).
-[[nodiscard]] std::vector<double> point_to_plane(std::span<const Eigen::Vector3f> source,
-                                                 std::span<const Eigen::Vector3f> target, double max_m);
+[[nodiscard]] std::vector<double> point_to_plane(std::span<const Eigen::Vector3f> source, std::span<const Eigen::Vector3f> target,
+                                                 double max_m);
 
 }  // namespace palvol::calib::detail

@@ -28,8 +28,8 @@ using Result = std::expected<T, Error>;
   auto var = std::move(*var##_r)
 
 // Early return on error for a Result<> (no value).
-#define PALVOL_CHECK(expr)                               \
-  do {                                                   \
-    auto palvol_check_r = (expr);                        \
+#define PALVOL_CHECK(expr)                                               \
+  do {                                                                   \
+    auto palvol_check_r = (expr);                                        \
     if (!palvol_check_r) return std::unexpected(palvol_check_r.error()); \
   } while (0)

@@ -2,8 +2,8 @@
 // parameters, the working volume, and which sensor effects are switched on.
 #pragma once
 
-#include "palvol/pipeline/types.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/pipeline/types.hpp"
 
 #include <filesystem>
 #include <string>
@@ -52,8 +52,7 @@ struct Arch {
 
 // Camera-to-world pose of a camera at `position` looking at `target`; `image_down` is the world
 // direction that should appear downwards in the image (projected orthogonal to the view axis).
-[[nodiscard]] Pose look_at(const Eigen::Vector3d& position, const Eigen::Vector3d& target,
-                           const Eigen::Vector3d& image_down);
+[[nodiscard]] Pose look_at(const Eigen::Vector3d& position, const Eigen::Vector3d& target, const Eigen::Vector3d& image_down);
 
 // Pinhole intrinsics from a field of view, principal point at the image centre.
 [[nodiscard]] Intrinsics intrinsics_from_fov(int width, int height, double hfov_deg, double vfov_deg);

@@ -2,8 +2,8 @@
 // and one PNG per image. Reading validates everything and names the file and field on error.
 #pragma once
 
-#include "palvol/pipeline/types.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/pipeline/types.hpp"
 
 #include <cstdint>
 #include <filesystem>
@@ -16,9 +16,9 @@ namespace palvol {
 inline constexpr const char* kCaptureFormat = "palvol-capture/1";
 
 struct CameraCapture {
-  CameraModel model;                  // name, technology, intrinsics, camera_to_world, has_*
-  std::vector<std::uint16_t> depth;   // width*height, mm, 0 = no data
-  std::vector<Rgb8> color;            // empty or width*height
+  CameraModel model;                     // name, technology, intrinsics, camera_to_world, has_*
+  std::vector<std::uint16_t> depth;      // width*height, mm, 0 = no data
+  std::vector<Rgb8> color;               // empty or width*height
   std::vector<std::uint16_t> intensity;  // empty or width*height
   std::optional<std::int64_t> timestamp_ns;
 
@@ -29,8 +29,8 @@ struct BoxTruth {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // world, metres
   Eigen::Vector3d size = Eigen::Vector3d::Zero();    // l, w, h, metres (a cylinder: d, d, length)
   double yaw_deg = 0.0;
-  bool cylinder = false;                             // a cylinder along `axis` rather than a box
-  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();   // a cylinder's axis, world, unit
+  bool cylinder = false;                            // a cylinder along `axis` rather than a box
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  // a cylinder's axis, world, unit
 };
 
 struct Truth {

@@ -4,10 +4,10 @@
 // most its timeout, never allocates or throws.
 #pragma once
 
+#include "palvol/base/result.hpp"
 #include "palvol/hal/capture.hpp"
 #include "palvol/hal/device_locator.hpp"
 #include "palvol/pipeline/types.hpp"
-#include "palvol/base/result.hpp"
 
 #include <chrono>
 #include <cstdint>

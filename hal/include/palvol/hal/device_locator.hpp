@@ -38,10 +38,10 @@ class FixedNodeLocator final : public DeviceLocator {
 // count here; the simulated camera keeps none (all zero).
 struct CameraHealth {
   std::uint32_t frames = 0;
-  std::uint32_t timeouts = 0;       // grab() found no frame within its timeout
-  std::uint32_t disconnects = 0;    // the device went away (ENODEV, unplugged)
-  std::uint32_t reconnects = 0;     // ... and was opened again
-  std::uint32_t resets = 0;         // USB resets after repeated stalls
+  std::uint32_t timeouts = 0;     // grab() found no frame within its timeout
+  std::uint32_t disconnects = 0;  // the device went away (ENODEV, unplugged)
+  std::uint32_t reconnects = 0;   // ... and was opened again
+  std::uint32_t resets = 0;       // USB resets after repeated stalls
   std::uint32_t errors = 0;
 };
 

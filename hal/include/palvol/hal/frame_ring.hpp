@@ -11,8 +11,8 @@
 // reason about.)
 #pragma once
 
-#include "palvol/hal/depth_camera.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/hal/depth_camera.hpp"
 
 #include <atomic>
 #include <cstddef>

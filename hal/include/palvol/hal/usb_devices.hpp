@@ -5,8 +5,8 @@
 // docs/hardware.md, "USB identity and hot-plug".
 #pragma once
 
-#include "palvol/hal/device_locator.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/hal/device_locator.hpp"
 
 #include <chrono>
 #include <cstdint>
@@ -19,7 +19,6 @@
 struct libusb_context;
 
 namespace palvol {
-
 
 // Where sysfs and the device nodes are; tests point these at a tree they build.
 struct UsbEnvironment {
@@ -48,7 +47,7 @@ struct UsbDeviceInfo {
 // One role bound to one camera: by serial number (the camera may move between ports) or by port
 // path (for cameras without a unique serial; then the cable must stay in its port). Exactly one.
 struct UsbBinding {
-  std::string role;       // "left", "right", "top"
+  std::string role;  // "left", "right", "top"
   std::string serial;
   std::string port_path;  // "1-1.2"
   int node_index = 0;     // which of the device's video nodes the backend opens
@@ -94,7 +93,7 @@ class UsbLocator final : public DeviceLocator {
   UsbEnvironment env_;
   libusb_context* ctx_ = nullptr;
   char description_[160]{};
-  char last_node_[128]{};        // the node last found, to log a change once
+  char last_node_[128]{};  // the node last found, to log a change once
   bool reported_absent_ = false;
 };
 

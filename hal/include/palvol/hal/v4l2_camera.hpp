@@ -29,11 +29,11 @@ struct V4l2CameraSettings {
   CameraModel model;
   // Depth formats in order of preference, by FourCC name: "Z16" (mm) and "Y16" (depth_units_mm).
   std::vector<std::string> formats = {"Z16", "Y16"};
-  int fps = 30;                 // asked with VIDIOC_S_PARM; a driver that refuses keeps its own
-  int buffers = 4;              // driver buffers, 1..kV4l2MaxBuffers
-  double depth_units_mm = 1.0;  // a Y16 value times this = mm (Z16 is mm as it is)
+  int fps = 30;                                     // asked with VIDIOC_S_PARM; a driver that refuses keeps its own
+  int buffers = 4;                                  // driver buffers, 1..kV4l2MaxBuffers
+  double depth_units_mm = 1.0;                      // a Y16 value times this = mm (Z16 is mm as it is)
   std::chrono::milliseconds reopen_interval{1000};  // at most one reopen attempt per interval
-  int stalls_before_reset = 5;  // consecutive timeouts while streaming before a device reset
+  int stalls_before_reset = 5;                      // consecutive timeouts while streaming before a device reset
 };
 
 class V4l2DepthCamera final : public DepthCamera {

@@ -33,13 +33,13 @@ struct CameraCalibration {
   std::string name;
   Pose camera_to_world = Pose::Identity();
   bool reference = false;
-  int keypoints = 0;                 // manual: keypoints used; auto: box planes found
-  double residual_rms_mm = 0;        // manual: Arun keypoint residual; auto: box-plane fit RMS
+  int keypoints = 0;           // manual: keypoints used; auto: box planes found
+  double residual_rms_mm = 0;  // manual: Arun keypoint residual; auto: box-plane fit RMS
   bool icp_run = false;
-  std::string icp_partner;           // the camera it was registered to
-  double icp_fitness_mm = 0;         // RMS distance of ICP's final correspondences
-  double icp_change_mm = 0;          // how far ICP moved the camera centre
-  double icp_change_deg = 0;         // and turned it
+  std::string icp_partner;    // the camera it was registered to
+  double icp_fitness_mm = 0;  // RMS distance of ICP's final correspondences
+  double icp_change_mm = 0;   // how far ICP moved the camera centre
+  double icp_change_deg = 0;  // and turned it
 };
 
 struct Calibration {

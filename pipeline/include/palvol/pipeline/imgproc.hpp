@@ -13,7 +13,7 @@
 
 namespace palvol::imgproc {
 
-using Mask = ImageView<std::uint8_t>;         // 0 = background, anything else = foreground
+using Mask = ImageView<std::uint8_t>;  // 0 = background, anything else = foreground
 using ConstMask = ImageView<const std::uint8_t>;
 
 // Square structuring element of side 2*radius+1 (OpenCV MORPH_RECT). Pixels outside the image
@@ -53,15 +53,13 @@ struct RotatedRect {
 // extreme pixels, so the rectangle encloses whole pixels. `points` and `hull` need 4*mask.height+1
 // entries. Returns a zero rectangle for an empty mask (or too small buffers).
 [[nodiscard]] RotatedRect mask_min_area_rect(ConstMask mask, Eigen::Vector2f origin, float cell,
-                                             std::span<Eigen::Vector2f> points,
-                                             std::span<Eigen::Vector2f> hull);
+                                             std::span<Eigen::Vector2f> points, std::span<Eigen::Vector2f> hull);
 
 // 8-connected components of the foreground. labels[y*width+x] = 0 for background, else 1..n.
 // `parent` needs width*height/2+2 entries (union-find scratch; ceil(w/2)*ceil(h/2)+1 is the exact
 // worst case). `labels` is indexed by width, not by the mask's stride. Returns n, or -1 if a
 // buffer is too small.
-[[nodiscard]] int label_components(ConstMask mask, std::span<std::int32_t> labels,
-                                   std::span<std::int32_t> parent);
+[[nodiscard]] int label_components(ConstMask mask, std::span<std::int32_t> labels, std::span<std::int32_t> parent);
 
 // Sets every background pixel not 4-connected to the image border to foreground (fills holes).
 // `queue` needs width*height entries (else nothing is done). mask is modified in place; existing

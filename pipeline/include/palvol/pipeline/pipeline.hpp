@@ -21,9 +21,9 @@
 // the Measurement.
 #pragma once
 
+#include "palvol/base/result.hpp"
 #include "palvol/pipeline/imgproc.hpp"
 #include "palvol/pipeline/types.hpp"
-#include "palvol/base/result.hpp"
 
 #include <array>
 #include <cstdint>
@@ -57,13 +57,13 @@ struct PipelineConfig {
   float deck_fallback_m = 0.20f;   // the paper's fixed "mean pallet height", used when not estimated
   float deck_min_m = 0.10f;        // plausible deck heights; outside -> fallback and a quality reason
   float deck_max_m = 0.45f;
-  float deck_margin_m = 0.012f;    // points below deck + margin are pallet (the deck filter, ours)
+  float deck_margin_m = 0.012f;   // points below deck + margin are pallet (the deck filter, ours)
   float edge_lost_pixels = 1.0f;  // rows a structured-light camera loses at a silhouette (no depth)
-  bool deck_filter = true;         // apply the deck filter to every camera, not only the plain one
-  bool color_filter = true;        // colour camera: dark pixels are the black pallet
-  int color_max_value = 50;        // max(r, g, b) at or below this is "black"
-  bool intensity_filter = true;    // ToF camera: low amplitude is the black pallet
-  int intensity_min = 800;         // amplitude counts below this are pallet
+  bool deck_filter = true;        // apply the deck filter to every camera, not only the plain one
+  bool color_filter = true;       // colour camera: dark pixels are the black pallet
+  int color_max_value = 50;       // max(r, g, b) at or below this is "black"
+  bool intensity_filter = true;   // ToF camera: low amplitude is the black pallet
+  int intensity_min = 800;        // amplitude counts below this are pallet
   // ToF range noise model for the noise-aware deck cut: sigma = ref_sigma * ref_amplitude / amplitude
   // (SR4000: 4 mm at the amplitude of a white target at 2 m).
   float tof_noise_ref_m = 0.004f;
@@ -71,9 +71,9 @@ struct PipelineConfig {
 
   // §3.3 reflection filter (Algorithm 1).
   bool reflection_filter = true;
-  int reflection_closing_px = 8;            // dilate+erode radius filling the reflection's hole
+  int reflection_closing_px = 8;             // dilate+erode radius filling the reflection's hole
   float reflection_centre_fraction = 0.45f;  // candidates within this fraction of the half-diagonal
-  float reflection_height_m = 0.06f;        // ...and at most this far above the pallet's points
+  float reflection_height_m = 0.06f;         // ...and at most this far above the pallet's points
 
   // §3.2 Euclidean clustering on a voxel grid of this size (26-connected voxels).
   float cluster_tolerance_m = 0.02f;
@@ -102,15 +102,15 @@ struct PipelineConfig {
 
 // Why a result cannot be trusted (bit flags). Some only warn (see kInvalidatingReasons).
 enum QualityReason : std::uint32_t {
-  kNoLoad = 1u << 0,              // no cluster of goods at all
-  kTooFewPoints = 1u << 1,        // the load has fewer points than min_cluster_points
-  kLoadOutOfView = 1u << 2,       // the load touches the working volume's edge
+  kNoLoad = 1u << 0,                 // no cluster of goods at all
+  kTooFewPoints = 1u << 1,           // the load has fewer points than min_cluster_points
+  kLoadOutOfView = 1u << 2,          // the load touches the working volume's edge
   kFootprintPartlyUnseen = 1u << 3,  // part of the footprint had no top-down observation
-  kDeckNotFound = 1u << 4,        // deck height from the fallback, not measured
-  kCameraNoData = 1u << 5,        // a camera delivered (almost) no valid depth
-  kAmbiguousLoad = 1u << 6,       // a second cluster nearly as large as the load
-  kFrameMismatch = 1u << 7,       // a frame's size disagrees with the arch
-  kTooManyVoxels = 1u << 8,       // more occupied clustering voxels than max_voxels: points were left out
+  kDeckNotFound = 1u << 4,           // deck height from the fallback, not measured
+  kCameraNoData = 1u << 5,           // a camera delivered (almost) no valid depth
+  kAmbiguousLoad = 1u << 6,          // a second cluster nearly as large as the load
+  kFrameMismatch = 1u << 7,          // a frame's size disagrees with the arch
+  kTooManyVoxels = 1u << 8,          // more occupied clustering voxels than max_voxels: points were left out
 };
 inline constexpr std::uint32_t kInvalidatingReasons =
     kNoLoad | kTooFewPoints | kLoadOutOfView | kCameraNoData | kFrameMismatch | kTooManyVoxels;
@@ -133,21 +133,21 @@ struct MethodResult {
 };
 
 struct CameraStats {
-  int valid = 0;      // pixels with depth
-  int ground = 0;     // removed as floor (§3.1)
-  int outside = 0;    // outside the working volume
-  int pallet = 0;     // removed by the pallet filters (§3.2)
-  int reflection = 0; // removed by the reflection filter (§3.3)
-  int clutter = 0;    // in a cluster other than the load
-  int load = 0;       // points of the load
+  int valid = 0;       // pixels with depth
+  int ground = 0;      // removed as floor (§3.1)
+  int outside = 0;     // outside the working volume
+  int pallet = 0;      // removed by the pallet filters (§3.2)
+  int reflection = 0;  // removed by the reflection filter (§3.3)
+  int clutter = 0;     // in a cluster other than the load
+  int load = 0;        // points of the load
 };
 
 struct StageTimes {
-  float deproject_ms = 0;  // steps 1-2
-  float pallet_ms = 0;     // step 3 (with the deck estimate)
-  float reflection_ms = 0; // step 4
-  float cluster_ms = 0;    // step 5
-  float volume_ms = 0;     // step 6, all methods
+  float deproject_ms = 0;   // steps 1-2
+  float pallet_ms = 0;      // step 3 (with the deck estimate)
+  float reflection_ms = 0;  // step 4
+  float cluster_ms = 0;     // step 5
+  float volume_ms = 0;      // step 6, all methods
   float total_ms = 0;
 };
 
@@ -188,8 +188,8 @@ class Pipeline {
 
   // Views of the last measurement's intermediate results (valid until the next measure()).
   [[nodiscard]] ImageView<const PixelLabel> labels(int camera) const;
-  [[nodiscard]] ImageView<const float> height_map() const;       // metres above floor, NaN = not load
-  [[nodiscard]] imgproc::ConstMask footprint() const;            // height-map footprint
+  [[nodiscard]] ImageView<const float> height_map() const;  // metres above floor, NaN = not load
+  [[nodiscard]] imgproc::ConstMask footprint() const;       // height-map footprint
   [[nodiscard]] Eigen::Vector2f grid_origin() const { return {config_.working_volume.min.x(), config_.working_volume.min.y()}; }
 
   Pipeline(Pipeline&&) noexcept;

@@ -50,9 +50,7 @@ struct ArchGeometry {
   std::array<CameraModel, kMaxCameras> cameras{};
   int camera_count = 0;
   GroundPlane ground;
-  [[nodiscard]] std::span<const CameraModel> view() const {
-    return {cameras.data(), static_cast<std::size_t>(camera_count)};
-  }
+  [[nodiscard]] std::span<const CameraModel> view() const { return {cameras.data(), static_cast<std::size_t>(camera_count)}; }
 };
 
 struct Rgb8 {
@@ -77,7 +75,7 @@ struct ImageView {
 // 0 = no data; colour registered to depth; intensity is the ToF amplitude.
 struct FrameView {
   ImageView<const std::uint16_t> depth;
-  ImageView<const Rgb8> color;            // empty if the camera has no colour
+  ImageView<const Rgb8> color;               // empty if the camera has no colour
   ImageView<const std::uint16_t> intensity;  // empty if the camera has no intensity
   std::int64_t timestamp_ns = 0;
 };

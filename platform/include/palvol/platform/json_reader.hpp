@@ -71,8 +71,7 @@ class JsonReader {
   [[nodiscard]] Result<double> number_or(std::string_view key, double fallback, double lo, double hi) const;
   [[nodiscard]] Result<double> positive(std::string_view key) const;      // > 0
   [[nodiscard]] Result<double> non_negative(std::string_view key) const;  // >= 0
-  [[nodiscard]] Result<std::int64_t> integer(std::string_view key, std::int64_t lo, std::int64_t hi,
-                                             std::string_view what) const;
+  [[nodiscard]] Result<std::int64_t> integer(std::string_view key, std::int64_t lo, std::int64_t hi, std::string_view what) const;
   [[nodiscard]] Result<bool> boolean(std::string_view key) const;
   [[nodiscard]] Result<std::string> string(std::string_view key, std::string_view what = "a string") const;
   [[nodiscard]] Result<std::string> string_or(std::string_view key, std::string fallback) const;

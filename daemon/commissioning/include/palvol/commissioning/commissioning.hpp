@@ -42,8 +42,8 @@ struct SimulatedInputs {
   std::string method;
   std::uint64_t seed = 0;
   sim::Scene scene;
-  Capture capture;                        // with the perturbed poses
-  std::vector<Pose> truth;                // the poses it was rendered with
+  Capture capture;                         // with the perturbed poses
+  std::vector<Pose> truth;                 // the poses it was rendered with
   std::vector<calib::Keypoint> keypoints;  // from the true poses
   int reference = 0;
 };
@@ -55,13 +55,13 @@ struct SimulatedInputs {
 
 struct SimulatedCalibration {
   calib::Calibration calibration;
-  std::vector<Pose> truth;  // the poses the capture was rendered with
+  std::vector<Pose> truth;         // the poses the capture was rendered with
   double max_mm = 0, max_deg = 0;  // worst camera pose error against the truth
 };
 // Calibrates the inputs by their method and compares the poses with the truth.
 [[nodiscard]] Result<SimulatedCalibration> calibrate(const SimulatedInputs& in, const calib::ExtrinsicsOptions& opt = {});
 // simulated_inputs() and calibrate().
-[[nodiscard]] Result<SimulatedCalibration> simulated_calibration(const Arch& arch, const std::string& method,
-                                                                 std::uint64_t seed, const calib::ExtrinsicsOptions& opt = {});
+[[nodiscard]] Result<SimulatedCalibration> simulated_calibration(const Arch& arch, const std::string& method, std::uint64_t seed,
+                                                                 const calib::ExtrinsicsOptions& opt = {});
 
 }  // namespace palvol::commissioning

@@ -2,8 +2,8 @@
 // map libopencv_core. This adapts the reports' cv::Mat images to png::Image.
 #pragma once
 
-#include "palvol/hal/png.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/hal/png.hpp"
 
 #include <opencv2/core.hpp>
 

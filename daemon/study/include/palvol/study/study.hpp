@@ -5,10 +5,10 @@
 // palvol/report/study_pictures.hpp's. Tool path: allocates per study, never on the measuring path.
 #pragma once
 
-#include "palvol/hal/capture.hpp"
-#include "palvol/hal/arch.hpp"
-#include "palvol/hal/sim/scene.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/hal/arch.hpp"
+#include "palvol/hal/capture.hpp"
+#include "palvol/hal/sim/scene.hpp"
 
 #include <Eigen/Core>
 
@@ -59,7 +59,7 @@ class PixelStats {
 
 struct RegionStats {
   int pixels = 0;
-  double mean_sigma_mm = 0;    // the paper's Fig. 4 statistic: mean of the per-pixel σ
+  double mean_sigma_mm = 0;  // the paper's Fig. 4 statistic: mean of the per-pixel σ
   double median_sigma_mm = 0;
 };
 
@@ -74,18 +74,18 @@ struct Precision {
   // analysed pixels (the target's, or every pixel with data) and of contour pixels among them.
   std::vector<float> mean_mm, sigma_mm, expected_mm;  // expected: the target's depth, NaN off it
   std::vector<std::uint8_t> analysed, contour, ever_dropped;
-  std::vector<float> amplitude;  // mean ToF amplitude, empty for structured light
-  std::vector<std::uint32_t> count;  // samples (frames with data) per pixel
+  std::vector<float> amplitude;                         // mean ToF amplitude, empty for structured light
+  std::vector<std::uint32_t> count;                     // samples (frames with data) per pixel
   Eigen::Vector4d plane_cam = Eigen::Vector4d::Zero();  // the target, camera frame, when has_target
   // Summary over the analysed pixels.
   RegionStats all, centre, border, interior, contours;
-  int pixels_with_data = 0;     // ≥ 2 samples, anywhere in the image
-  double dropout_pct = 0;       // analysed pixels that lack data in at least one frame
+  int pixels_with_data = 0;  // ≥ 2 samples, anywhere in the image
+  double dropout_pct = 0;    // analysed pixels that lack data in at least one frame
   bool has_target = false;
-  double target_depth_mm = 0;   // mean of the target's depth over its pixels
-  double mean_error_mm = 0;     // accuracy: mean of (mean depth - true depth), signed
-  double rms_error_mm = 0;      // over every sample: sqrt(mean(bias² + variance))
-  double mean_amplitude = 0;    // ToF only, over the analysed pixels
+  double target_depth_mm = 0;  // mean of the target's depth over its pixels
+  double mean_error_mm = 0;    // accuracy: mean of (mean depth - true depth), signed
+  double rms_error_mm = 0;     // over every sample: sqrt(mean(bias² + variance))
+  double mean_amplitude = 0;   // ToF only, over the analysed pixels
 };
 
 // Accumulates the captures of one camera, one at a time (each is read, added and dropped).
@@ -113,14 +113,14 @@ class PrecisionStudy {
 // The same camera alone and with another emitter running (paper §2.2, Figs. 7-11).
 struct Interference {
   Precision alone, together;
-  std::vector<float> sigma_change_mm;  // together - alone, per pixel (NaN where either lacks data)
+  std::vector<float> sigma_change_mm;                // together - alone, per pixel (NaN where either lacks data)
   double sigma_alone_mm = 0, sigma_together_mm = 0;  // mean σ over pixels analysed in both
   double sigma_change_pct = 0;
   double dropout_alone_pct = 0, dropout_together_pct = 0;
-  double mean_depth_change_mm = 0;   // accuracy change: mean over common pixels of the mean depth change
-  double affected_pct = 0;           // share of the common pixels in blocks where σ or dropout rose
+  double mean_depth_change_mm = 0;  // accuracy change: mean over common pixels of the mean depth change
+  double affected_pct = 0;          // share of the common pixels in blocks where σ or dropout rose
   int common_pixels = 0;
-  std::vector<std::uint8_t> affected;  // per pixel, 1 in an affected block
+  std::vector<std::uint8_t> affected;                                        // per pixel, 1 in an affected block
   int affected_u0 = 0, affected_u1 = -1, affected_v0 = 0, affected_v1 = -1;  // bounding box
   bool found = false;
 };
@@ -143,15 +143,15 @@ struct SweepPoint {
   sim::MaterialId material = sim::MaterialId::Cardboard;
   double distance_m = 0;
   int frames = 0;
-  bool seen = false;              // false: no pixel of the target had data (out of range, too dark)
-  int pixels = 0;                 // target pixels with data
-  double sigma_mm = 0;            // mean per-pixel σ over the target (Fig. 4)
+  bool seen = false;    // false: no pixel of the target had data (out of range, too dark)
+  int pixels = 0;       // target pixels with data
+  double sigma_mm = 0;  // mean per-pixel σ over the target (Fig. 4)
   double median_sigma_mm = 0;
-  double interior_sigma_mm = 0;   // away from the target's contours
-  double model_sigma_mm = 0;      // what the simulator's noise model claims for the same pixels
-  double mean_error_mm = 0;       // Fig. 6
+  double interior_sigma_mm = 0;  // away from the target's contours
+  double model_sigma_mm = 0;     // what the simulator's noise model claims for the same pixels
+  double mean_error_mm = 0;      // Fig. 6
   double dropout_pct = 0;
-  Precision precision;            // kept only when asked (tests)
+  Precision precision;  // kept only when asked (tests)
 };
 
 // Renders `frames` captures (seeds first_seed...) of the target and studies them.

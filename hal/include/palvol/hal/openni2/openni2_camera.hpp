@@ -4,9 +4,9 @@
 // Device timestamps (µs since the device started) are mapped onto the monotonic clock.
 #pragma once
 
+#include "palvol/base/result.hpp"
 #include "palvol/hal/depth_camera.hpp"
 #include "palvol/hal/sync/clock_mapper.hpp"
-#include "palvol/base/result.hpp"
 
 #include <atomic>
 #include <memory>

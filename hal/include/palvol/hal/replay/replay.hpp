@@ -5,9 +5,9 @@
 // cameras advance together: frames of the same time slot come from the same capture.
 #pragma once
 
+#include "palvol/base/result.hpp"
 #include "palvol/hal/capture.hpp"
 #include "palvol/hal/depth_camera.hpp"
-#include "palvol/base/result.hpp"
 
 #include <atomic>
 #include <chrono>
@@ -56,11 +56,11 @@ class ReplayArch {
   friend class ReplayCamera;
   static constexpr std::uint64_t kNone = ~0ull;
   struct Set {
-    std::uint64_t slot = kNone;        // streamed: which slot it holds (kNone: free or loading)
+    std::uint64_t slot = kNone;          // streamed: which slot it holds (kNone: free or loading)
     std::uint64_t stamped_slot = kNone;  // rate 0: the slot base_ns belongs to
     std::int64_t base_ns = 0;
-    bool failed = false;               // the capture could not be read (logged)
-    std::vector<FrameBuffer> frames;   // per camera
+    bool failed = false;                  // the capture could not be read (logged)
+    std::vector<FrameBuffer> frames;      // per camera
     std::vector<std::int64_t> offset_ns;  // per camera: its timestamp − the capture's
   };
 
@@ -84,10 +84,10 @@ class ReplayArch {
 
   mutable std::mutex m_;
   std::condition_variable cv_;
-  std::vector<Set> sets_;          // preloaded: one per capture; streamed: two
+  std::vector<Set> sets_;            // preloaded: one per capture; streamed: two
   std::vector<std::uint64_t> next_;  // per camera: the next slot it will deliver
   std::vector<bool> started_;
-  std::int64_t t0_ns_ = 0;           // slot 0 starts here (first camera start)
+  std::int64_t t0_ns_ = 0;  // slot 0 starts here (first camera start)
   bool clock_started_ = false;
   std::int64_t last_base_ns_ = 0;
   bool quit_ = false;

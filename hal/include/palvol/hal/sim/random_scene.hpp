@@ -32,26 +32,26 @@ enum class LoadStyle : std::uint8_t { Stacks, Cylinders, Mixed, Wrapped };
 struct RandomDraw {
   ArchClass arch_class = ArchClass::Three;
   int sl_cameras = 0, tof_cameras = 0;
-  double top_height_m = 0;          // the top camera's height above the floor (0: none)
+  double top_height_m = 0;  // the top camera's height above the floor (0: none)
 
   PalletKind pallet = PalletKind::EurWood;
   double pallet_length_m = 1.2, pallet_width_m = 0.8, pallet_height_m = 0.144;  // slip sheet: 0.002
-  Eigen::Vector2d pallet_center = Eigen::Vector2d::Zero();  // world
+  Eigen::Vector2d pallet_center = Eigen::Vector2d::Zero();                      // world
   double pallet_yaw_deg = 0;
-  double lift_m = 0;                // the pallet's underside above the floor
-  double overhang_m = 0;            // the most the goods reach past the pallet's edge (<= 0.05)
+  double lift_m = 0;      // the pallet's underside above the floor
+  double overhang_m = 0;  // the most the goods reach past the pallet's edge (<= 0.05)
 
   LoadStyle style = LoadStyle::Stacks;
-  int stacks = 0;                   // cells of the load (stacks, drums, roll groups)
-  double max_gap_m = 0;             // the widest gap between two stacks
+  int stacks = 0;        // cells of the load (stacks, drums, roll groups)
+  double max_gap_m = 0;  // the widest gap between two stacks
   int boxes = 0, cylinders_upright = 0, cylinders_lying = 0;
   int dark_cartons = 0, bright_cartons = 0;
   bool leaning = false, yawed_box = false, wrapped = false, tall = false;
 
   Handling handling = Handling::None;
-  double handle_deg = 0;            // hand truck: the handle's angle from the vertical
-  double foot_m = 0;                // hand truck: the handle's foot beyond the pallet's end
-  double mast_m = 0;                // forklift: the mast beyond the pallet's end
+  double handle_deg = 0;  // hand truck: the handle's angle from the vertical
+  double foot_m = 0;      // hand truck: the handle's foot beyond the pallet's end
+  double mast_m = 0;      // forklift: the mast beyond the pallet's end
   OperatorPose person = OperatorPose::None;
   double person_height_m = 0;
   bool next_pallet = false, wall = false, rack = false, floor_carton = false, floor_film = false;
@@ -60,8 +60,8 @@ struct RandomDraw {
 
 struct RandomScene {
   std::uint64_t seed = 0;
-  Arch arch;           // its working volume is sized from its cameras
-  Scene scene;         // scene.truth carries expect_valid, expect_reasons, arch_class, scene, description
+  Arch arch;    // its working volume is sized from its cameras
+  Scene scene;  // scene.truth carries expect_valid, expect_reasons, arch_class, scene, description
   RandomDraw draw;
 };
 

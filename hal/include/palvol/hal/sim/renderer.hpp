@@ -2,8 +2,8 @@
 // artefacts (docs/simulator.md). Deterministic for a given seed.
 #pragma once
 
-#include "palvol/hal/capture.hpp"
 #include "palvol/hal/arch.hpp"
+#include "palvol/hal/capture.hpp"
 #include "palvol/hal/sim/scene.hpp"
 
 #include <cstdint>

@@ -2,8 +2,8 @@
 // (walls, racks) and the load, all built from oriented boxes with a material each.
 #pragma once
 
-#include "palvol/hal/capture.hpp"
 #include "palvol/base/result.hpp"
+#include "palvol/hal/capture.hpp"
 
 #include <Eigen/Geometry>
 
@@ -17,14 +17,24 @@ namespace palvol::sim {
 // observations (black plastic: low ToF amplitude and a specular highlight under the top camera).
 struct Material {
   const char* name;
-  float ir_albedo;     // diffuse reflectivity at the ToF/SL wavelength (~850 nm)
-  float specular;      // strength of the mirror lobe seen by a co-located emitter/receiver
-  float sl_dropout;    // per-pixel probability that the structured-light pattern is not decoded
-  Rgb8 color;          // default visible colour
+  float ir_albedo;   // diffuse reflectivity at the ToF/SL wavelength (~850 nm)
+  float specular;    // strength of the mirror lobe seen by a co-located emitter/receiver
+  float sl_dropout;  // per-pixel probability that the structured-light pattern is not decoded
+  Rgb8 color;        // default visible colour
 };
 
 enum class MaterialId : std::uint8_t {
-  Concrete, Cardboard, Wood, BlackPlastic, WhitePlastic, Paper, PaintedMetal, Fabric, DarkCardboard, StretchFilm, Count
+  Concrete,
+  Cardboard,
+  Wood,
+  BlackPlastic,
+  WhitePlastic,
+  Paper,
+  PaintedMetal,
+  Fabric,
+  DarkCardboard,
+  StretchFilm,
+  Count
 };
 
 [[nodiscard]] const Material& material(MaterialId id);

@@ -36,7 +36,7 @@ struct SimSiteSettings {
   std::chrono::milliseconds pass_interval{0};
   // The barrier reports a pallet this long after it arrived (it has stopped under the arch).
   std::chrono::milliseconds settle{100};
-  double fps = 30.0;                     // every camera's frame rate
+  double fps = 30.0;  // every camera's frame rate
 };
 
 class SimTrigger;
@@ -79,7 +79,7 @@ class SimArch {
   SimSiteSettings s_;
   SimTrigger* trigger_ = nullptr;  // the barrier the world reports arrivals to (none: not made)
 
-  mutable std::mutex mutex_;        // guards everything below
+  mutable std::mutex mutex_;  // guards everything below
   std::condition_variable wake_;
   int users_ = 0;
   bool stop_ = false;

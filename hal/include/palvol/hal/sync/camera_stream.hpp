@@ -4,10 +4,10 @@
 // and publishes it; it keeps the camera's last status and counters for the daemon's health view.
 #pragma once
 
+#include "palvol/base/result.hpp"
 #include "palvol/hal/depth_camera.hpp"
 #include "palvol/hal/frame_ring.hpp"
 #include "palvol/hal/sync/clock_mapper.hpp"
-#include "palvol/base/result.hpp"
 
 #include <atomic>
 #include <chrono>
@@ -19,9 +19,9 @@
 namespace palvol {
 
 struct CameraStreamSettings {
-  std::size_t ring_slots = 8;                      // frames kept (2 ... FrameRing::kMaxSlots)
-  std::chrono::milliseconds grab_timeout{100};     // each grab waits at most this; also stop()'s step
-  std::chrono::milliseconds stop_timeout{1000};    // stop() reports a thread slower than this
+  std::size_t ring_slots = 8;                    // frames kept (2 ... FrameRing::kMaxSlots)
+  std::chrono::milliseconds grab_timeout{100};   // each grab waits at most this; also stop()'s step
+  std::chrono::milliseconds stop_timeout{1000};  // stop() reports a thread slower than this
   ClockMapperSettings clock{DeviceClock::Monotonic};
   int sched_fifo_priority = 0;  // 1 ... 99: SCHED_FIFO at this priority; 0: leave the default policy
   int cpu = -1;                 // pin the thread to this CPU; -1: any

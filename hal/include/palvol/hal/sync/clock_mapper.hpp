@@ -56,9 +56,9 @@ class ClockMapper {
 
  private:
   struct Bucket {
-    std::int64_t start_ns;  // device time the bucket begins at
-    std::int64_t device_ns; // device time of its smallest sample
-    std::int64_t offset_ns; // arrival − device of that sample
+    std::int64_t start_ns;   // device time the bucket begins at
+    std::int64_t device_ns;  // device time of its smallest sample
+    std::int64_t offset_ns;  // arrival − device of that sample
   };
   void refit();
 

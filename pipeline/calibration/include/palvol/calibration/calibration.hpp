@@ -6,9 +6,9 @@
 // speaks Eigen and palvol types only, so users of the library do not compile PCL.
 #pragma once
 
+#include "palvol/base/result.hpp"
 #include "palvol/pipeline/calibration.hpp"
 #include "palvol/pipeline/types.hpp"
-#include "palvol/base/result.hpp"
 
 #include <Eigen/Core>
 
@@ -41,11 +41,11 @@ struct CameraView {
 
 // ---- ground (§3.1) -------------------------------------------------------------------------------
 struct GroundOptions {
-  double distance_m = 0.01;        // RANSAC inlier distance
-  double min_inlier_ratio = 0.5;   // the floor must be the dominant plane: at least this share of points
-  double max_tilt_deg = 10.0;      // ...with its normal this close to the capture pose's vertical
-  double max_height_m = 0.15;      // ...and this close to the capture pose's z = 0
-  int reference = -1;              // -1: default_reference()
+  double distance_m = 0.01;       // RANSAC inlier distance
+  double min_inlier_ratio = 0.5;  // the floor must be the dominant plane: at least this share of points
+  double max_tilt_deg = 10.0;     // ...with its normal this close to the capture pose's vertical
+  double max_height_m = 0.15;     // ...and this close to the capture pose's z = 0
+  int reference = -1;             // -1: default_reference()
 };
 
 struct GroundCamera {
@@ -54,9 +54,9 @@ struct GroundCamera {
   Eigen::Vector4d plane_world = Eigen::Vector4d::Zero();   // through the capture's pose, normal up
   int points = 0, inliers = 0;
   double inlier_ratio = 0, rms_mm = 0;
-  double tilt_deg = 0;   // angle between the plane normal and the pose's vertical
-  double height_m = 0;   // the plane's offset from the pose's z = 0
-  std::string refusal;   // empty when the floor is the dominant plane
+  double tilt_deg = 0;  // angle between the plane normal and the pose's vertical
+  double height_m = 0;  // the plane's offset from the pose's z = 0
+  std::string refusal;  // empty when the floor is the dominant plane
 };
 
 struct GroundResult {
@@ -73,10 +73,10 @@ struct GroundResult {
 // ---- extrinsics ----------------------------------------------------------------------------------
 struct IcpOptions {
   bool enabled = true;
-  double voxel_m = 0.01;             // clouds are reduced to one centroid per voxel first
+  double voxel_m = 0.01;  // clouds are reduced to one centroid per voxel first
   double max_correspondence_m = 0.05;
   int max_iterations = 60;
-  double max_change_mm = 50.0;       // a larger correction than this is a diverged ICP
+  double max_change_mm = 50.0;  // a larger correction than this is a diverged ICP
   double max_change_deg = 3.0;
   // A reference noisier than this (depth_noise_m) is not an ICP partner (see refine_icp).
   double max_partner_noise_m = 0.01;
@@ -84,15 +84,13 @@ struct IcpOptions {
 };
 
 struct ExtrinsicsOptions {
-  int reference = -1;                // -1: default_reference()
-  int median_radius_px = 2;          // 3D of a keypoint: median depth of a (2r+1)^2 neighbourhood
-  double max_residual_mm = 10.0;     // Arun keypoint residual RMS above this is refused
-  double min_spread_m = 0.02;        // keypoints closer than this to a common line are "collinear"
+  int reference = -1;             // -1: default_reference()
+  int median_radius_px = 2;       // 3D of a keypoint: median depth of a (2r+1)^2 neighbourhood
+  double max_residual_mm = 10.0;  // Arun keypoint residual RMS above this is refused
+  double min_spread_m = 0.02;     // keypoints closer than this to a common line are "collinear"
   IcpOptions icp;
   GroundOptions ground;
 };
-
-
 
 // Keypoints -> Arun's SVD per camera against the cameras already posed (starting from the
 // reference) -> ICP on the overlapping surfaces. Every refusal is an error naming its reason.
@@ -107,13 +105,12 @@ struct ExtrinsicsOptions {
 // ---- drift check ---------------------------------------------------------------------------------
 struct PairResidual {
   int a = 0, b = 0;
-  int overlap_points = 0;     // points of a with a surface of b within 3 cm
-  double median_mm = 0;       // median |point-to-plane distance|
+  int overlap_points = 0;  // points of a with a surface of b within 3 cm
+  double median_mm = 0;    // median |point-to-plane distance|
   double rms_mm = 0;
 };
 // Every camera's points through `poses` (world), compared pairwise on their overlap.
 [[nodiscard]] std::vector<PairResidual> overlap_residuals(std::span<const CameraView> views, std::span<const Pose> poses,
                                                           const IcpOptions& opt = {});
-
 
 }  // namespace palvol::calib
