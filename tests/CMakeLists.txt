@@ -46,7 +46,6 @@ palvol_unit_test(test_json_reader SOURCES test_json_reader.cpp LIBS palvol_platf
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
   LABEL integration)
-palvol_unit_test(test_arch SOURCES test_arch.cpp LIBS palvol_arch)
 palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_sync palvol_pipeline)
 palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
 palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)

@@ -2,6 +2,8 @@
 // "Random scenes"; a change here is a change there.
 #include "palvol/hal/sim/random_scene.hpp"
 
+#include "rng.hpp"
+
 #include "palvol/hal/sim/renderer.hpp"
 
 #include <algorithm>
@@ -16,41 +18,6 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 double rad(double deg) { return deg * kPi / 180.0; }
-
-// splitmix64, as the renderer's streams (docs/simulator.md, "Determinism"): the standard
-// library's distributions differ between implementations.
-class Rng {
- public:
-  explicit Rng(std::uint64_t seed) : s_(seed) {}
-  std::uint64_t next() {
-    std::uint64_t z = (s_ += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
-  bool chance(double p) { return uniform() < p; }
-  int integer(int lo, int hi) {  // inclusive
-    return lo + static_cast<int>(next() % static_cast<std::uint64_t>(hi - lo + 1));
-  }
-  double sign() { return chance(0.5) ? 1.0 : -1.0; }
-  // An index drawn with the given weights.
-  template <std::size_t N>
-  int pick(const std::array<double, N>& w) {
-    double total = 0;
-    for (double x : w) total += x;
-    double u = uniform() * total;
-    for (std::size_t i = 0; i < N; ++i) {
-      if (u < w[i]) return static_cast<int>(i);
-      u -= w[i];
-    }
-    return static_cast<int>(N - 1);
-  }
-
- private:
-  std::uint64_t s_;
-};
 
 Eigen::Matrix3d rot_z(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
 Eigen::Matrix3d rot_y(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix(); }

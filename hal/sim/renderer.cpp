@@ -1,5 +1,7 @@
 #include "palvol/hal/sim/renderer.hpp"
 
+#include "rng.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -12,26 +14,6 @@ namespace {
 
 constexpr float kNoHit = std::numeric_limits<float>::infinity();
 constexpr double kPi = std::numbers::pi;
-
-// splitmix64: small, fast and reproducible on every platform (std distributions are not).
-class Rng {
- public:
-  explicit Rng(std::uint64_t seed) : s_(seed) {}
-  std::uint64_t next() {
-    std::uint64_t z = (s_ += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-  double normal() {  // Box-Muller, one value per call
-    const double u1 = std::max(uniform(), 1e-300), u2 = uniform();
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
-  }
-
- private:
-  std::uint64_t s_;
-};
 
 struct Hit {
   float t = kNoHit;         // depth along the view's optical axis (ray direction has z = 1)
