@@ -49,6 +49,10 @@ palvol_unit_test(test_json_reader SOURCES test_json_reader.cpp LIBS palvol_platf
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
   LABEL integration)
+palvol_unit_test(test_goods_apart SOURCES integration/test_goods_apart.cpp LIBS palvol_sim palvol_capture palvol_pipeline
+  LABEL integration)
+palvol_unit_test(test_random_accuracy SOURCES integration/test_random_accuracy.cpp LIBS palvol_sim palvol_capture
+  palvol_pipeline Threads::Threads LABEL integration)
 # Real time with threads and rendering (a pass takes seconds under emulation): host only, like the
 # integration tests.
 palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_sync palvol_pipeline LABEL host)

@@ -180,3 +180,29 @@ TEST(DaemonConfig, RtuSettings) {
   EXPECT_EQ(c->modbus.rtu.stop_bits, 2);
   EXPECT_EQ(c->modbus.rtu.unit_id, 9);
 }
+
+// The site's pallet types, in the order given (the first of an outline is the one assumed), each
+// mistake named with its field.
+TEST(DaemonConfig, PalletTypesAreReadInOrderAndChecked) {
+  const std::string types =
+      "\n[[pipeline.pallet_type]]\nname = \"chep-1000\"\nlength_m = 1.2\nwidth_m = 1.0\nheight_m = 0.15\n"
+      "\n[[pipeline.pallet_type]]\nname = \"sheet\"\nlength_m = 1.2\nwidth_m = 0.8\nheight_m = 0.002\n";
+  auto c = load_text(example() + types);
+  ASSERT_TRUE(c) << c.error().message;
+  ASSERT_EQ(c->pipeline.pallet_type_count, 2);
+  EXPECT_EQ(c->pipeline.pallet_types[0].name, "chep-1000");
+  EXPECT_FLOAT_EQ(c->pipeline.pallet_types[0].width_m, 1.0f);
+  EXPECT_FLOAT_EQ(c->pipeline.pallet_types[1].height_m, 0.002f);
+  auto d = load_text(example());
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->pipeline.pallet_type_count, palvol::PipelineConfig{}.pallet_type_count) << "none listed: the defaults";
+  const std::string f = R"(\.test-config-\d+\.toml:)";
+  expect_error(example() + replaced(types, "width_m = 1.0", "width_m = 1.3"),
+               f + R"(\d+: pipeline\.pallet_type.*width_m: expected at most length_m \(1\.2\), got 1\.3)");
+  expect_error(example() + replaced(types, "height_m = 0.15\n", ""),
+               f + R"(\d+: pipeline\.pallet_type.*missing field 'height_m')");
+  expect_error(example() + replaced(types, "height_m = 0.15", "height_m = 0.15\nheigth_m = 1"),
+               f + R"(\d+: pipeline\.pallet_type.*heigth_m: unknown field)");
+  expect_error(replaced(example(), "overhang_allowance_m = 0.06", "pallet_height_m = 0.144"),
+               f + R"(\d+: pipeline\.pallet_height_m: unknown field)");
+}

@@ -207,8 +207,8 @@ TEST(Deprojection, FlatRectangleAtKnownDepthBecomesALoadOfTheHandComputedFootpri
       const bool in = u >= u0 && u < u0 + nu && v >= v0 && v < v0 + nv;
       ASSERT_EQ(label(p, u, v), in ? PixelLabel::Load : PixelLabel::Ground) << "pixel (" << u << ", " << v << ")";
     }
-  EXPECT_TRUE(m.reasons & kDeckNotFound);  // no side camera to see the pallet's edge
-  EXPECT_FLOAT_EQ(m.deck_height_m, p.config().deck_fallback_m);
+  EXPECT_TRUE(m.reasons & kDeckAssumed);  // no side camera to see the pallet's edge
+  EXPECT_FLOAT_EQ(m.deck_height_m, p.config().pallet_types[0].height_m);
 
   const MethodResult& hm = m.result(VolumeMethod::HeightMap);
   ASSERT_TRUE(hm.computed) << reasons_text(m.reasons);
@@ -217,7 +217,7 @@ TEST(Deprojection, FlatRectangleAtKnownDepthBecomesALoadOfTheHandComputedFootpri
   EXPECT_NEAR(hm.dims.center.x(), 0.3, cell / 2 + 1e-4);
   EXPECT_NEAR(hm.dims.center.y(), 0.3, cell / 2 + 1e-4);
   EXPECT_NEAR(axis_angle(hm.dims.yaw_rad), 0.0, 0.02) << "the long side runs along x (image u)";
-  EXPECT_NEAR(hm.dims.height_m, 1.0 - p.config().deck_fallback_m, 1e-4);
+  EXPECT_NEAR(hm.dims.height_m, 1.0 - p.config().pallet_types[0].height_m, 1e-4);
   // The height map itself: the cell holding (0.3, 0.3) is 1.0 m above the floor; (-0.3, -0.3) is empty.
   const auto map = p.height_map();
   const Eigen::Vector2f o = p.grid_origin();
@@ -277,7 +277,7 @@ TEST(Deprojection, EveryPixelOfOddSizedImagesGetsTheLabelOfItsHandComputedPoint)
           } else if (x < wv.min.x() || x >= wv.max.x() || y < wv.min.y() || y >= wv.max.y() || z >= wv.max.z()) {
             ASSERT_EQ(got, PixelLabel::Outside) << "at (" << x << ", " << y << ", " << z << ")";
             ++outside;
-          } else if (z < cfg.deck_fallback_m + cfg.deck_margin_m) {
+          } else if (z < m.deck_height_m + cfg.deck_margin_m) {
             ASSERT_EQ(got, PixelLabel::Pallet);  // under the deck cut
           } else {
             ASSERT_TRUE(got == PixelLabel::Load || got == PixelLabel::Clutter) << static_cast<int>(got);
@@ -329,7 +329,7 @@ TEST(GroundRemoval, TiltedCalibratedPlaneRemovesTheTiltedFloorAndKeepsTheBoxOnIt
   const MethodResult& hm = m.result(VolumeMethod::HeightMap);
   ASSERT_TRUE(hm.computed);
   // Depth rounding to 1 mm moves a point by ≤ 0.5 mm along its ray.
-  EXPECT_NEAR(hm.dims.height_m, 0.4 - p.config().deck_fallback_m, 1e-3);
+  EXPECT_NEAR(hm.dims.height_m, 0.4 - p.config().pallet_types[0].height_m, 1e-3);
 
   // Control: with the level default plane the same floor spans heights -0.022..0.082 m, so a
   // large part of it is not ground. (Shows the tilt matters at this tolerance.)

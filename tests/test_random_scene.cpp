@@ -195,6 +195,7 @@ TEST(RandomScene, TruthAgreesWithItsOwnGeometryFor50Seeds) {
     double volume = 0, top = -1e9, lowest = 1e9;
     std::vector<Eigen::Vector2d> foot;
     int loads = 0, others = 0;
+    bool upright = true;  // every solid stands on its base: the space under the upper surface is theirs
     const Eigen::Rotation2Dd to_pallet(-d.pallet_yaw_deg * kPi / 180.0);
     for (const Solid& s : sc.solids) {
       if (s.role != Solid::Role::Load) {
@@ -203,6 +204,7 @@ TEST(RandomScene, TruthAgreesWithItsOwnGeometryFor50Seeds) {
       }
       ++loads;
       volume += solid_volume(s);
+      upright = upright && s.rotation.col(2).z() > 1.0 - 1e-9;
       for (const auto& p : sample(s)) {
         foot.emplace_back(p.x(), p.y());
         top = std::max(top, p.z());
@@ -215,7 +217,14 @@ TEST(RandomScene, TruthAgreesWithItsOwnGeometryFor50Seeds) {
     }
     ASSERT_GT(loads, 0);
     EXPECT_EQ(sc.truth.boxes.size(), static_cast<std::size_t>(loads));
-    EXPECT_NEAR(sc.truth.volume_m3, volume, 1e-9);
+    // The truth's volume is the space under the goods' upper surface (docs/simulator.md): their
+    // own volume when every solid stands upright (to the 2 mm sampling of its outline), more
+    // under a lying roll or a leaning box.
+    if (upright) {
+      EXPECT_NEAR(sc.truth.volume_m3, volume, 0.01 * volume);
+    } else {
+      EXPECT_GE(sc.truth.volume_m3, 0.99 * volume);
+    }
     double l = 0, w = 0;
     min_area_rect(foot, l, w);
     EXPECT_NEAR(sc.truth.length_mm, l * 1000.0, 0.5);

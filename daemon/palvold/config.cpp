@@ -2,6 +2,7 @@
 
 #include "journal.hpp"
 
+#include "palvol/base/numeric.hpp"
 #include "palvol/platform/config_reader.hpp"
 
 #include <algorithm>
@@ -307,21 +308,44 @@ Result<> read_cycle(const ConfigNode& root, CycleSettings& c) {
   return {};
 }
 
+// [[pipeline.pallet_type]]: the site's pallet types, most common first (docs/config.md). Absent:
+// PipelineConfig's defaults.
+Result<> read_pallet_types(const ConfigNode& t, PipelineConfig& p) {
+  if (!t.has("pallet_type")) return {};
+  PALVOL_TRY(types, t.tables("pallet_type"));
+  if (types.empty() || types.size() > static_cast<std::size_t>(kMaxPalletTypes))
+    return fail(t.where("pallet_type") + "expected 1 to " + std::to_string(kMaxPalletTypes) + " pallet types, got " +
+                std::to_string(types.size()));
+  for (std::size_t i = 0; i < types.size(); ++i) {
+    const ConfigNode& n = types[i];
+    PALVOL_CHECK(n.reject_unknown({"name", "length_m", "width_m", "height_m"}));
+    PalletType& pt = p.pallet_types[i];
+    PALVOL_TRY(name, n.string("name"));
+    PALVOL_TRY(length, n.number("length_m", 0.2, 2.5));
+    PALVOL_TRY(width, n.number("width_m", 0.2, 2.5));
+    PALVOL_TRY(height, n.number("height_m", 0.001, 0.3));
+    if (width > length)
+      return fail(n.where("width_m") + "expected at most length_m (" + format_number(length) + "), got " + format_number(width));
+    pt = PalletType{name, static_cast<float>(length), static_cast<float>(width), static_cast<float>(height)};
+  }
+  p.pallet_type_count = static_cast<int>(types.size());
+  return {};
+}
+
 Result<> read_pipeline(const ConfigNode& root, PipelineConfig& p) {
   auto t = root.optional_table("pipeline");
   if (!t) return {};
-  PALVOL_CHECK(t->reject_unknown({"ground_tolerance_m", "pallet_height_m", "deck_fallback_m", "cluster_tolerance_m",
+  PALVOL_CHECK(t->reject_unknown({"ground_tolerance_m", "pallet_type", "overhang_allowance_m", "cluster_tolerance_m",
                                   "min_cluster_points", "load_is_largest_cluster", "heightmap_cell_m"}));
   PALVOL_TRY(ground, t->number_or("ground_tolerance_m", p.ground_tolerance_m, 0.001, 0.1));
-  PALVOL_TRY(pallet, t->number_or("pallet_height_m", p.pallet_height_m, 0.05, 0.3));
-  PALVOL_TRY(fallback, t->number_or("deck_fallback_m", p.deck_fallback_m, 0.05, 0.5));
+  PALVOL_TRY(allowance, t->number_or("overhang_allowance_m", p.overhang_allowance_m, 0.0, 0.5));
   PALVOL_TRY(cluster, t->number_or("cluster_tolerance_m", p.cluster_tolerance_m, 0.005, 0.1));
   PALVOL_TRY(min_points, t->integer_or("min_cluster_points", p.min_cluster_points, 10, 1'000'000));
   PALVOL_TRY(largest, t->boolean_or("load_is_largest_cluster", p.load_is_largest_cluster));
   PALVOL_TRY(cell, t->number_or("heightmap_cell_m", p.heightmap_cell_m, 0.002, 0.05));
+  PALVOL_CHECK(read_pallet_types(*t, p));
   p.ground_tolerance_m = static_cast<float>(ground);
-  p.pallet_height_m = static_cast<float>(pallet);
-  p.deck_fallback_m = static_cast<float>(fallback);
+  p.overhang_allowance_m = static_cast<float>(allowance);
   p.cluster_tolerance_m = static_cast<float>(cluster);
   p.min_cluster_points = static_cast<int>(min_points);
   p.load_is_largest_cluster = largest;

@@ -1034,6 +1034,7 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
   Scene& sc = rs.scene;
   sc.name = "random-" + std::to_string(seed);
   compute_truth(sc);
+  sc.truth.volume_m3 = envelope_volume(sc, sc.deck_height_m);
   sc.truth.arch_class = arch_class_name(d.arch_class);
   sc.truth.scene = sc.name;
   if (options.visibility) expect(rs);

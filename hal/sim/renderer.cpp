@@ -498,6 +498,42 @@ void trace_camera(const CameraModel& camera, const Scene& scene, int step, Solid
   }
 }
 
+double envelope_volume(const Scene& scene, double deck_m) {
+  // The goods alone, seen straight down from 1 km (parallax below 1 mm) in 2 mm samples.
+  constexpr double kRange = 1000.0, kSample = 0.002;
+  Scene goods;
+  Eigen::Vector2d lo(1e9, 1e9), hi(-1e9, -1e9);
+  double top = deck_m;
+  for (const Solid& s : scene.solids) {
+    if (s.role != Solid::Role::Load) continue;
+    goods.solids.push_back(s);
+    for (const auto& c : outline_points(s)) lo = lo.cwiseMin(c.head<2>()), hi = hi.cwiseMax(c.head<2>());
+    top = std::max(top, s.top());
+  }
+  if (goods.solids.empty()) return 0.0;
+  CameraModel cam;
+  cam.intrinsics.width = static_cast<int>(std::ceil((hi.x() - lo.x()) / kSample)) + 4;
+  cam.intrinsics.height = static_cast<int>(std::ceil((hi.y() - lo.y()) / kSample)) + 4;
+  cam.intrinsics.fx = cam.intrinsics.fy = kRange / kSample;
+  cam.intrinsics.cx = 0.5 * (cam.intrinsics.width - 1);
+  cam.intrinsics.cy = 0.5 * (cam.intrinsics.height - 1);
+  Eigen::Matrix3d down;  // camera x = world x, camera y = world -y, optical axis = world -z
+  down << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+  cam.camera_to_world = Pose::Identity();
+  cam.camera_to_world.linear() = down;
+  const double cam_z = top + kRange;
+  cam.camera_to_world.translation() = Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), cam_z);
+  SolidTrace tr;
+  trace_camera(cam, goods, 1, tr);
+  double volume = 0;
+  for (std::size_t i = 0; i < tr.depth.size(); ++i) {
+    if (tr.solid[i] < 0) continue;
+    const double t = tr.depth[i];
+    volume += (t / tr.fx) * (t / tr.fy) * std::max(0.0, cam_z - t - deck_m);
+  }
+  return volume;
+}
+
 ArchRenderer::ArchRenderer(Arch arch) : arch_(std::move(arch)) {}
 
 void ArchRenderer::render(const Scene& nominal, std::uint64_t seed, Capture& out) {

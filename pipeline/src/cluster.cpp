@@ -19,13 +19,14 @@ constexpr int kOverPalletBit = 30;
 constexpr std::int32_t kVoxelIndexMask = (1 << kOverPalletBit) - 1;
 [[gnu::noinline]] void voxel_indices(const float* __restrict x, const float* __restrict y, const float* __restrict z,
                                      const std::uint8_t* __restrict flags, std::int32_t* __restrict out, std::size_t n,
-                                     const VoxelGrid& vg, Eigen::Vector2f pmin, Eigen::Vector2f pmax) {
+                                     const VoxelGrid& vg, const PalletPose& p, float gate) {
   const float inv = 1.0f / vg.cell, ox = vg.origin.x(), oy = vg.origin.y(), oz = vg.origin.z();
   // In floats: SSE2 has neither a 32-bit integer min/max nor a 32-bit multiply. The cell numbers
   // and the linear index are integers below 2^24, which floats hold exactly.
   const auto mx = static_cast<float>(vg.nx - 1), my = static_cast<float>(vg.ny - 1), mz = static_cast<float>(vg.nz - 1);
   const auto nx = static_cast<float>(vg.nx), nxy = static_cast<float>(vg.nx) * static_cast<float>(vg.ny);
-  const float ax = pmin.x(), ay = pmin.y(), bx = pmax.x(), by = pmax.y();
+  const float pcx = p.centre.x(), pcy = p.centre.y(), ux = p.axis.x(), uy = p.axis.y(), hl = p.half_l, hw = p.half_w;
+  const float gl = hl + gate, gw = hw + gate;
   for (std::size_t i = 0; i < n; ++i) {
     // Rounding can put a point on the volume's far face one cell out: clamp. Clamping before
     // truncating gives what truncating then clamping gives (the cells start at 0).
@@ -35,9 +36,14 @@ constexpr std::int32_t kVoxelIndexMask = (1 << kOverPalletBit) - 1;
     const auto ix = static_cast<float>(static_cast<std::int32_t>(fx));
     const auto iy = static_cast<float>(static_cast<std::int32_t>(fy));
     const auto iz = static_cast<float>(static_cast<std::int32_t>(fz));
-    const std::int32_t over = (x[i] >= ax) & (x[i] <= bx) & (y[i] >= ay) & (y[i] <= by);
+    // In the pallet's frame: over its outline, and inside the gate (the outline grown by the
+    // overhang allowance; beyond it nothing is goods).
+    const float dx = x[i] - pcx, dy = y[i] - pcy;
+    const float along = std::abs(dx * ux + dy * uy), across = std::abs(dy * ux - dx * uy);
+    const std::int32_t over = (along <= hl) & (across <= hw);
+    const std::int32_t outside = (along > gl) | (across > gw);
     const auto lin = static_cast<std::int32_t>(iz * nxy + iy * nx + ix);
-    const std::int32_t skip = (flags[i] & (kRemoved | kMixed)) != 0;
+    const std::int32_t skip = ((flags[i] & (kRemoved | kMixed)) != 0) | outside;
     out[i] = (lin | over << kOverPalletBit) | -skip;
   }
 }
@@ -59,11 +65,18 @@ bool bin_points(const PipelineConfig& cfg, Pipeline::Workspace& ws) {
   Cloud& cl = ws.cloud;
   VoxelGrid& vg = ws.voxels;
   vg.count = 0;
-  const Eigen::Vector2f pmin = ws.pallet_min - Eigen::Vector2f::Constant(cfg.pallet_overhang_m);
-  const Eigen::Vector2f pmax = ws.pallet_max + Eigen::Vector2f::Constant(cfg.pallet_overhang_m);
   // Mixed (flying) ToF pixels make no voxels of their own, so they cannot bridge a gap between
-  // the load and the truck; afterwards they join the voxel they fall in, if it exists.
-  voxel_indices(cl.x.data(), cl.y.data(), cl.z.data(), cl.flags.data(), cl.vox.data(), cl.size, vg, pmin, pmax);
+  // the load and the truck; afterwards they join the voxel they fall in, if it exists. With the
+  // pallet found and goods chosen by it, what stands beyond its gate makes no voxel either: the
+  // truck's handle, a mast or a person touching the goods cannot join them. Without it, every
+  // point counts (a gate wider than the working volume) and none is over the pallet.
+  PalletPose pose = ws.pallet;
+  float gate = cfg.overhang_allowance_m;
+  if (!pose.found || cfg.load_is_largest_cluster) {
+    pose.half_l = pose.half_w = -1.0f;
+    gate = 1e9f;
+  }
+  voxel_indices(cl.x.data(), cl.y.data(), cl.z.data(), cl.flags.data(), cl.vox.data(), cl.size, vg, pose, gate);
   bool overflow = false;
   for (std::size_t i = 0; i < cl.size; ++i) {
     const std::int32_t code = cl.vox[i];
@@ -83,10 +96,12 @@ bool bin_points(const PipelineConfig& cfg, Pipeline::Workspace& ws) {
       vg.points[vg.count] = 0;
       vg.over_pallet[vg.count] = 0;
       vg.z_lo[vg.count] = vg.z_hi[vg.count] = static_cast<std::int16_t>(iz);
+      vg.z_over[vg.count] = -1;
       ++vg.count;
     }
     ++vg.points[static_cast<std::size_t>(s)];
     vg.over_pallet[static_cast<std::size_t>(s)] += code >> kOverPalletBit;
+    if (code >> kOverPalletBit) vg.z_over[static_cast<std::size_t>(s)] = vg.z_lo[static_cast<std::size_t>(s)];
     cl.vox[i] = s;
   }
   return overflow;
@@ -154,6 +169,7 @@ void sum_clusters(VoxelGrid& vg) {
       vg.over_pallet[rr] += vg.over_pallet[k];
       vg.z_lo[rr] = std::min(vg.z_lo[rr], vg.z_lo[k]);
       vg.z_hi[rr] = std::max(vg.z_hi[rr], vg.z_hi[k]);
+      vg.z_over[rr] = std::max(vg.z_over[rr], vg.z_over[k]);
       vg.points[k] = 0;
       vg.over_pallet[k] = 0;
     }
@@ -168,15 +184,21 @@ struct LoadChoice {
 };
 
 // Which clusters are the load (VoxelGrid::is_load per voxel). The paper's load is the largest
-// cluster (§3.2); ours (`by_pallet`) is every cluster of substance that stands mostly over the
+// cluster (§3.2); ours (`by_pallet`) is every cluster of substance inside the gate that stands over the
 // pallet, so gaps between stacks do not lose a stack and the truck, the operator or a wall never
 // become the load however large they look.
-LoadChoice choose_load(const PipelineConfig& cfg, VoxelGrid& vg, bool by_pallet) {
+LoadChoice choose_load(const PipelineConfig& cfg, VoxelGrid& vg, bool by_pallet, float deck) {
   const std::int32_t substantial = std::max(cfg.min_cluster_points / 10, 10);
-  // Beside the largest, a cluster is load only if it is a body: enough points and at least three
-  // voxel layers tall. A sheet of noise just above the deck cut is neither.
+  // Beside the largest, a cluster is load only if it is a body: enough points, and at least three
+  // voxel layers tall or well above the deck (the top of a tower whose sides no camera sees is
+  // one layer). A sheet of noise just above the deck cut is neither.
+  const int high_layer = static_cast<int>((deck + 0.1f - vg.origin.z()) / vg.cell);
+  // Over the pallet: a tenth of its points over the outline itself. All of them are inside the
+  // gate, but the faces of goods that overhang lie outside the outline, and a side camera sees
+  // far more of them than of the top.
+  auto stands_on = [&](std::size_t r) { return vg.over_pallet[r] >= std::max(substantial, vg.points[r] / 10); };
   auto is_body = [&](std::size_t r) {
-    return vg.points[r] >= cfg.min_cluster_points && vg.z_hi[r] - vg.z_lo[r] >= 2 && 2 * vg.over_pallet[r] > vg.points[r];
+    return vg.points[r] >= cfg.min_cluster_points && (vg.z_hi[r] - vg.z_lo[r] >= 2 || vg.z_lo[r] >= high_layer) && stands_on(r);
   };
   LoadChoice c;
   for (std::size_t k = 0; k < vg.count; ++k) {
@@ -185,7 +207,7 @@ LoadChoice choose_load(const PipelineConfig& cfg, VoxelGrid& vg, bool by_pallet)
     if (pts >= substantial) ++c.clusters;
     // With the paper's rule a runner-up nearly as large makes the choice ambiguous; over the
     // pallet every body is load, so there is no runner-up to worry about.
-    const bool candidate = !by_pallet || (pts >= substantial && 2 * vg.over_pallet[k] > pts);
+    const bool candidate = !by_pallet || (pts >= substantial && stands_on(k));
     if (!candidate) continue;
     if (pts > c.best_points) {
       c.second_points = c.best_points;
@@ -206,6 +228,19 @@ LoadChoice choose_load(const PipelineConfig& cfg, VoxelGrid& vg, bool by_pallet)
   for (std::size_t k = 0; k < vg.count; ++k)
     if (vg.parent[k] == static_cast<std::int32_t>(k) && vg.is_load[k]) c.load_points += vg.points[k];
   return c;
+}
+
+// Beyond the pallet's outline (within the gate) a load point higher than its cluster reaches over
+// the outline is not goods: a truck's handle or a person touching the goods' overhanging face
+// rises above them there; an overhanging box does not.
+bool above_goods(const Pipeline::Workspace& ws, const Cloud& cl, std::size_t i) {
+  const PalletPose& p = ws.pallet;
+  if (!ws.gated) return false;
+  const Eigen::Vector2f q = p.local(cl.x[i], cl.y[i]);
+  if (std::abs(q.x()) <= p.half_l && std::abs(q.y()) <= p.half_w) return false;
+  const VoxelGrid& vg = ws.voxels;
+  const std::int16_t top = vg.z_over[static_cast<std::size_t>(vg.parent[static_cast<std::size_t>(cl.vox[i])])];
+  return (cl.z[i] - vg.origin.z()) / vg.cell > static_cast<float>(top + 2);
 }
 
 // The mixed (flying) ToF pixels join the voxel they fall in, if it is occupied (only a ToF
@@ -233,11 +268,12 @@ void assign_mixed(Pipeline::Workspace& ws) {
 // voxel-filtered cloud with tolerance √3·cell, in time linear in the points.
 int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out) {
   VoxelGrid& vg = ws.voxels;
-  const bool by_pallet = ws.pallet_found && !cfg.load_is_largest_cluster;
+  const bool by_pallet = ws.pallet.found && !cfg.load_is_largest_cluster;
+  ws.gated = by_pallet;
   const bool overflow = bin_points(cfg, ws);
   join_neighbours(vg);
   sum_clusters(vg);
-  const LoadChoice c = choose_load(cfg, vg, by_pallet);
+  const LoadChoice c = choose_load(cfg, vg, by_pallet, out.deck_height_m);
   assign_mixed(ws);
   // Leave the grid empty for the next measurement: clear only what was set.
   for (std::size_t k = 0; k < vg.count; ++k) vg.slot[static_cast<std::size_t>(vg.occupied[k])] = -1;
@@ -276,7 +312,7 @@ float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& o
         }
         continue;
       }
-      if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])]) {
+      if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])] && !above_goods(ws, cl, i)) {
         min_dist = std::min(min_dist, cl.z[i]);
         cl.x[loads] = cl.x[i];
         cl.y[loads] = cl.y[i];

@@ -1,31 +1,52 @@
-// The deck estimate (ours): the height of the pallet's deck, the threshold of the pallet
-// removal's height filter (§3.2), measured on every pass. The paper uses a fixed mean pallet
-// height for its plain camera because the truck lifts the pallet by a varying amount; the
-// pallet's bottom edge, seen by the side cameras, measures that lift.
+// The deck estimate (ours): the height of the pallet's deck, the threshold of the pallet removal's
+// height filter (§3.2) and the base of every volume, measured on every pass from whatever sees
+// it. The paper uses a fixed mean pallet height because the truck lifts the pallet by a varying
+// amount; a side or end camera sees the pallet's bottom edge, which measures that lift, and the
+// face above it, whose blocks and openings tell a pallet from a slip sheet; a camera looking
+// down sees the deck itself where the goods leave a rim of it free.
 #include "steps.hpp"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
+#include <span>
 
 namespace palvol {
 
-namespace {
-
-constexpr std::size_t kMinColumns = 40;
-
-// The mode of the side cameras' column edges (deprojection tracked them), in 5 mm bins: columns
-// through the pallet agree; wheels, legs and noise scatter. False with too few columns.
-bool edge_mode(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float& centre) {
+// The bottom edges of the side cameras' columns (deprojection tracked them), with their camera
+// and column; with `on_outline` only those on the pallet's outline (within 3 cm outside it and
+// 6 cm inside), where its bottom board is: wheels, legs and the truck's chassis stand elsewhere.
+std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, bool on_outline) {
+  const PalletPose& p = ws.pallet;
   std::size_t n = 0;
   for (int i = 0; i < g.camera_count; ++i) {
     const CameraWork& cw = ws.cams[static_cast<std::size_t>(i)];
     if (cw.looks_down) continue;
-    for (std::size_t u = 0; u < cw.bottom_edge.size(); ++u)
-      if (cw.bottom_edge[u] == cw.bottom_edge[u]) {
-        ws.deck_samples[n++] = cw.bottom_edge[u];
+    for (std::size_t u = 0; u < cw.bottom_edge.size(); ++u) {
+      // A run that reaches the image's last rows goes on out of view: its end is no edge.
+      if (!(cw.bottom_edge[u] == cw.bottom_edge[u]) || cw.bottom_v[u] >= cw.height - 3) continue;
+      if (on_outline) {
+        const Eigen::Vector2f q = p.local(cw.bottom_x[u], cw.bottom_y[u]);
+        const float inside = std::min(p.half_l - std::abs(q.x()), p.half_w - std::abs(q.y()));
+        if (inside < -0.03f || inside > 0.06f) continue;
       }
+      ws.deck_samples[n] = cw.bottom_edge[u];
+      ws.deck_cam[n] = static_cast<std::uint8_t>(i);
+      ws.deck_u[n++] = static_cast<std::int32_t>(u);
+    }
   }
+  return n;
+}
+
+// A mode of the first n edges in 5 mm bins (columns through the pallet agree; noise scatters):
+// the largest, or (`lowest`) the lowest with a quarter of its columns. On the pallet's outline
+// its bottom board is the lowest thing; above it the goods' bottom edges can form a larger mode
+// where the pallet's own face returns little depth (black plastic). Everywhere, what stands on
+// the floor beside it (wheels, feet, cartons) is lower still, and the pallet the largest. False
+// with too few columns.
+bool edge_mode(const PipelineConfig& cfg, const Pipeline::Workspace& ws, std::size_t n, bool lowest, float& centre) {
+  constexpr std::size_t kMinColumns = 40;
   if (n < kMinColumns) return false;
   constexpr int kBins = 96;
   constexpr float kBin = 0.005f;
@@ -35,74 +56,231 @@ bool edge_mode(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Works
     const int b = static_cast<int>((ws.deck_samples[i] - lo) / kBin);
     if (b >= 0 && b < kBins) ++hist[static_cast<std::size_t>(b)];
   }
-  int best = 0, best_count = 0;
-  for (int b = 0; b < kBins; ++b) {
-    const int c = hist[static_cast<std::size_t>(b)] + (b > 0 ? hist[static_cast<std::size_t>(b - 1)] : 0) +
-                  (b + 1 < kBins ? hist[static_cast<std::size_t>(b + 1)] : 0);
-    if (c > best_count) best_count = c, best = b;
-  }
-  if (best_count < static_cast<int>(kMinColumns)) return false;
+  auto three = [&](int b) {
+    return hist[static_cast<std::size_t>(b)] + (b > 0 ? hist[static_cast<std::size_t>(b - 1)] : 0) +
+           (b + 1 < kBins ? hist[static_cast<std::size_t>(b + 1)] : 0);
+  };
+  int largest = 0;
+  for (int b = 0; b < kBins; ++b) largest = std::max(largest, three(b));
+  if (largest < static_cast<int>(kMinColumns)) return false;
+  const int enough = lowest ? std::max(static_cast<int>(kMinColumns), largest / 4) : largest;
+  int best = 0;
+  while (best + 1 < kBins && (three(best) < enough || three(best + 1) > three(best))) ++best;
   centre = lo + (static_cast<float>(best) + 0.5f) * kBin;
   return true;
 }
 
-// Per side camera, the longest stretch of neighbouring columns on the mode is the pallet's side
-// face (the truck's chassis, at a similar height, is a separate stretch beyond a gap); those
-// columns give the deck height and the pallet's extent.
-bool estimate_deck(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float& deck) {
-  ws.pallet_found = false;
+namespace {
+
+// The pallet's lift: the lowest mode of the edges on its outline, then the median of the edges on
+// the mode, each corrected for the rows a
+// structured-light camera loses at a silhouette plus half a row. False with too few columns.
+bool side_lift(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float& lift) {
+  const std::size_t n = collect_edges(g, ws, ws.pallet.found);
   float centre = 0;
-  if (!edge_mode(cfg, g, ws, centre)) return false;
+  if (!edge_mode(cfg, ws, n, true, centre)) return false;
   std::size_t m = 0;
-  Eigen::Vector2f lo_xy(1e9f, 1e9f), hi_xy(-1e9f, -1e9f);
-  constexpr int kMaxGap = 6;  // columns
-  for (int i = 0; i < g.camera_count; ++i) {
-    const CameraWork& cw = ws.cams[static_cast<std::size_t>(i)];
-    if (cw.looks_down) continue;
-    auto on_mode = [&](std::size_t u) { return std::abs(cw.bottom_edge[u] - centre) <= 0.0125f; };
-    std::size_t best_begin = 0, best_end = 0, best_len = 0;
-    std::size_t begin = 0, len = 0, last = 0;
-    for (std::size_t u = 0; u < cw.bottom_edge.size(); ++u) {
-      if (!on_mode(u)) continue;
-      if (len == 0 || u - last > kMaxGap) begin = u, len = 0;
-      ++len;
-      last = u;
-      if (len > best_len) best_len = len, best_begin = begin, best_end = u;
-    }
-    if (best_len < 10) continue;
-    for (std::size_t u = best_begin; u <= best_end; ++u) {
-      if (!on_mode(u)) continue;
-      const Eigen::Vector2f q(cw.bottom_x[u], cw.bottom_y[u]);
-      lo_xy = lo_xy.cwiseMin(q);
-      hi_xy = hi_xy.cwiseMax(q);
-      // The lowest pixel with depth sits above the edge by the rows lost at the silhouette plus
-      // half a row (the edge falls anywhere within its pixel).
-      ws.deck_samples[m++] = cw.bottom_edge[u] - (cfg.edge_lost_pixels + 0.5f) * cw.bottom_dz[u];
-    }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (std::abs(ws.deck_samples[i] - centre) > 0.0125f) continue;
+    const CameraWork& cw = ws.cams[ws.deck_cam[i]];
+    ws.deck_samples[m++] =
+        ws.deck_samples[i] - (cfg.edge_lost_pixels + 0.5f) * cw.bottom_dz[static_cast<std::size_t>(ws.deck_u[i])];
   }
-  if (m < kMinColumns) return false;
-  ws.pallet_min = lo_xy;
-  ws.pallet_max = hi_xy;
   auto mid = ws.deck_samples.begin() + static_cast<std::ptrdiff_t>(m / 2);
   std::nth_element(ws.deck_samples.begin(), mid, ws.deck_samples.begin() + static_cast<std::ptrdiff_t>(m));
-  float bottom = *mid;
   // A pallet resting on the floor shows no gap: its lowest points are cut at the ground
   // tolerance, and the corrected edge falls below it.
-  if (bottom < cfg.ground_tolerance_m) bottom = 0.0f;
-  deck = bottom + cfg.pallet_height_m;
-  // A deck out of the plausible range is not the pallet: neither it nor its extent is used.
-  ws.pallet_found = deck >= cfg.deck_min_m && deck <= cfg.deck_max_m;
-  return ws.pallet_found;
+  lift = *mid < cfg.ground_tolerance_m ? 0.0f : *mid;
+  return lift <= cfg.deck_max_m;
+}
+
+// What stands on the floor: a pallet (its blocks and the openings between them) or a slip sheet
+// (the goods' faces down to the floor).
+enum class Underside : std::uint8_t { Unknown, Blocks, Flat };
+
+// Per side or end camera, the outline's side facing it in 2 cm bins along its length, and two
+// bands above the lift: the blocks' (30-90 mm) and the top board's (125-140 mm; EN 13698 boards
+// are 22 mm, blocks 78 mm). Per bin the face is where the top board's band has its nearest
+// point; a bin is open when the blocks' band has less than a quarter of the points that face
+// would give there (its band is four times as tall). A pallet's top board runs its whole length
+// and opens between its blocks (0.2-0.4 m); goods standing on a sheet on the floor have one face
+// down to it, open nowhere.
+Underside underside(const ArchGeometry& g, Pipeline::Workspace& ws, float lift) {
+  std::span<Eigen::Vector2f> band_points(ws.face_points);  // scratch until refine_faces
+  const PalletPose& p = ws.pallet;
+  const Cloud& cl = ws.cloud;
+  constexpr int kBins = 128;
+  constexpr float kBin = 0.02f, kFace = 0.02f;
+  int blocks = 0, flat = 0;
+  for (int ci = 0; ci < g.camera_count; ++ci) {
+    const CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
+    if (cw.looks_down) continue;
+    const Eigen::Vector2f cam = p.local(cw.t.x(), cw.t.y());
+    const bool lengthwise = std::abs(cam.y()) * p.half_l > std::abs(cam.x()) * p.half_w;  // it faces a long side
+    const float sign = (lengthwise ? cam.y() : cam.x()) < 0 ? -1.0f : 1.0f;
+    const float half_len = lengthwise ? p.half_l : p.half_w, half_across = lengthwise ? p.half_w : p.half_l;
+    const int bins = std::min(kBins, static_cast<int>(2 * half_len / kBin));
+    std::array<float, kBins> face;
+    std::array<int, kBins> high{}, low{};
+    face.fill(std::numeric_limits<float>::infinity());
+    // The band a point is in (1 blocks, 2 top board, 0 neither) and its bin and depth.
+    auto place = [&](std::size_t i, int& b, float& depth) {
+      const float dz = cl.z[i] - lift;
+      const int band = dz >= 0.03f && dz <= 0.09f ? 1 : dz >= 0.125f && dz <= 0.14f ? 2 : 0;
+      if (band == 0) return 0;
+      const Eigen::Vector2f q = p.local(cl.x[i], cl.y[i]);
+      depth = half_across - sign * (lengthwise ? q.y() : q.x());
+      b = static_cast<int>(((lengthwise ? q.x() : q.y()) + half_len) / kBin);
+      return depth < -0.03f || depth > 0.3f || b < 0 || b >= bins ? 0 : band;
+    };
+    int b = 0;
+    float depth = 0;
+    // Of a dense (structured-light) camera every fourth point: the bands' ratio is what counts.
+    // The points in a band are kept (bin, depth; the band in the bin's sign) for the second pass.
+    const std::size_t step = cw.width * cw.height > 100000 ? 4 : 1;
+    std::size_t kept = 0;
+    for (std::size_t i = cw.begin; i < cw.end && kept < band_points.size(); i += step) {
+      const int band = place(i, b, depth);
+      if (band == 0) continue;
+      if (band == 2) face[static_cast<std::size_t>(b)] = std::min(face[static_cast<std::size_t>(b)], depth);
+      band_points[kept++] = Eigen::Vector2f(static_cast<float>(band == 2 ? b + 1 : -(b + 1)), depth);
+    }
+    for (std::size_t k = 0; k < kept; ++k) {
+      const int code = static_cast<int>(band_points[k].x());
+      const auto bin = static_cast<std::size_t>(std::abs(code) - 1);
+      if (band_points[k].y() > face[bin] + kFace) continue;
+      ++(code > 0 ? high : low)[bin];
+    }
+    int observed = 0, open = 0, run = 0, longest = 0;
+    for (int k = 0; k < bins; ++k) {
+      const int h = high[static_cast<std::size_t>(k)], l = low[static_cast<std::size_t>(k)];
+      if (h < 3) continue;  // neither breaks nor extends a run
+      ++observed;
+      const bool is_open = l < h;
+      open += is_open;
+      run = is_open ? run + 1 : 0;
+      longest = std::max(longest, run);
+    }
+    const float longest_m = static_cast<float>(longest) * kBin;
+    // Each camera's verdict weighs with the bins it saw: a lying roll's curve opens a few.
+    if (observed >= 10 && longest_m >= 0.12f && open * 4 >= observed) {
+      blocks += observed;
+    } else if (lift < 0.01f && observed >= 10 && open * 20 <= observed && longest_m < 0.08f) {
+      flat += observed;
+    }
+  }
+  return blocks == 0 && flat == 0 ? Underside::Unknown : blocks >= flat ? Underside::Blocks : Underside::Flat;
+}
+
+// The deck seen from above: the lowest horizontal surface a camera looking down sees inside the
+// outline within 20 cm of its edge, in 5 mm bins. It must run along three of the outline's sides,
+// or two opposite ones (a low box at a corner meets two that meet), and lie 5 cm or more below
+// the highest point seen inside (a single layer of boxes is not its own deck). The mean of its
+// points is the deck.
+bool top_rim(const PipelineConfig& cfg, const ArchGeometry& g, const Pipeline::Workspace& ws, float& rim) {
+  const PalletPose& p = ws.pallet;
+  const Cloud& cl = ws.cloud;
+  constexpr int kBins = 96;
+  constexpr float kBin = 0.005f;
+  std::array<int, kBins> hist{};
+  std::array<std::array<int, 4>, kBins> side{};  // per bin, its points within 5 cm of each side
+  const float lo = cfg.ground_tolerance_m;
+  float highest = -1.0f;
+  for (int ci = 0; ci < g.camera_count; ++ci) {
+    const CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
+    if (!cw.looks_down) continue;
+    for (std::size_t i = cw.begin; i < cw.end; ++i) {
+      if (cl.flags[i] & kMixed) continue;
+      const Eigen::Vector2f q = p.local(cl.x[i], cl.y[i]);
+      const float dx = p.half_l - std::abs(q.x()), dy = p.half_w - std::abs(q.y());
+      if (std::min(dx, dy) < 0.005f) continue;
+      highest = std::max(highest, cl.z[i]);
+      const int b = static_cast<int>((cl.z[i] - lo) / kBin);
+      if (b < 0 || b >= kBins || std::min(dx, dy) > 0.2f) continue;
+      ++hist[static_cast<std::size_t>(b)];
+      auto& sb = side[static_cast<std::size_t>(b)];
+      if (dx < 0.05f) ++sb[q.x() < 0 ? 0 : 1];
+      if (dy < 0.05f) ++sb[q.y() < 0 ? 2 : 3];
+    }
+  }
+  auto three = [&](int b) {
+    return hist[static_cast<std::size_t>(b)] + (b > 0 ? hist[static_cast<std::size_t>(b - 1)] : 0) +
+           (b + 1 < kBins ? hist[static_cast<std::size_t>(b + 1)] : 0);
+  };
+  int b = 0;
+  while (b < kBins && (three(b) < 30 || (b + 1 < kBins && three(b + 1) > three(b)))) ++b;  // the lowest peak
+  if (b == kBins) return false;
+  std::array<bool, 4> seen{};
+  for (int k = 0; k < 4; ++k) {
+    int n = 0;
+    for (int j = std::max(0, b - 1); j <= std::min(kBins - 1, b + 1); ++j)
+      n += side[static_cast<std::size_t>(j)][static_cast<std::size_t>(k)];
+    seen[static_cast<std::size_t>(k)] = n >= 5;
+  }
+  const int sides = seen[0] + seen[1] + seen[2] + seen[3];
+  const float zc = lo + (static_cast<float>(b) + 0.5f) * kBin;
+  if (!(sides >= 3 || (seen[0] && seen[1]) || (seen[2] && seen[3])) || zc > highest - 0.05f) return false;
+  double sum = 0;
+  int k = 0;
+  for (int ci = 0; ci < g.camera_count; ++ci) {
+    const CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
+    if (!cw.looks_down) continue;
+    for (std::size_t i = cw.begin; i < cw.end; ++i) {
+      if (std::abs(cl.z[i] - zc) > 1.5f * kBin || (cl.flags[i] & kMixed)) continue;
+      const Eigen::Vector2f q = p.local(cl.x[i], cl.y[i]);
+      const float d = std::min(p.half_l - std::abs(q.x()), p.half_w - std::abs(q.y()));
+      if (d < 0.005f || d > 0.2f) continue;
+      sum += cl.z[i];
+      ++k;
+    }
+  }
+  rim = static_cast<float>(sum / std::max(k, 1));
+  return true;
+}
+
+// The first type with the outline of type `t` that is (`sheet`) or is not a slip sheet, else the
+// first of that kind with any outline (a sheet's outline matters less than its being one); `t`
+// itself when the site has none of that kind.
+int same_outline(const PipelineConfig& cfg, int t, bool sheet) {
+  const PalletType& a = cfg.pallet_types[static_cast<std::size_t>(t)];
+  int any = -1;
+  for (int i = 0; i < cfg.pallet_type_count; ++i) {
+    const PalletType& b = cfg.pallet_types[static_cast<std::size_t>(i)];
+    if ((b.height_m < kSlipSheetMaxHeight) != sheet) continue;
+    if (std::abs(a.length_m - b.length_m) < 0.01f && std::abs(a.width_m - b.width_m) < 0.01f) return i;
+    if (any < 0) any = i;
+  }
+  return any >= 0 ? any : t;
 }
 
 }  // namespace
 
 float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out) {
-  float deck = cfg.deck_fallback_m;
-  out.deck_estimated = cfg.estimate_deck && estimate_deck(cfg, g, ws, deck);
-  if (!out.deck_estimated) {
-    deck = cfg.deck_fallback_m;
-    out.reasons |= kDeckNotFound;
+  int type = ws.pallet.found ? ws.pallet.type : 0;
+  float lift = 0, rim = 0;
+  out.deck_source = DeckSource::Assumed;
+  if (cfg.estimate_deck && side_lift(cfg, g, ws, lift)) {
+    // A side or end camera: the lift, and whether a pallet or a sheet stands there. Something
+    // lifted off the floor is a pallet; on the floor its face tells.
+    out.deck_source = DeckSource::SideFaces;
+    if (lift >= 0.01f) {
+      type = same_outline(cfg, type, false);
+    } else if (ws.pallet.found) {
+      const Underside u = underside(g, ws, lift);
+      if (u != Underside::Unknown) type = same_outline(cfg, type, u == Underside::Flat);
+    }
+  } else if (cfg.estimate_deck && ws.pallet.found && top_rim(cfg, g, ws, rim) && rim <= cfg.deck_max_m) {
+    // Only a camera looking down: the deck itself around the goods, on a pallet of that outline.
+    out.deck_source = DeckSource::TopRim;
+    type = same_outline(cfg, type, false);
+    lift = rim - cfg.pallet_types[static_cast<std::size_t>(type)].height_m;
+  }
+  const float deck = lift + cfg.pallet_types[static_cast<std::size_t>(type)].height_m;
+  out.deck_estimated = out.deck_source != DeckSource::Assumed;
+  if (!out.deck_estimated) out.reasons |= kDeckAssumed;
+  if (ws.pallet.found) {
+    ws.pallet.type = type;
+    out.pallet_type = type;
   }
   out.deck_height_m = deck;
   return deck;

@@ -239,6 +239,32 @@ void edge_row_heights(CameraWork& cw, const FrameView& f) {
   }
 }
 
+// Every `step`-th kept point of a row 5 cm or more above the floor counted into the floor
+// occupancy that locate_pallet() searches (the floor's noise reaches a few centimetres at range;
+// the pallet's bottom board is all of it that lies lower). The row is in cache; neighbouring
+// points mostly share a 2 cm cell, so they are counted in a register until the cell changes.
+void mark_occupancy(const RowPass& k, const Grid2& og, int step, std::uint8_t* __restrict occ) {
+  constexpr float kAboveFloor = 0.05f;
+  const float inv = 1.0f / og.cell, ox = og.origin.x(), oy = og.origin.y();
+  const float mx = static_cast<float>(og.nx - 1), my = static_cast<float>(og.ny - 1);
+  std::size_t last = 0;
+  int run = 0;
+  for (int u = 0; u < k.width; u += step) {
+    if (!k.keep[u] || k.Z[u] < kAboveFloor) continue;
+    const auto cx = static_cast<std::size_t>(std::min(std::max((k.X[u] - ox) * inv, 0.0f), mx));
+    const auto cy = static_cast<std::size_t>(std::min(std::max((k.Y[u] - oy) * inv, 0.0f), my));
+    const std::size_t c = cy * static_cast<std::size_t>(og.nx) + cx;
+    if (c == last) {
+      ++run;
+      continue;
+    }
+    occ[last] = static_cast<std::uint8_t>(std::min(255, occ[last] + run));
+    last = c;
+    run = 1;
+  }
+  occ[last] = static_cast<std::uint8_t>(std::min(255, occ[last] + run));
+}
+
 // The first pass's constants for one camera, and its row buffers.
 RowPass row_pass(const PipelineConfig& cfg, CameraWork& cw) {
   const Eigen::Vector3f c0 = cw.R.col(0);
@@ -267,7 +293,8 @@ RowPass row_pass(const PipelineConfig& cfg, CameraWork& cw) {
 // kept points to the cloud with their pallet-candidate (§3.2 colour/intensity filters) and
 // mixed-pixel flags. One instantiation per camera kind, so the per-pixel loops test neither.
 template <bool kTof, bool kColor, bool kIntensity>
-void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& f, Cloud& cl, CameraStats& st) {
+void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& f, Cloud& cl, CameraStats& st, const Grid2& og,
+                    std::uint8_t* occ) {
   static_assert(std::endian::native == std::endian::little, "the keep bytes are read eight at a time, lowest first");
   const Eigen::Vector3f c1 = cw.R.col(1), c2 = cw.R.col(2);
   const RowPass k = row_pass(cfg, cw);
@@ -286,10 +313,14 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
   std::uint8_t* __restrict cflags = cl.flags.data();
   std::size_t n = cl.size;
   RowCounts counts;
+  // About 30 000 of the camera's pixels for the occupancy (a ToF camera's every one), spread over
+  // its whole image.
+  const int occ_step = std::max(1, w * h / 30000);
   for (int v = 0; v < h; ++v) {
     const Eigen::Vector3f base = c1 * cw.yn[static_cast<std::size_t>(v)] + c2;
     first_pass(k, v, base.x(), base.y(), base.z(), f.depth.row(v),
                reinterpret_cast<std::uint8_t*>(cw.labels.data() + static_cast<std::size_t>(v) * w), counts);
+    mark_occupancy(k, og, occ_step, occ);
     const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
     // Pixel u's point at the cloud's write position, with its flags and the colour/intensity
     // filters' verdict (§3.2).
@@ -337,7 +368,7 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
 }
 
 void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, CameraWork& cw, const FrameView& f, Cloud& cl,
-                      CameraStats& st) {
+                      CameraStats& st, const Grid2& og, std::uint8_t* occ) {
   std::fill(cw.bottom_edge.begin(), cw.bottom_edge.end(), kNaN);
   std::fill(cw.run.begin(), cw.run.end(), std::uint8_t{0});
   cw.begin = cl.size;
@@ -348,14 +379,14 @@ void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, Camer
   // One instantiation per combination, so the per-pixel loop tests none of them.
   const int which = (tof ? 4 : 0) | (color ? 2 : 0) | (intensity ? 1 : 0);
   switch (which) {
-    case 0: deproject_rows<false, false, false>(cfg, cw, f, cl, st); break;
-    case 1: deproject_rows<false, false, true>(cfg, cw, f, cl, st); break;
-    case 2: deproject_rows<false, true, false>(cfg, cw, f, cl, st); break;
-    case 3: deproject_rows<false, true, true>(cfg, cw, f, cl, st); break;
-    case 4: deproject_rows<true, false, false>(cfg, cw, f, cl, st); break;
-    case 5: deproject_rows<true, false, true>(cfg, cw, f, cl, st); break;
-    case 6: deproject_rows<true, true, false>(cfg, cw, f, cl, st); break;
-    default: deproject_rows<true, true, true>(cfg, cw, f, cl, st); break;
+    case 0: deproject_rows<false, false, false>(cfg, cw, f, cl, st, og, occ); break;
+    case 1: deproject_rows<false, false, true>(cfg, cw, f, cl, st, og, occ); break;
+    case 2: deproject_rows<false, true, false>(cfg, cw, f, cl, st, og, occ); break;
+    case 3: deproject_rows<false, true, true>(cfg, cw, f, cl, st, og, occ); break;
+    case 4: deproject_rows<true, false, false>(cfg, cw, f, cl, st, og, occ); break;
+    case 5: deproject_rows<true, false, true>(cfg, cw, f, cl, st, og, occ); break;
+    case 6: deproject_rows<true, true, false>(cfg, cw, f, cl, st, og, occ); break;
+    default: deproject_rows<true, true, true>(cfg, cw, f, cl, st, og, occ); break;
   }
   cw.end = cl.size;
 }
@@ -364,10 +395,11 @@ void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, Camer
 
 void deproject(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
                Measurement& out) {
+  std::fill(ws.occ.begin(), ws.occ.end(), std::uint8_t{0});
   for (int i = 0; i < g.camera_count; ++i) {
     const auto ci = static_cast<std::size_t>(i);
     CameraStats& st = out.cameras[ci];
-    deproject_camera(cfg, g.cameras[ci], ws.cams[ci], frames[ci], ws.cloud, st);
+    deproject_camera(cfg, g.cameras[ci], ws.cams[ci], frames[ci], ws.cloud, st, ws.occ_grid, ws.occ.data());
     if (st.valid < ws.cams[ci].width * ws.cams[ci].height / 100) out.reasons |= kCameraNoData;
   }
 }

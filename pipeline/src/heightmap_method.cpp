@@ -22,8 +22,8 @@ imgproc::Mask box_of(std::vector<std::uint8_t>& v, const Grid2& g, const Rect& r
 // The load's centre: the pallet's, or without it the mean of the load's points.
 Eigen::Vector2f load_centre(const ArchGeometry& geo, const Pipeline::Workspace& ws) {
   const Cloud& cl = ws.cloud;
-  Eigen::Vector2f centre = 0.5f * (ws.pallet_min + ws.pallet_max);
-  if (!ws.pallet_found) {
+  Eigen::Vector2f centre = ws.pallet.centre;
+  if (!ws.pallet.found) {
     double sx = 0, sy = 0, k = 0;
     for (const std::size_t i : ws.load_all(geo.camera_count)) sx += cl.x[i], sy += cl.y[i], ++k;
     centre = k > 0 ? Eigen::Vector2f(static_cast<float>(sx / k), static_cast<float>(sy / k)) : Eigen::Vector2f::Zero();
@@ -135,7 +135,11 @@ std::size_t observe_cells(Pipeline::Workspace& ws, const Rect& box) {
 // the deck, the sparsest), the side cameras' dense cells closed by one cell only (a wider closing
 // would fuse their noise fringe into a strip), the union opened to drop specks narrower than 3
 // cells, holes filled (an occluded cell inside the load is load: §5's no-inner-holes assumption).
-void build_footprint(Pipeline::Workspace& ws, const Rect& box, int radius) {
+// Without a camera looking down (`side_radius` > 0) the side cameras' cells are all there is: the
+// faces they see head-on are lines one or two cells wide, and the tops they see at a grazing
+// angle are fragments, so they are closed by side_radius, not opened, and filled across the lane
+// between the outermost cells of each column (what lies between the two sides' faces is load).
+void build_footprint(Pipeline::Workspace& ws, const Rect& box, int radius, int side_radius) {
   const Grid2& g = ws.hmap;
   const auto* cells = ws.hm_cells.data();
   imgproc::Mask mask = box_of(ws.hm_mask, g, box), scratch = box_of(ws.hm_scratch, g, box);
@@ -146,6 +150,17 @@ void build_footprint(Pipeline::Workspace& ws, const Rect& box, int radius) {
       ws.hm_top_cover[c] = cells[c].down > 0 && ws.hm_observed[c] != 0;  // a top-camera sample
       ws.hm_observed[c] = ws.hm_observed[c] == 1;
     }
+  if (side_radius > 0) {
+    imgproc::close(observed, mask, side_radius, scratch);
+    // The side cameras look across the lane: between the faces they see, along y, is load.
+    for (int x = 0; x < mask.width; ++x) {
+      int first = -1, last = -1;
+      for (int y = 0; y < mask.height; ++y)
+        if (mask.row(y)[x]) last = y, first = first < 0 ? y : first;
+      for (int y = first + 1; y < last; ++y) mask.row(y)[x] = 1;
+    }
+    return;
+  }
   imgproc::close(cover, cover, radius, scratch);
   imgproc::close(observed, mask, 1, scratch);
   for (int y = 0; y < mask.height; ++y) {
@@ -163,7 +178,7 @@ void build_footprint(Pipeline::Workspace& ws, const Rect& box, int radius) {
 // sweeping the whole grid (which skips every other cell), without 16 passes over it. A cell
 // leaves the list once it has a height. Counts the footprint's cells and those far from any
 // observation (filled after the second sweep).
-void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, std::size_t& footprint, std::size_t& unseen_top) {
+void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, int max_sweeps, std::size_t& footprint, std::size_t& unseen_top) {
   const Grid2& g = ws.hmap;
   std::int32_t* todo = ws.hm_queue.data();
   std::size_t pending = 0;
@@ -174,7 +189,7 @@ void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, std::size_t& foot
       ++footprint;
       if (!(ws.hm_height[c] == ws.hm_height[c])) todo[pending++] = static_cast<std::int32_t>(c);
     }
-  for (int sweep = 0; sweep < 16 && pending > 0; ++sweep) {
+  for (int sweep = 0; sweep < max_sweeps && pending > 0; ++sweep) {
     bool changed = false;
     std::size_t kept = 0;
     for (std::size_t t = 0; t < pending; ++t) {
@@ -323,15 +338,19 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   // The box, grown beyond the reach of every morphology step (a closing grows the mask by its
   // radius before it shrinks it), so its rim stays background: morphology, hole filling and
   // region growing on the box give what they give on the whole grid.
-  const int pad = 2 * radius + 8;
+  // Without a camera looking down, the side cameras' view of the top is all there is: its gaps
+  // are closed over 4 cm and filled from their rims however far they reach.
+  const bool top_view = fx > 0;
+  const int side_radius = top_view ? 0 : static_cast<int>(std::ceil(0.04f / g.cell));
+  const int pad = 2 * std::max(radius, side_radius) + 8;
   const Rect box{std::max(0, touched.x0 - pad), std::min(g.nx, touched.x1 + pad + 1), std::max(0, touched.y0 - pad),
                  std::min(g.ny, touched.y1 + pad + 1)};
   // Everything this measurement writes lies in the box (the accumulators in its unpadded core).
   ws.hm_dirty = box;
   if (observe_cells(ws, box) == 0) return;
-  build_footprint(ws, box, radius);
+  build_footprint(ws, box, radius, side_radius);
   std::size_t footprint = 0, unseen_top = 0;
-  fill_unobserved(ws, box, footprint, unseen_top);
+  fill_unobserved(ws, box, top_view ? 16 : g.nx + g.ny, footprint, unseen_top);
   const float top = flatten_surfaces(cfg, ws, box, deck);
   for (int y = box.y0; y < box.y1; ++y)
     for (int x = box.x0; x < box.x1; ++x) {

@@ -11,8 +11,8 @@ namespace palvol {
 namespace {
 
 // A structured-light camera's points: below the deck cut, widened by three of Nguyen's σz at the
-// point's depth (the pallet's noise must not become load), or a colour/intensity candidate ->
-// removed. Branch-free over plain arrays, so it vectorises.
+// point's depth (the pallet's noise must not become load), or a colour candidate near the deck
+// (candidates_near_deck) -> removed. Branch-free over plain arrays, so it vectorises.
 [[gnu::noinline]] void cut_deck_structured_light(const float* __restrict x, const float* __restrict y, const float* __restrict z,
                                                  std::uint8_t* __restrict flags, std::size_t n, const Eigen::Vector3f& origin,
                                                  const Eigen::Vector3f& axis, float cut, bool height_filter,
@@ -22,7 +22,7 @@ namespace {
   for (std::size_t i = 0; i < n; ++i) {
     const float depth = (x[i] - ox) * ax + (y[i] - oy) * ay + (z[i] - oz) * az;
     const float widen = 3.0f * (0.0012f + 0.0019f * (depth - 0.4f) * (depth - 0.4f));
-    flags[i] = pallet_filter(flags[i], filter & below_deck(z[i], cut, widen), drop_candidates);
+    flags[i] = pallet_filter(candidates_near_deck(flags[i], z[i], cut), filter & below_deck(z[i], cut, widen), drop_candidates);
   }
 }
 

@@ -37,8 +37,17 @@ std::string config_error(const ArchGeometry& g, const PipelineConfig& c) {
     if (!(wv.max[i] > wv.min[i])) return "pipeline: working_volume: max must exceed min on every axis";
   auto positive = [](float v) { return std::isfinite(v) && v > 0; };
   if (!positive(c.cluster_tolerance_m) || !positive(c.voxel_cell_m) || !positive(c.planes_pixel_m) ||
-      !positive(c.heightmap_cell_m) || !positive(c.planes_bin_m) || !positive(c.pallet_height_m))
-    return "pipeline: cell sizes and the pallet height must be positive";
+      !positive(c.heightmap_cell_m) || !positive(c.planes_bin_m) ||
+      !(c.overhang_allowance_m >= 0 && c.overhang_allowance_m <= 0.5f))
+    return "pipeline: cell sizes must be positive, overhang_allowance_m 0-0.5 m";
+  if (c.pallet_type_count < 1 || c.pallet_type_count > kMaxPalletTypes)
+    return "pipeline: expected 1 to " + std::to_string(kMaxPalletTypes) + " pallet types, got " +
+           std::to_string(c.pallet_type_count);
+  for (int i = 0; i < c.pallet_type_count; ++i) {
+    const PalletType& t = c.pallet_types[static_cast<std::size_t>(i)];
+    if (!(t.width_m >= 0.2f && t.length_m >= t.width_m && t.length_m <= 2.5f && t.height_m > 0 && t.height_m <= 0.3f))
+      return "pipeline: pallet type \"" + t.name + "\": expected 0.2 m <= width <= length <= 2.5 m and 0 < height <= 0.3 m";
+  }
   if (c.planes_min_points < 1 || c.min_cluster_points < 1 || c.heightmap_min_region_cells < 1)
     return "pipeline: planes_min_points, min_cluster_points and heightmap_min_region_cells must be at least 1";
   if (c.cluster_tolerance_m < 0.005f || c.voxel_cell_m < 0.002f || c.planes_pixel_m < 0.001f || c.heightmap_cell_m < 0.001f)
@@ -77,6 +86,8 @@ void size_cameras(const ArchGeometry& g, Pipeline::Workspace& ws) {
     cw.yn.resize(static_cast<std::size_t>(k.height));
     total_pixels += n;
     ws.deck_samples.resize(ws.deck_samples.size() + static_cast<std::size_t>(k.width));
+    ws.deck_cam.resize(ws.deck_samples.size());
+    ws.deck_u.resize(ws.deck_samples.size());
     if (g.cameras[static_cast<std::size_t>(i)].technology == Technology::TimeOfFlight) {
       widest_top = std::max(widest_top, k.width);
       tallest_top = std::max(tallest_top, k.height);
@@ -119,6 +130,7 @@ std::string size_voxels(const PipelineConfig& c, Pipeline::Workspace& ws) {
   vg.over_pallet.resize(max_occ);
   vg.z_lo.resize(max_occ);
   vg.z_hi.resize(max_occ);
+  vg.z_over.resize(max_occ);
   return {};
 }
 
@@ -150,6 +162,15 @@ void size_volume_grids(const PipelineConfig& c, Pipeline::Workspace& ws) {
   ws.hm_values.resize(hn);
   ws.hm_dirty = {0, ws.hmap.nx, 0, ws.hmap.ny};
   ws.face_points.resize(4u << 16);
+
+  ws.occ_grid = make_grid(wv, kOccupancyCell);
+  ws.occ.resize(ws.occ_grid.size());
+  ws.occ_points.resize(ws.occ_grid.size());
+  ws.occ_x.resize(ws.occ_grid.size());
+  ws.occ_y.resize(ws.occ_grid.size());
+  ws.fit_side = outline_fit_side(c);
+  ws.fit_table.resize(static_cast<std::size_t>(ws.fit_side + 1) * static_cast<std::size_t>(ws.fit_side + 1));
+  ws.edge_points.resize(ws.deck_samples.size());
   ws.face_values.resize(1u << 16);
 
   const int tallest = std::max({ws.vcol.ny, ws.pimg.ny, ws.hmap.ny});
@@ -215,6 +236,15 @@ const char* method_name(VolumeMethod m) {
   return "?";
 }
 
+const char* deck_source_name(DeckSource s) {
+  switch (s) {
+    case DeckSource::Assumed: return "assumed";
+    case DeckSource::SideFaces: return "side-faces";
+    case DeckSource::TopRim: return "top-rim";
+  }
+  return "?";
+}
+
 const char* quality_text(std::uint32_t reasons, std::span<char> buf) {
   static constexpr struct {
     std::uint32_t bit;
@@ -223,7 +253,7 @@ const char* quality_text(std::uint32_t reasons, std::span<char> buf) {
                 {kTooFewPoints, "too-few-points"},
                 {kLoadOutOfView, "load-out-of-view"},
                 {kFootprintPartlyUnseen, "footprint-partly-unseen"},
-                {kDeckNotFound, "deck-not-found"},
+                {kDeckAssumed, "deck-assumed"},
                 {kCameraNoData, "camera-no-data"},
                 {kAmbiguousLoad, "ambiguous-load"},
                 {kFrameMismatch, "frame-mismatch"},
@@ -311,7 +341,8 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   // Steps 1-2: deprojection (§4) and ground removal (§3.1).
   deproject(config_, geometry_, frames, ws, out);
   const auto t1 = Clock::now();
-  // Step 3: the deck estimate (ours), then pallet removal (§3.2).
+  // Step 3: the pallet located and its deck measured (ours), then pallet removal (§3.2).
+  locate_pallet(config_, geometry_, ws, out);
   const float deck = deck_height(config_, geometry_, ws, out);
   remove_pallet(config_, geometry_, frames, ws, deck + config_.deck_margin_m);
   const auto t2 = Clock::now();
@@ -326,7 +357,8 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   // merchandise is stacked", which the paper finds as the lowest remaining point; with the deck
   // measured we take the deck itself, since the noise-aware cut leaves the lowest point 2-3 cm
   // above it.
-  if (!(out.reasons & kNoLoad)) measure_volume(config_, geometry_, ws, methods, out.deck_estimated ? deck : min_dist, deck, out);
+  if (!(out.reasons & kNoLoad))
+    measure_volume(config_, geometry_, ws, methods, out.deck_estimated || ws.pallet.found ? deck : min_dist, deck, out);
   for (int m = kMethodCount - 1; m >= 0; --m)
     if (out.methods[static_cast<std::size_t>(m)].computed) {
       out.best = static_cast<VolumeMethod>(m);

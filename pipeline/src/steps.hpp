@@ -18,8 +18,22 @@ namespace palvol {
 void deproject(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
                Measurement& out);
 
-// The deck height (deck.cpp, ours): measured from the pallet's bottom edge, or the paper's fixed
-// mean pallet height (deck_fallback_m) with kDeckNotFound. Sets out.deck_height_m, deck_estimated.
+// The pallet located (locate.cpp, ours, extending §3.2): the outline of a configured type that
+// best covers what stands on the floor (Workspace::pallet; not found: pallet.found false).
+// outline_fit_side() sizes its search's table at create().
+void locate_pallet(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
+inline constexpr float kOccupancyCell = 0.02f;  // the cells of the occupancy it searches
+[[nodiscard]] int outline_fit_side(const PipelineConfig& cfg);
+
+// The side cameras' column bottom edges (deck.cpp) into Workspace::deck_samples, deck_cam,
+// deck_u (all, or those on the pallet's outline), and their largest or lowest mode.
+[[nodiscard]] std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, bool on_outline);
+[[nodiscard]] bool edge_mode(const PipelineConfig& cfg, const Pipeline::Workspace& ws, std::size_t n, bool lowest, float& centre);
+
+// The deck height (deck.cpp, ours): the pallet's lift from its bottom edge in a side or end
+// camera plus its type's height (the face's blocks tell a pallet from a slip sheet), or the deck
+// seen from above around the goods; else the type's nominal height with kDeckAssumed. Sets
+// out.deck_height_m, deck_source, deck_estimated.
 [[nodiscard]] float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
 
 // Step 3 (pallet.cpp, §3.2 pallet removal): the height (deck) filter below `cut` on the plain
@@ -62,6 +76,13 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
 // The intensity filter: a ToF amplitude below `min` is the black pallet.
 [[gnu::always_inline]] inline std::uint8_t intensity_candidate(std::uint16_t amplitude, std::uint16_t min) {
   return static_cast<std::uint8_t>((amplitude < min) * kPalletCandidate);
+}
+// Geometry before colour: a colour candidate higher than this above the deck cut is not the
+// pallet (a dark carton, a black drum) and stays. (A ToF pixel of low amplitude goes wherever it
+// is: its depth noise grows as 1/amplitude.)
+inline constexpr float kCandidateBand = 0.03f;
+[[gnu::always_inline]] inline std::uint8_t candidates_near_deck(std::uint8_t flags, float z, float cut) {
+  return static_cast<std::uint8_t>(flags & ~((z >= cut + kCandidateBand) * kPalletCandidate));
 }
 // The height filter's test: below the deck cut widened by the point's depth noise.
 [[gnu::always_inline]] inline std::uint8_t below_deck(float z, float cut, float widen) {

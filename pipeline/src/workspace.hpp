@@ -5,6 +5,7 @@
 #include "palvol/pipeline/pipeline.hpp"
 
 #include <array>
+#include <cmath>
 #include <ranges>
 #include <span>
 #include <vector>
@@ -56,6 +57,7 @@ struct VoxelGrid {
   std::vector<std::int32_t> points;       // points per occupied voxel, then per root
   std::vector<std::int32_t> over_pallet;  // points over the pallet per occupied voxel, then per root
   std::vector<std::int16_t> z_lo, z_hi;   // voxel layers spanned, per occupied voxel then per root
+  std::vector<std::int16_t> z_over;       // the highest layer with points over the pallet (-1: none), likewise
   std::vector<std::uint8_t> is_load;
   std::size_t count = 0;
 };
@@ -72,6 +74,25 @@ struct Grid2 {
 
 inline constexpr int kMaxPlanes = 32;
 
+// A pallet's outline on the floor: centre, unit direction of its length, half length and width.
+struct PalletPose {
+  Eigen::Vector2f centre = Eigen::Vector2f::Zero();
+  Eigen::Vector2f axis = Eigen::Vector2f::UnitX();
+  float half_l = 0, half_w = 0;
+  int type = -1;  // index into PipelineConfig::pallet_types
+  bool found = false;
+  // (along its length, across it) of a floor point, from the centre.
+  [[nodiscard]] Eigen::Vector2f local(float x, float y) const {
+    const float dx = x - centre.x(), dy = y - centre.y();
+    return {dx * axis.x() + dy * axis.y(), -dx * axis.y() + dy * axis.x()};
+  }
+  // Inside the outline grown by `margin` on every side.
+  [[nodiscard]] bool contains(float x, float y, float margin) const {
+    const Eigen::Vector2f q = local(x, y);
+    return std::abs(q.x()) <= half_l + margin && std::abs(q.y()) <= half_w + margin;
+  }
+};
+
 struct Pipeline::Workspace {
   std::array<CameraWork, kMaxCameras> cams;
   Cloud cloud;
@@ -85,10 +106,20 @@ struct Pipeline::Workspace {
   [[nodiscard]] std::ranges::iota_view<std::size_t, std::size_t> load_all(int cameras) const {
     return {0, load_begin[static_cast<std::size_t>(cameras)]};
   }
-  std::vector<float> deck_samples;
-  // The pallet's footprint from its side faces (axis-aligned, floor frame); empty if not found.
-  Eigen::Vector2f pallet_min = Eigen::Vector2f::Zero(), pallet_max = Eigen::Vector2f::Zero();
-  bool pallet_found = false;
+  std::vector<float> deck_samples;     // the deck estimate's edges (deck.cpp), one per column at most
+  std::vector<std::uint8_t> deck_cam;  // ... each one's camera
+  std::vector<std::int32_t> deck_u;    // ... and image column
+  // The pallet found by locate_pallet() (locate.cpp) and the occupancy it was found in.
+  PalletPose pallet;
+  bool gated = false;                        // the goods chosen by it (cluster.cpp)
+  Grid2 occ_grid;                            // 2 cm cells over the working volume's footprint
+  std::vector<std::uint8_t> occ;             // 1 where some point stands above the floor
+  std::vector<Eigen::Vector2f> occ_points;   // the occupied cells' centres
+  std::vector<float> occ_x, occ_y;           // ... their coordinates, for the medians
+  std::vector<Eigen::Vector2f> edge_points;  // the pallet's bottom edges seen by side cameras, on their mode
+  std::vector<std::int32_t> fit_table;       // a turned grid's summed-area table (fit_stage)
+
+  int fit_side = 0;  // ... its cells per side (the table has one more)
 
   // Reflection filter images (the pixel grid of the largest ToF camera).
   std::vector<std::uint8_t> refl_low, refl_closed, refl_scratch;

@@ -4,17 +4,20 @@
 //   1. depth -> points in the floor frame (§4: each camera's calibrated pose; §3.1: the floor
 //      plane is z = 0); ToF mixed ("flying") pixels are flagged (ours)
 //   2. ground removal against the calibrated plane (§3.1) and the working volume, in the same pass
-//   3. pallet removal (§3.2): the colour and intensity filters, and the height filter cutting
-//      below the deck height measured from the pallet's bottom edge (ours), widened by each
-//      point's expected depth noise (Nguyen's σz; the ToF amplitude's), on the plain camera as
-//      in the paper and, with deck_filter, on every camera; the ToF camera's dark pixels go only
+//   3. the pallet located by the outline of a configured type (ours, extending §3.2) and its
+//      deck measured: from its bottom edge in a side or end camera plus its type's height (its
+//      blocks tell a pallet from a slip sheet), or from the deck a camera looking down sees
+//      around the goods, else the type's nominal height (kDeckAssumed); then pallet removal
+//      (§3.2): the colour filter near the deck, the intensity filter, and the height filter
+//      cutting below the deck, widened by each point's expected depth noise (Nguyen's σz; the
+//      ToF amplitude's), on every camera with deck_filter; the ToF camera's dark pixels go only
 //      after step 4
 //   4. reflection filter for the ToF camera (§3.3, Algorithm 1)
-//   5. Euclidean clustering (§3.2): the load is the largest cluster standing mostly over the
-//      pallet and every other body of goods there (ours); the paper's largest cluster with
-//      load_is_largest_cluster or when the pallet was not found
+//   5. Euclidean clustering (§3.2) of what stands inside the pallet's outline grown by the
+//      overhang allowance: every cluster there over the pallet is load (ours); the paper's
+//      largest cluster with load_is_largest_cluster or when the pallet was not found
 //   6. volume: voxel (§5.1, Algorithm 2) and projecting planes (§5.2, Algorithm 3) down to the
-//      deck when it was measured, else to the lowest load point (the paper's MinDist); a fused
+//      deck with the pallet found, else to the lowest load point (the paper's MinDist); a fused
 //      height map (ours) down to the deck
 // Pipeline::create() sizes every buffer from the arch; measure() then allocates nothing
 // (tests/test_pipeline_alloc.cpp), throws nothing, and reports problems as quality reasons in
@@ -29,6 +32,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace palvol {
@@ -41,6 +45,16 @@ using MethodMask = std::uint8_t;
 inline constexpr MethodMask kAllMethods = 0x7;
 [[nodiscard]] constexpr MethodMask method_bit(VolumeMethod m) { return static_cast<MethodMask>(1u << static_cast<unsigned>(m)); }
 
+// A pallet type the site uses: its footprint (length >= width) and its deck's height above its
+// underside. A type lower than kSlipSheetMaxHeight is a slip sheet: no blocks to see, its goods
+// stand on the floor.
+struct PalletType {
+  std::string name;
+  float length_m = 1.2f, width_m = 0.8f, height_m = 0.144f;
+};
+inline constexpr int kMaxPalletTypes = 8;
+inline constexpr float kSlipSheetMaxHeight = 0.02f;
+
 struct PipelineConfig {
   // The region the load can occupy, floor frame (x along travel, y across, z up). Walls, racks and
   // people beside the arch are outside it.
@@ -51,12 +65,22 @@ struct PipelineConfig {
   // than this is a mixed ("flying") pixel and is dropped. 0 disables.
   float flying_pixel_jump_m = 0.03f;
 
+  // Ours: the pallet types the site uses, most common first (docs/pipeline.md, "The pallet").
+  // locate_pallet() finds the pallet by their outlines; where two share an outline, the first is
+  // assumed until a camera tells them apart. Default: EUR (EN 13698-1), its half, the industrial
+  // pallet, and slip sheets of the EUR and industrial sizes.
+  std::array<PalletType, kMaxPalletTypes> pallet_types{{{"eur", 1.2f, 0.8f, 0.144f},
+                                                        {"eur-half", 0.8f, 0.6f, 0.144f},
+                                                        {"industrial", 1.2f, 1.0f, 0.144f},
+                                                        {"slip-sheet", 1.2f, 0.8f, 0.002f},
+                                                        {"slip-sheet-1000", 1.2f, 1.0f, 0.002f}}};
+  int pallet_type_count = 5;
+  // How far goods may reach beyond the pallet's outline; what stands further out is not goods.
+  float overhang_allowance_m = 0.06f;
+
   // §3.2 pallet removal.
-  float pallet_height_m = 0.144f;  // EUR pallet; deck top = pallet bottom + this
-  bool estimate_deck = true;       // ours: find the pallet's bottom edge in the side cameras
-  float deck_fallback_m = 0.20f;   // the paper's fixed "mean pallet height", used when not estimated
-  float deck_min_m = 0.10f;        // plausible deck heights; outside -> fallback and a quality reason
-  float deck_max_m = 0.45f;
+  bool estimate_deck = true;      // ours: measure the deck (side faces, the top camera's rim)
+  float deck_max_m = 0.45f;       // highest plausible deck (a forklift lifts the pallet)
   float deck_margin_m = 0.012f;   // points below deck + margin are pallet (the deck filter, ours)
   float edge_lost_pixels = 1.0f;  // rows a structured-light camera loses at a silhouette (no depth)
   bool deck_filter = true;        // apply the deck filter to every camera, not only the plain one
@@ -83,9 +107,8 @@ struct PipelineConfig {
   // remaining points join no cluster and the result is flagged kTooManyVoxels.
   int max_voxels = 1 << 17;
   // Which clusters are the load. The paper keeps the largest; real loads leave gaps between
-  // stacks, so by default every cluster standing mostly over the pallet is load (ours).
+  // stacks, so by default every cluster inside the gate and over the pallet is load (ours).
   bool load_is_largest_cluster = false;
-  float pallet_overhang_m = 0.10f;  // how far a load may reach beyond the pallet's sides
 
   // §5.1 voxel method.
   float voxel_cell_m = 0.01f;
@@ -106,7 +129,7 @@ enum QualityReason : std::uint32_t {
   kTooFewPoints = 1u << 1,           // the load has fewer points than min_cluster_points
   kLoadOutOfView = 1u << 2,          // the load touches the working volume's edge
   kFootprintPartlyUnseen = 1u << 3,  // part of the footprint had no top-down observation
-  kDeckNotFound = 1u << 4,           // deck height from the fallback, not measured
+  kDeckAssumed = 1u << 4,            // deck height is the pallet type's nominal one: no camera saw the deck
   kCameraNoData = 1u << 5,           // a camera delivered (almost) no valid depth
   kAmbiguousLoad = 1u << 6,          // a second cluster nearly as large as the load
   kFrameMismatch = 1u << 7,          // a frame's size disagrees with the arch
@@ -151,12 +174,27 @@ struct StageTimes {
   float total_ms = 0;
 };
 
+// Where the deck height came from (deck_height(), deck.cpp).
+enum class DeckSource : std::uint8_t {
+  Assumed,    // the pallet type's nominal height on the floor
+  SideFaces,  // the pallet's bottom edge in a side or end camera, plus the type's height
+  TopRim,     // the deck itself, seen by a camera looking down around the goods
+};
+
+[[nodiscard]] const char* deck_source_name(DeckSource s);  // "assumed", "side-faces", "top-rim"
+
 struct Measurement {
   std::array<MethodResult, kMethodCount> methods{};
   VolumeMethod best = VolumeMethod::HeightMap;
   std::uint32_t reasons = 0;
   float deck_height_m = 0;
-  bool deck_estimated = false;
+  bool deck_estimated = false;  // deck_source != Assumed
+  DeckSource deck_source = DeckSource::Assumed;
+  // The pallet found (locate_pallet): its type (index into PipelineConfig::pallet_types, -1 =
+  // none found), centre and the direction of its length, floor frame.
+  int pallet_type = -1;
+  Eigen::Vector2f pallet_centre = Eigen::Vector2f::Zero();
+  float pallet_yaw_rad = 0;
   int clusters = 0;
   int load_points = 0;
   std::array<CameraStats, kMaxCameras> cameras{};

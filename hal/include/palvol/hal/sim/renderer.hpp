@@ -33,6 +33,12 @@ struct SolidTrace {
 };
 void trace_camera(const CameraModel& camera, const Scene& scene, int step, SolidTrace& out);
 
+// The volume under the goods' upper surface down to the deck (m³): the space they take as seen
+// from above, which is what a dimensioner measures (the random scenes' truth, docs/simulator.md).
+// For boxes standing on each other it is their volume; under a lying roll or a leaning box it
+// also holds the space no camera above can see into. Traced straight down in 2 mm samples.
+[[nodiscard]] double envelope_volume(const Scene& scene, double deck_m);
+
 class ArchRenderer {
  public:
   explicit ArchRenderer(Arch arch);

@@ -1,0 +1,176 @@
+// The goods apart from what stands around them, and the deck from whatever sees it
+// (docs/pipeline.md, "The pallet" and "The goods"): crafted scenes, each one thing that fooled an
+// earlier pipeline, rendered with the sensor effects on and measured against the scene's truth.
+#include "palvol/hal/arch.hpp"
+#include "palvol/hal/capture.hpp"
+#include "palvol/hal/sim/renderer.hpp"
+#include "palvol/hal/sim/scene.hpp"
+#include "palvol/pipeline/pipeline.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+namespace palvol {
+namespace {
+
+struct Outcome {
+  Measurement m;
+  Truth truth;
+  double deck_true = 0;
+  PipelineConfig cfg;
+};
+
+// The scene `body` (the JSON members after "format" and "name") on `arch`, measured.
+Outcome measure_scene(const std::string& body, const Arch& arch, std::uint64_t seed = 7) {
+  const std::string json = R"({"format": "palvol-scene/1", "name": "crafted", )" + body + "}";
+  auto scene = sim::parse_scene(json, "crafted");
+  EXPECT_TRUE(scene) << (scene ? "" : scene.error().message);
+  if (!scene) return {};
+  const Capture c = sim::simulate(arch, *scene, seed);
+  auto g = arch.geometry();
+  EXPECT_TRUE(g);
+  Outcome r;
+  r.cfg.working_volume = arch.working_volume;
+  r.cfg.edge_lost_pixels = arch.effects.edge_dropout ? 1.0f : 0.0f;
+  auto p = Pipeline::create(*g, r.cfg);
+  EXPECT_TRUE(p);
+  std::vector<FrameView> frames;
+  for (const auto& cam : c.cameras) frames.push_back(cam.view());
+  p->measure(frames, kAllMethods, r.m);
+  r.truth = scene->truth;
+  r.deck_true = scene->deck_height_m;
+  return r;
+}
+
+// The paper's arch with only its camera looking down.
+Arch top_only_arch() {
+  Arch a = paper_arch();
+  std::erase_if(a.cameras, [](const ArchCamera& c) { return c.model.camera_to_world.linear()(2, 2) > -0.9; });
+  return a;
+}
+
+std::string reasons(const Measurement& m) {
+  char buf[256];
+  return quality_text(m.reasons, buf);
+}
+
+// A stack of boxes on an EUR pallet at the origin: 1.1 x 0.7 x 0.8 m in two columns with their
+// faces 5 cm inside the pallet's ends.
+constexpr const char* kLoad = R"("boxes": [{"at": [-0.275, 0, 0], "size": [0.55, 0.7, 0.8]},
+                                          {"at": [0.275, 0, 0], "size": [0.55, 0.7, 0.8]}])";
+
+void expect_goods_alone(const Outcome& r, double tol_mm = 25.0) {
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  ASSERT_TRUE(h.computed) << reasons(r.m);
+  EXPECT_TRUE(r.m.valid()) << reasons(r.m);
+  EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, tol_mm);
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, tol_mm);
+  EXPECT_NEAR(h.dims.height_m * 1e3, r.truth.height_mm, 15.0);
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.04 * r.truth.volume_m3);
+}
+
+// A truck handle of real proportions, an upright slab 8 cm x 50 cm x 1.1 m standing on the truck
+// 1 cm off the goods' end face, which overhangs the pallet's end by 2 cm: the clustering joins
+// it to the goods, and its inner centimetres lie within the overhang allowance. What of it rises
+// above the goods there is cut, and the rest costs at most the allowance in L.
+TEST(GoodsApart, AHandleTouchingTheEndFaceIsNotGoods) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.05},
+      "boxes": [{"at": [-0.285, 0, 0], "size": [0.57, 0.7, 0.8]}, {"at": [0.31, 0, 0], "size": [0.62, 0.7, 0.8]}],
+      "clutter": [{"center": [0.67, 0, 0.75], "size": [0.08, 0.5, 1.1], "material": "painted_metal"}])",
+                                  paper_arch());
+  EXPECT_EQ(r.m.pallet_type, 0) << "the EUR outline";
+  expect_goods_alone(r);
+}
+
+// An operator standing at the load's side with the torso against it: not goods, and the side he
+// stands at is still measured (the camera on that side sees the goods above and beside him).
+TEST(GoodsApart, AnOperatorLeaningOnTheSideIsNotGoods) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.05}, )" + std::string(kLoad) + R"(,
+      "operator": {"position": [0.2, -0.58], "yaw_deg": 90})",
+                                  paper_arch());
+  expect_goods_alone(r);
+}
+
+// A forklift's mast, two uprights and a cross beam 0.2 m beyond the pallet's end, taller than
+// the goods: outside the gate, so neither the load nor "out of view".
+TEST(GoodsApart, AMastBeyondThePalletIsNotGoods) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.10}, )" + std::string(kLoad) + R"(,
+      "clutter": [{"center": [0.85, 0.35, 1.1], "size": [0.1, 0.1, 2.2], "material": "painted_metal"},
+                  {"center": [0.85, -0.35, 1.1], "size": [0.1, 0.1, 2.2], "material": "painted_metal"},
+                  {"center": [0.85, 0, 1.9], "size": [0.1, 0.6, 0.1], "material": "painted_metal"}])",
+                                  paper_arch());
+  EXPECT_FALSE(r.m.reasons & kLoadOutOfView) << reasons(r.m);
+  expect_goods_alone(r);
+}
+
+// Separate stacks with gaps between them, all on the pallet: every one is goods, not only the
+// largest (the paper's rule).
+TEST(GoodsApart, EveryStackOnThePalletIsGoods) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.05},
+      "boxes": [{"at": [-0.4, -0.2, 0], "size": [0.35, 0.35, 0.9]},
+                {"at": [0.05, -0.2, 0], "size": [0.4, 0.35, 0.5]},
+                {"at": [0.4, 0.2, 0], "size": [0.35, 0.3, 0.3]}])",
+                                  paper_arch());
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 25.0);
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 25.0);
+  EXPECT_GE(r.m.clusters, 3);
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.12 * r.truth.volume_m3) << "gaps narrower than a sample count as load";
+}
+
+// A wooden EUR pallet seen only from above: the deck is measured on the rim the goods leave free
+// (10 cm all round, which a 0.3 m load hides only partly), lift and all.
+TEST(DeckFromAnyCamera, AWoodenPalletSeenOnlyFromAbove) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.08},
+      "boxes": [{"at": [0, 0, 0], "size": [1.0, 0.6, 0.3]}])",
+                                  top_only_arch());
+  EXPECT_EQ(r.m.deck_source, DeckSource::TopRim) << reasons(r.m);
+  EXPECT_FALSE(r.m.reasons & kDeckAssumed);
+  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.01);
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  EXPECT_NEAR(h.dims.height_m * 1e3, r.truth.height_mm, 12.0);
+  // The top camera alone (176 x 144 samples, ~1.3 cm apart at the deck) places the sides to
+  // about half a sample: a few per cent of this load's footprint.
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.05 * r.truth.volume_m3);
+}
+
+// The same load covering the whole deck, seen only from above: no camera sees the deck, so its
+// height is the type's nominal one, and the result says so without being refused.
+TEST(DeckFromAnyCamera, AHiddenDeckIsAssumedAndSaysSo) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [1.2, 0.8, 0.5]}])",
+                                  top_only_arch());
+  EXPECT_TRUE(r.m.reasons & kDeckAssumed) << reasons(r.m);
+  EXPECT_TRUE(r.m.valid()) << "deck-assumed alone does not make the result invalid";
+  EXPECT_NEAR(r.m.deck_height_m, r.cfg.pallet_types[0].height_m, 1e-6);
+}
+
+// Goods on a slip sheet (no pallet): the side cameras see one face down to the floor, no blocks,
+// so the deck is the floor, not 144 mm above it.
+TEST(DeckFromAnyCamera, ASlipSheetHasItsDeckOnTheFloor) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "none", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
+                                  paper_arch());
+  EXPECT_LT(r.m.deck_height_m, 0.02) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+  ASSERT_GE(r.m.pallet_type, 0);
+  EXPECT_LT(r.cfg.pallet_types[static_cast<std::size_t>(r.m.pallet_type)].height_m, kSlipSheetMaxHeight);
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  EXPECT_NEAR(h.dims.height_m * 1e3, r.truth.height_mm, 15.0);
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.04 * r.truth.volume_m3);
+}
+
+// A pallet on the floor with the same load: its blocks and openings say pallet, not sheet.
+TEST(DeckFromAnyCamera, APalletOnTheFloorIsNotASlipSheet) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
+                                  paper_arch());
+  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.01) << reasons(r.m);
+  EXPECT_EQ(r.m.deck_source, DeckSource::SideFaces);
+}
+
+}  // namespace
+}  // namespace palvol

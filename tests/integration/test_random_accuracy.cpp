@@ -1,0 +1,92 @@
+// Accuracy on scenes and arches the pipeline was not tuned to: 40 random ones (docs/simulator.md),
+// seeds 20000-20039, measured as `palvol bench accuracy --random 40 --seed 20000` does. The
+// bounds hold today's level (docs/pipeline.md, "Accuracy on random scenes") with a margin, so
+// that no change can quietly lose it; they are not yet the targets that table also gives.
+#include "palvol/hal/capture.hpp"
+#include "palvol/hal/sim/random_scene.hpp"
+#include "palvol/hal/sim/renderer.hpp"
+#include "palvol/pipeline/pipeline.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <thread>
+#include <vector>
+
+namespace palvol {
+namespace {
+
+struct Scored {
+  bool truth_valid = true, valid = true;
+  double volume_pct = 0, length_mm = 0, width_mm = 0, height_mm = 0;
+};
+
+Scored score(std::uint64_t seed) {
+  const sim::RandomScene rs = sim::draw_random_scene(seed);
+  Capture capture;
+  sim::ArchRenderer(rs.arch).render(rs.scene, seed, capture);
+  auto g = rs.arch.geometry();
+  EXPECT_TRUE(g);
+  PipelineConfig cfg;
+  cfg.working_volume = rs.arch.working_volume;
+  auto p = Pipeline::create(*g, cfg);
+  EXPECT_TRUE(p);
+  std::vector<FrameView> frames;
+  for (const auto& c : capture.cameras) frames.push_back(c.view());
+  Measurement m;
+  p->measure(frames, kAllMethods, m);
+  const Truth& t = rs.scene.truth;
+  const MethodResult& h = m.result(VolumeMethod::HeightMap);
+  Scored s;
+  s.truth_valid = t.expect_valid.value_or(true);
+  s.valid = m.valid();
+  s.volume_pct = std::abs(h.volume_m3 - t.volume_m3) / t.volume_m3 * 100.0;
+  s.length_mm = std::abs(h.dims.length_m * 1e3 - t.length_mm);
+  s.width_mm = std::abs(h.dims.width_m * 1e3 - t.width_mm);
+  s.height_mm = std::abs(h.dims.height_m * 1e3 - t.height_mm);
+  return s;
+}
+
+double median_of(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
+  constexpr std::uint64_t kFirst = 20000;
+  constexpr int kScenes = 40;
+  std::vector<Scored> all(kScenes);
+  // Two threads, as the bench: each scene its own arch, renderer and pipeline.
+  auto work = [&](int from) {
+    for (int i = from; i < kScenes; i += 2) all[static_cast<std::size_t>(i)] = score(kFirst + static_cast<std::uint64_t>(i));
+  };
+  std::thread other(work, 1);
+  work(0);
+  other.join();
+  std::vector<double> volume, length, width, height;
+  int false_invalid = 0, missed_invalid = 0;
+  for (const Scored& s : all) {
+    if (!s.truth_valid) {
+      missed_invalid += s.valid;
+      continue;
+    }
+    false_invalid += !s.valid;
+    volume.push_back(s.volume_pct), length.push_back(s.length_mm), width.push_back(s.width_mm), height.push_back(s.height_mm);
+  }
+  ASSERT_GE(volume.size(), 30u) << "most random scenes are valid in truth";
+  double mean = 0;
+  for (double v : volume) mean += v;
+  mean /= static_cast<double>(volume.size());
+  RecordProperty("mean_volume_abs_pct", std::to_string(mean));
+  EXPECT_LE(mean, 25.0);
+  EXPECT_LE(median_of(volume), 10.0);
+  EXPECT_LE(median_of(length), 25.0);
+  EXPECT_LE(median_of(width), 25.0);
+  EXPECT_LE(median_of(height), 25.0);
+  EXPECT_LE(false_invalid, 3);
+  EXPECT_LE(missed_invalid, 6);
+}
+
+}  // namespace
+}  // namespace palvol
