@@ -593,10 +593,14 @@ port_file = "{os.path.join(WORK, 'port')}"
         recorded = (max(stamps) - min(stamps)) / 1e6
         skews = [float(x) for x in re.findall(r"skew_ms=([0-9.]+)", d.text())]
         # A camera thread that falls a frame behind (a loaded machine) gives its frame of the next
-        # or previous 30 fps slot: the skew is then the recorded one plus whole frame periods, and
-        # never more than the ±25 ms window allows.
+        # or previous 30 fps slot: each frame is then stamped its slot's start plus its recorded
+        # offset, so the skew is the distance of two cameras' recorded offsets across whole frame
+        # periods, |k * period + o_i - o_j| (k = 0: the recorded skew), and never more than the
+        # ±25 ms window allows.
         period = 1000.0 / 30
-        whole = all(abs((s - recorded) / period - round((s - recorded) / period)) < 0.05 for s in skews)
+        offsets = [(t - min(stamps)) / 1e6 for t in stamps]
+        whole = all(any(abs(s - abs(k * period + oi - oj)) < 0.05 * period
+                        for k in range(-2, 3) for oi in offsets for oj in offsets) for s in skews)
         check(len(skews) == 3 and whole and max(skews) <= 50.0,
               "each result's frames are recorded frames within the window (skew %s ms, recorded %.1f ms)" % (skews, recorded))
         c.close()
