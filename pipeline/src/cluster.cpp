@@ -243,6 +243,12 @@ bool above_goods(const Pipeline::Workspace& ws, const Cloud& cl, std::size_t i) 
   return (cl.z[i] - vg.origin.z()) / vg.cell > static_cast<float>(top + 2);
 }
 
+// Pixel `p` of an image w x h lies within two pixels of its border.
+inline bool at_image_border(std::uint32_t p, std::uint32_t w, std::uint32_t h) {
+  const std::uint32_t u = p % w, v = p / w;
+  return u < 2 || v < 2 || u + 2 >= w || v + 2 >= h;
+}
+
 // The mixed (flying) ToF pixels join the voxel they fall in, if it is occupied (only a ToF
 // camera's points can be mixed).
 void assign_mixed(Pipeline::Workspace& ws) {
@@ -297,11 +303,15 @@ float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& o
   Cloud& cl = ws.cloud;
   float min_dist = std::numeric_limits<float>::infinity();
   std::size_t loads = 0;
+  bool only_down = true;
+  for (int ci = 0; ci < g.camera_count; ++ci) only_down = only_down && ws.cams[static_cast<std::size_t>(ci)].looks_down;
+  int leaving = 0;  // the most load points at one camera's image border
   for (int ci = 0; ci < g.camera_count; ++ci) {
     CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
     auto& st = out.cameras[static_cast<std::size_t>(ci)];
     ws.load_begin[static_cast<std::size_t>(ci)] = loads;
-    int pallet = 0;
+    int pallet = 0, border = 0;
+    const auto w = static_cast<std::uint32_t>(cw.width), h = static_cast<std::uint32_t>(cw.height);
     for (std::size_t i = cw.begin; i < cw.end; ++i) {
       if (cl.flags[i] & kRemoved) {
         // Removed by step 3 or 4: the pallet, unless Algorithm 1 called it a reflection.
@@ -319,6 +329,7 @@ float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& o
         cl.z[loads] = cl.z[i];
         cl.flags[loads] = static_cast<std::uint8_t>(cl.flags[i] | kLoad);
         ++loads;
+        border += only_down && at_image_border(cl.pix[i], w, h);
       } else {
         cw.labels[cl.pix[i]] = PixelLabel::Clutter;
         ++st.clutter;
@@ -326,7 +337,12 @@ float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& o
     }
     st.load = static_cast<int>(loads - ws.load_begin[static_cast<std::size_t>(ci)]);
     st.pallet += pallet;
+    leaving = std::max(leaving, border);
   }
+  // With only cameras that look down, goods seen at the edge of one's image go on where no camera
+  // sees them: 20 load points or more within two pixels of its border. (With a side or end camera
+  // the goods' sides are seen beyond a top camera's image; the working volume's faces bound them.)
+  if (only_down && leaving >= 20) out.reasons |= kLoadOutOfView;
   // Entries past the last camera repeat the total, so load_all(kMaxCameras) is every load point.
   for (std::size_t k = static_cast<std::size_t>(g.camera_count); k < ws.load_begin.size(); ++k) ws.load_begin[k] = loads;
   return min_dist;

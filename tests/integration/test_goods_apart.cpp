@@ -174,3 +174,22 @@ TEST(DeckFromAnyCamera, APalletOnTheFloorIsNotASlipSheet) {
 
 }  // namespace
 }  // namespace palvol
+
+namespace palvol {
+namespace {
+
+// Under cameras that only look down, goods that reach the edge of the image go on where nothing
+// sees them: flagged, not measured short. A load that stays inside the image is not.
+TEST(OutOfView, GoodsLeavingTheTopCamerasImageAreFlagged) {
+  const Outcome tall = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.05},
+      "boxes": [{"at": [0, 0, 0], "size": [1.2, 0.8, 1.3]}])",
+                                     top_only_arch());
+  EXPECT_TRUE(tall.m.reasons & kLoadOutOfView) << reasons(tall.m);
+  const Outcome low = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.05},
+      "boxes": [{"at": [0, 0, 0], "size": [1.0, 0.6, 0.3]}])",
+                                    top_only_arch());
+  EXPECT_TRUE(low.m.valid()) << reasons(low.m);
+}
+
+}  // namespace
+}  // namespace palvol

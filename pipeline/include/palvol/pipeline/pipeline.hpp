@@ -127,7 +127,7 @@ struct PipelineConfig {
 enum QualityReason : std::uint32_t {
   kNoLoad = 1u << 0,                 // no cluster of goods at all
   kTooFewPoints = 1u << 1,           // the load has fewer points than min_cluster_points
-  kLoadOutOfView = 1u << 2,          // the load touches the working volume's edge
+  kLoadOutOfView = 1u << 2,          // the load touches the working volume's edge (or a top-only arch's image edge)
   kFootprintPartlyUnseen = 1u << 3,  // part of the footprint had no top-down observation
   kDeckAssumed = 1u << 4,            // deck height is the pallet type's nominal one: no camera saw the deck
   kCameraNoData = 1u << 5,           // a camera delivered (almost) no valid depth
