@@ -103,8 +103,8 @@ enum class Underside : std::uint8_t { Unknown, Blocks, Flat };
 // are 22 mm, blocks 78 mm). Per bin the face is where the top board's band has its nearest
 // point; a bin is open when the blocks' band has less than a quarter of the points that face
 // would give there (its band is four times as tall). A pallet's top board runs its whole length
-// and opens between its blocks (0.2-0.4 m); goods standing on a sheet on the floor have one face
-// down to it, open nowhere.
+// and opens between its blocks (0.2-0.4 m); goods have one face down to their bottom edge, open
+// nowhere.
 Underside underside(const ArchGeometry& g, Pipeline::Workspace& ws, float lift) {
   std::span<Eigen::Vector2f> band_points(ws.face_points);  // scratch until refine_faces
   const PalletPose& p = ws.pallet;
@@ -165,7 +165,7 @@ Underside underside(const ArchGeometry& g, Pipeline::Workspace& ws, float lift) 
     // Each camera's verdict weighs with the bins it saw: a lying roll's curve opens a few.
     if (observed >= 10 && longest_m >= 0.12f && open * 4 >= observed) {
       blocks += observed;
-    } else if (lift < 0.01f && observed >= 10 && open * 20 <= observed && longest_m < 0.08f) {
+    } else if (observed >= 10 && open * 20 <= observed && longest_m < 0.08f) {
       flat += observed;
     }
   }
@@ -262,12 +262,16 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
   if (cfg.estimate_deck && side_lift(cfg, g, ws, lift)) {
     // A side or end camera: the lift, and whether a pallet or a sheet stands there. Something
     // lifted off the floor is a pallet; on the floor its face tells.
+    // The edge is a goods' face's bottom where that face runs down to it without blocks: on the
+    // floor, goods on a slip sheet; higher than a pallet's height, goods on a pallet whose face
+    // returns no depth (black plastic), so the edge is its deck.
     out.deck_source = DeckSource::SideFaces;
-    if (lift >= 0.01f) {
-      type = same_outline(cfg, type, false);
-    } else if (ws.pallet.found) {
-      const Underside u = underside(g, ws, lift);
-      if (u != Underside::Unknown) type = same_outline(cfg, type, u == Underside::Flat);
+    type = same_outline(cfg, type, false);
+    const float height = cfg.pallet_types[static_cast<std::size_t>(type)].height_m;
+    const bool on_floor = lift < 0.01f, above_a_pallet = lift >= height - 0.02f;
+    if (ws.pallet.found && (on_floor || above_a_pallet) && underside(g, ws, lift) == Underside::Flat) {
+      if (on_floor) type = same_outline(cfg, type, true);
+      if (above_a_pallet) lift -= height;
     }
   } else if (cfg.estimate_deck && ws.pallet.found && top_rim(cfg, g, ws, rim) && rim <= cfg.deck_max_m) {
     // Only a camera looking down: the deck itself around the goods, on a pallet of that outline.

@@ -172,12 +172,6 @@ TEST(DeckFromAnyCamera, APalletOnTheFloorIsNotASlipSheet) {
   EXPECT_EQ(r.m.deck_source, DeckSource::SideFaces);
 }
 
-}  // namespace
-}  // namespace palvol
-
-namespace palvol {
-namespace {
-
 // Under cameras that only look down, goods that reach the edge of the image go on where nothing
 // sees them: flagged, not measured short. A load that stays inside the image is not.
 TEST(OutOfView, GoodsLeavingTheTopCamerasImageAreFlagged) {
@@ -189,6 +183,18 @@ TEST(OutOfView, GoodsLeavingTheTopCamerasImageAreFlagged) {
       "boxes": [{"at": [0, 0, 0], "size": [1.0, 0.6, 0.3]}])",
                                     top_only_arch());
   EXPECT_TRUE(low.m.valid()) << reasons(low.m);
+}
+
+// Goods whose pallet returns no depth (here none is rendered at all: the boxes' bottoms are 0.2 m
+// above the floor): the side cameras' lowest edge is the goods' bottom, with one face above it and
+// no blocks, so it is the deck itself, not a pallet's underside 0.2 m up.
+TEST(DeckFromAnyCamera, AnUnseenPalletLeavesTheGoodsBottomAsTheDeck) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "none", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0.2], "size": [1.1, 0.75, 0.6]}])",
+                                  paper_arch());
+  EXPECT_EQ(r.m.deck_source, DeckSource::SideFaces) << reasons(r.m);
+  EXPECT_NEAR(r.m.deck_height_m, 0.2, 0.012) << reasons(r.m);
+  EXPECT_NEAR(r.m.result(VolumeMethod::HeightMap).dims.height_m, 0.6, 0.015);
 }
 
 }  // namespace
