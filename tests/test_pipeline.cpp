@@ -686,7 +686,7 @@ class VolumeMethods : public ::testing::Test {
 
   static void expect_sane(const SceneRun& r) {
     EXPECT_TRUE(r.m.valid()) << reasons_text(r.m.reasons);
-    EXPECT_TRUE(r.m.deck_estimated) << reasons_text(r.m.reasons);
+    EXPECT_TRUE(r.m.deck_estimated()) << reasons_text(r.m.reasons);
     EXPECT_EQ(r.m.clusters, 1);
   }
 

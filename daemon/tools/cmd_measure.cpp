@@ -11,6 +11,7 @@
 
 #include <cstdio>
 #include <iostream>
+#include <numbers>
 
 namespace palvol::cli {
 
@@ -70,13 +71,13 @@ nlohmann::json to_json(const Measurement& m, const Capture& c, const Pipeline& p
   j["quality"] = quality_text(m.reasons, reasons);
   j["best_method"] = method_name(m.best);
   j["deck_height_m"] = m.deck_height_m;
-  j["deck_measured"] = m.deck_estimated;
+  j["deck_measured"] = m.deck_estimated();
   j["deck_source"] = deck_source_name(m.deck_source);
   if (m.pallet_type >= 0) {
     const PalletType& pt = p.config().pallet_types[static_cast<std::size_t>(m.pallet_type)];
     j["pallet"] = {{"type", pt.name},
                    {"centre_m", {m.pallet_centre.x(), m.pallet_centre.y()}},
-                   {"yaw_deg", m.pallet_yaw_rad * 180.0 / 3.14159265358979}};
+                   {"yaw_deg", m.pallet_yaw_rad * 180.0 / std::numbers::pi}};
   }
   j["clusters"] = m.clusters;
   j["load_points"] = m.load_points;
@@ -144,7 +145,7 @@ void print_text(const std::string& dir, const Measurement& m, const Capture& c, 
     std::printf("  pallet: %s at (%.3f, %.3f) m, yaw %.1f deg\n",
                 p.config().pallet_types[static_cast<std::size_t>(m.pallet_type)].name.c_str(),
                 static_cast<double>(m.pallet_centre.x()), static_cast<double>(m.pallet_centre.y()),
-                static_cast<double>(m.pallet_yaw_rad) * 180.0 / 3.14159265358979);
+                static_cast<double>(m.pallet_yaw_rad) * 180.0 / std::numbers::pi);
   else
     std::printf("  pallet: not found\n");
   std::printf("  stages ms: deproject %.2f, pallet %.2f, reflection %.2f, cluster %.2f, volume %.2f, total %.2f\n",

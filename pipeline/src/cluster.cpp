@@ -233,9 +233,9 @@ LoadChoice choose_load(const PipelineConfig& cfg, VoxelGrid& vg, bool by_pallet,
 // Beyond the pallet's outline (within the gate) a load point higher than its cluster reaches over
 // the outline is not goods: a truck's handle or a person touching the goods' overhanging face
 // rises above them there; an overhanging box does not.
-bool above_goods(const Pipeline::Workspace& ws, const Cloud& cl, std::size_t i) {
+bool above_goods(const PipelineConfig& cfg, const Pipeline::Workspace& ws, const Cloud& cl, std::size_t i) {
   const PalletPose& p = ws.pallet;
-  if (!ws.gated) return false;
+  if (!p.found || cfg.load_is_largest_cluster) return false;
   const Eigen::Vector2f q = p.local(cl.x[i], cl.y[i]);
   if (std::abs(q.x()) <= p.half_l && std::abs(q.y()) <= p.half_w) return false;
   const VoxelGrid& vg = ws.voxels;
@@ -275,7 +275,6 @@ void assign_mixed(Pipeline::Workspace& ws) {
 int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out) {
   VoxelGrid& vg = ws.voxels;
   const bool by_pallet = ws.pallet.found && !cfg.load_is_largest_cluster;
-  ws.gated = by_pallet;
   const bool overflow = bin_points(cfg, ws);
   join_neighbours(vg);
   sum_clusters(vg);
@@ -299,7 +298,7 @@ int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out
 // The load's points move to the front of the cloud, camera by camera (the volume methods read
 // only these, a third of the cloud or less, as contiguous arrays). In place: the write position
 // never passes the read position. Every other point is labelled here and not needed again.
-float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out) {
+float gather_load(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out) {
   Cloud& cl = ws.cloud;
   float min_dist = std::numeric_limits<float>::infinity();
   std::size_t loads = 0;
@@ -322,7 +321,7 @@ float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& o
         }
         continue;
       }
-      if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])] && !above_goods(ws, cl, i)) {
+      if (cl.vox[i] >= 0 && ws.voxels.is_load[static_cast<std::size_t>(cl.vox[i])] && !above_goods(cfg, ws, cl, i)) {
         min_dist = std::min(min_dist, cl.z[i]);
         cl.x[loads] = cl.x[i];
         cl.y[loads] = cl.y[i];

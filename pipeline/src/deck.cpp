@@ -280,8 +280,7 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
     lift = rim - cfg.pallet_types[static_cast<std::size_t>(type)].height_m;
   }
   const float deck = lift + cfg.pallet_types[static_cast<std::size_t>(type)].height_m;
-  out.deck_estimated = out.deck_source != DeckSource::Assumed;
-  if (!out.deck_estimated) out.reasons |= kDeckAssumed;
+  if (!out.deck_estimated()) out.reasons |= kDeckAssumed;
   if (ws.pallet.found) {
     ws.pallet.type = type;
     out.pallet_type = type;

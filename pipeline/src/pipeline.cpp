@@ -351,14 +351,14 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   const auto t3 = Clock::now();
   // Step 5: clustering (§3.2); the load's points to the cloud's front.
   out.load_points = cluster(config_, ws, out);
-  const float min_dist = gather_load(geometry_, ws, out);
+  const float min_dist = gather_load(config_, geometry_, ws, out);
   const auto t4 = Clock::now();
   // Step 6: volume (§5). MinDist of Algorithms 2 and 3 is "the face of the pallet where the
   // merchandise is stacked", which the paper finds as the lowest remaining point; with the deck
   // measured we take the deck itself, since the noise-aware cut leaves the lowest point 2-3 cm
   // above it.
   if (!(out.reasons & kNoLoad))
-    measure_volume(config_, geometry_, ws, methods, out.deck_estimated || ws.pallet.found ? deck : min_dist, deck, out);
+    measure_volume(config_, geometry_, ws, methods, out.deck_estimated() || ws.pallet.found ? deck : min_dist, deck, out);
   for (int m = kMethodCount - 1; m >= 0; --m)
     if (out.methods[static_cast<std::size_t>(m)].computed) {
       out.best = static_cast<VolumeMethod>(m);

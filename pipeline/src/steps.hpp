@@ -33,7 +33,7 @@ inline constexpr float kOccupancyCell = 0.02f;  // the cells of the occupancy it
 // The deck height (deck.cpp, ours): the pallet's lift from its bottom edge in a side or end
 // camera plus its type's height (the face's blocks tell a pallet from a slip sheet), or the deck
 // seen from above around the goods; else the type's nominal height with kDeckAssumed. Sets
-// out.deck_height_m, deck_source, deck_estimated.
+// out.deck_height_m, deck_source.
 [[nodiscard]] float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
 
 // Step 3 (pallet.cpp, §3.2 pallet removal): the height (deck) filter below `cut` on the plain
@@ -51,7 +51,7 @@ void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, Pipeli
 // cloud's front (Workspace::load_begin), labels every other point and returns the load's lowest
 // height (infinity without a load).
 [[nodiscard]] int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out);
-[[nodiscard]] float gather_load(const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
+[[nodiscard]] float gather_load(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
 
 // Step 6, the volume methods; each fills `out` from the load's points.
 // §5.1 Algorithm 2 (voxel_method.cpp).

@@ -111,7 +111,6 @@ struct Pipeline::Workspace {
   std::vector<std::int32_t> deck_u;    // ... and image column
   // The pallet found by locate_pallet() (locate.cpp) and the occupancy it was found in.
   PalletPose pallet;
-  bool gated = false;                        // the goods chosen by it (cluster.cpp)
   Grid2 occ_grid;                            // 2 cm cells over the working volume's footprint
   std::vector<std::uint8_t> occ;             // 1 where some point stands above the floor
   std::vector<Eigen::Vector2f> occ_points;   // the occupied cells' centres

@@ -188,7 +188,6 @@ struct Measurement {
   VolumeMethod best = VolumeMethod::HeightMap;
   std::uint32_t reasons = 0;
   float deck_height_m = 0;
-  bool deck_estimated = false;  // deck_source != Assumed
   DeckSource deck_source = DeckSource::Assumed;
   // The pallet found (locate_pallet): its type (index into PipelineConfig::pallet_types, -1 =
   // none found), centre and the direction of its length, floor frame.
@@ -202,6 +201,7 @@ struct Measurement {
   StageTimes times;
 
   [[nodiscard]] bool valid() const { return (reasons & kInvalidatingReasons) == 0; }
+  [[nodiscard]] bool deck_estimated() const { return deck_source != DeckSource::Assumed; }
   [[nodiscard]] const MethodResult& result(VolumeMethod m) const { return methods[static_cast<std::size_t>(m)]; }
 };
 
