@@ -185,11 +185,13 @@ TEST(Deprojection, PixelPositionDecidesTheWorkingVolumeOnEverySide) {
 
 TEST(Deprojection, FlatRectangleAtKnownDepthBecomesALoadOfTheHandComputedFootprint) {
   // 60 x 30 pixels at depth 1.5 m (1.0 m above the floor), the rest floor. One pixel spans
-  // depth/f = 7.5 mm, so the samples (pixel centres) span (60-1)·7.5 = 442.5 mm along x and
-  // (30-1)·7.5 = 217.5 mm along y. Columns 110..169 and rows 25..54 are centred on u = 139.5,
-  // v = 39.5: X = (139.5-99.5)/200·1.5 = +0.3, Y = -(39.5-79.5)/200·1.5 = +0.3.
-  // The height map's rectangle goes through whole 5 mm cells and is then shrunk by one cell, so
-  // its sides equal the samples' span within one cell. Height above the 0.2 m fallback deck: 0.8.
+  // depth/f = 7.5 mm, so the pixels cover 60·7.5 = 450 mm along x and 30·7.5 = 225 mm along y.
+  // Columns 110..169 and rows 25..54 are centred on u = 139.5, v = 39.5:
+  // X = (139.5-99.5)/200·1.5 = +0.3, Y = -(39.5-79.5)/200·1.5 = +0.3.
+  // The height map's rectangle goes through whole 5 mm cells, those whose centres the pixels'
+  // footprints cover, and is then shrunk by one cell (half a cell per side, for the points of side
+  // cameras that mark the cells they fall in): its sides are the pixels' cover less a cell, within
+  // a cell. Height above the assumed deck: 1 - 0.144.
   const DownCamera cam;
   Pipeline p = make_pipeline(geometry_of(cam.model()));
   Image img(cam.w, cam.h, 2500);
@@ -212,8 +214,8 @@ TEST(Deprojection, FlatRectangleAtKnownDepthBecomesALoadOfTheHandComputedFootpri
 
   const MethodResult& hm = m.result(VolumeMethod::HeightMap);
   ASSERT_TRUE(hm.computed) << reasons_text(m.reasons);
-  EXPECT_NEAR(hm.dims.length_m, (nu - 1) * pitch, cell + 1e-4);
-  EXPECT_NEAR(hm.dims.width_m, (nv - 1) * pitch, cell + 1e-4);
+  EXPECT_NEAR(hm.dims.length_m, nu * pitch - cell, cell + 1e-4);
+  EXPECT_NEAR(hm.dims.width_m, nv * pitch - cell, cell + 1e-4);
   EXPECT_NEAR(hm.dims.center.x(), 0.3, cell / 2 + 1e-4);
   EXPECT_NEAR(hm.dims.center.y(), 0.3, cell / 2 + 1e-4);
   EXPECT_NEAR(axis_angle(hm.dims.yaw_rad), 0.0, 0.02) << "the long side runs along x (image u)";
@@ -226,9 +228,10 @@ TEST(Deprojection, FlatRectangleAtKnownDepthBecomesALoadOfTheHandComputedFootpri
   };
   EXPECT_NEAR(cell_at(0.3, 0.3), 1.0, 1e-4);
   EXPECT_TRUE(std::isnan(cell_at(-0.3, -0.3)));
-  // Volume: sample-span area × 0.8 m, within one cell per side.
-  const double a = (nu - 1) * pitch * (nv - 1) * pitch, perim = 2 * ((nu - 1) + (nv - 1)) * pitch;
-  EXPECT_NEAR(hm.volume_m3, a * 0.8, perim * cell * 0.8);
+  // Volume: the pixels' cover × the height, within one cell per side.
+  const double above = 1.0 - p.config().pallet_types[0].height_m;
+  const double a = nu * pitch * nv * pitch, perim = 2 * (nu + nv) * pitch;
+  EXPECT_NEAR(hm.volume_m3, a * above, perim * cell * above);
 }
 
 // The first pass takes sixteen pixels at a time and the row's rest one by one; the
@@ -390,11 +393,13 @@ TEST(Clustering, BlobsFartherApartThanTwiceTheToleranceSplitAndTheLargerIsTheLoa
     EXPECT_EQ(label(p, big_u, 80), PixelLabel::Load);
     EXPECT_EQ(label(p, small_u, 80), PixelLabel::Clutter);
     EXPECT_FALSE(m.reasons & kAmbiguousLoad) << "400 points is far less than half of 1600";
-    // The load's footprint is the big blob's: 39 pitches = 292.5 mm square.
+    // The load's footprint is the big blob's: its 40 pixels cover 300 mm square, less the
+    // rectangle's one cell (see the flat rectangle above), within a cell.
     const MethodResult& hm = m.result(VolumeMethod::HeightMap);
     ASSERT_TRUE(hm.computed);
-    EXPECT_NEAR(hm.dims.length_m, 39 * 0.0075, p.config().heightmap_cell_m + 1e-4);
-    EXPECT_NEAR(hm.dims.width_m, 39 * 0.0075, p.config().heightmap_cell_m + 1e-4);
+    const float cell = p.config().heightmap_cell_m;
+    EXPECT_NEAR(hm.dims.length_m, 40 * 0.0075 - cell, cell + 1e-4);
+    EXPECT_NEAR(hm.dims.width_m, 40 * 0.0075 - cell, cell + 1e-4);
   }
 }
 

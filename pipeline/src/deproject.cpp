@@ -226,6 +226,89 @@ inline u8x16 narrow_masks(i32x4 a, i32x4 b, i32x4 c, i32x4 d) {
          between(above[u - 1], d, below[u + 1], jump) | between(above[u + 1], d, below[u - 1], jump);
 }
 
+// The nearest and the farthest of the eight neighbours' depths, and where they are: the two
+// surfaces a mixed pixel straddles.
+struct Straddled {
+  int near = 65535, far = 0;
+  int near_u = 0, near_v = 0, far_u = 0, far_v = 0;
+};
+[[gnu::always_inline]] inline Straddled straddled(const FrameView& f, int u, int v) {
+  Straddled s;
+  for (int dv = -1; dv <= 1; ++dv) {
+    const std::uint16_t* row = f.depth.row(v + dv);
+    for (int du = -1; du <= 1; du += 1 + (dv == 0)) {
+      const int d = row[u + du];
+      if (d == 0) continue;
+      if (d < s.near) s.near = d, s.near_u = u + du, s.near_v = v + dv;
+      if (d > s.far) s.far = d, s.far_u = u + du, s.far_v = v + dv;
+    }
+  }
+  return s;
+}
+
+// Whether the eight neighbours of a pixel span `jump` or more in depth (those without depth
+// aside): most mixed pixels are one surface's depth noise, and this turns them away in a few
+// instructions, before straddled() looks where the two surfaces are.
+[[gnu::always_inline]] inline bool spans(const FrameView& f, int u, int v, int jump) {
+  const std::uint16_t* a = f.depth.row(v - 1) + u;
+  const std::uint16_t* m = f.depth.row(v) + u;
+  const std::uint16_t* b = f.depth.row(v + 1) + u;
+  const int d[8] = {a[-1], a[0], a[1], m[-1], m[1], b[-1], b[0], b[1]};
+  int hi = 0, lo = 65535;
+  for (const int x : d) hi = std::max(hi, x), lo = std::min(lo, x == 0 ? 65535 : x);
+  return hi - lo >= jump;
+}
+
+// Two surfaces 10 cm or more apart make an edge; nearer ones are as often depth noise that the
+// mixed-pixel test takes for one.
+constexpr int kEdgeJumpMm = 100;
+
+// A mixed pixel at an edge (kEdgeJumpMm), mostly on its foreground, and with no foreground again
+// two pixels on towards the background (a gap of two pixels between boxes, finer than the camera
+// resolves: its pixels are all mixed, and snapped to the foreground they would close it). The
+// pixel returns the phase of the two surfaces' signals summed, each weighted by its share c of
+// the pixel and its amplitude a (the neighbours' on either side, where the camera gives
+// amplitude): for a small phase difference d = (c·a_n·d_n + (1-c)·a_f·d_f) / (c·a_n + (1-c)·a_f),
+// so c > 1/2 exactly when a_f·(d_f - d) > a_n·(d - d_n). A dark background (a black pallet)
+// weighs little, and the test without amplitude would take a pixel a quarter on the goods for one
+// mostly on them.
+bool at_edge(const FrameView& f, int u, int v, const Straddled& e) {
+  const int d = f.depth.at(u, v);
+  if (e.far - e.near < kEdgeJumpMm) return false;
+  const float a_near = f.intensity.empty() ? 1.0f : static_cast<float>(f.intensity.at(e.near_u, e.near_v));
+  const float a_far = f.intensity.empty() ? 1.0f : static_cast<float>(f.intensity.at(e.far_u, e.far_v));
+  if (!(a_far * static_cast<float>(e.far - d) > a_near * static_cast<float>(d - e.near))) return false;
+  const int x = u + 2 * (e.far_u - u), y = v + 2 * (e.far_v - v);
+  if (x < 0 || y < 0 || x >= f.depth.width || y >= f.depth.height) return true;
+  const int beyond = f.depth.at(x, y);
+  return beyond == 0 || beyond - e.near > kEdgeJumpMm / 2;
+}
+
+// Step 1, ours, for a camera looking down: a mixed pixel straddles the edge of a top face. At an
+// edge and mostly on the face (at_edge()), it is moved along its ray to the face's depth and
+// counts for the height map (kSnapped). So the footprint ends where the pixels turn from mostly
+// face to mostly background, at the edge on average; without them it would end a pixel inside it
+// on every side. A weak return (amplitude below `min_amplitude`, where the camera gives it) is
+// left alone: its depth noise alone spans more than an edge (the black pallet's). After the rows,
+// over the camera's points [first, last): only the mixed ones cost anything.
+void snap_mixed(const FrameView& f, const Eigen::Vector3f& t, std::uint16_t min_amplitude, Cloud& cl, std::size_t first,
+                std::size_t last) {
+  const int w = f.depth.width;
+  for (std::size_t i = first; i < last; ++i) {
+    if (!(cl.flags[i] & kMixed)) continue;
+    const int u = static_cast<int>(cl.pix[i] % static_cast<std::uint32_t>(w)),
+              v = static_cast<int>(cl.pix[i] / static_cast<std::uint32_t>(w));
+    if ((!f.intensity.empty() && f.intensity.at(u, v) < min_amplitude) || !spans(f, u, v, kEdgeJumpMm)) continue;
+    const Straddled e = straddled(f, u, v);
+    if (!at_edge(f, u, v, e)) continue;
+    const float s = static_cast<float>(e.near) / static_cast<float>(f.depth.at(u, v));
+    cl.x[i] = t.x() + (cl.x[i] - t.x()) * s;
+    cl.y[i] = t.y() + (cl.y[i] - t.y()) * s;
+    cl.z[i] = t.z() + (cl.z[i] - t.z()) * s;
+    cl.flags[i] |= kSnapped;
+  }
+}
+
 // The bottom edge's row height, for the columns that have one. On a vertical face one row spans
 // range / (fy · cos(depression)) of height.
 void edge_row_heights(CameraWork& cw, const FrameView& f) {
@@ -361,6 +444,9 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
     }
   }
   edge_row_heights(cw, f);
+  if constexpr (kTof) {
+    if (cw.looks_down) snap_mixed(f, cw.t, kIntensity ? min_intensity : std::uint16_t{0}, cl, cw.begin, n);
+  }
   st.valid += counts.valid;
   st.ground += counts.grounded;
   st.outside += counts.outside;

@@ -55,10 +55,10 @@ Rect accumulate_cells(const ArchGeometry& geo, Pipeline::Workspace& ws, const Ei
     toward[static_cast<std::size_t>(i)] =
         cw.looks_down ? Eigen::Vector2f(Eigen::Vector2f::Zero()) : Eigen::Vector2f(Eigen::Vector2f(cw.t.x(), cw.t.y()) - centre);
   }
-  // Per camera, two passes over its load points: each point's cell, or -1 for a mixed pixel or
-  // one on the far half (vectorised; clamped in floats, the cell index in floats, below 2^24:
-  // SSE2 has no 32-bit min, max or multiply), into the points' spare voxel field; then the
-  // accumulation, which visits the cells in the points' order.
+  // Per camera, two passes over its load points: each point's cell, or -1 for a mixed pixel not
+  // snapped (deproject) or one on the far half (vectorised; clamped in floats, the cell index in
+  // floats, below 2^24: SSE2 has no 32-bit min, max or multiply), into the points' spare voxel
+  // field; then the accumulation, which visits the cells in the points' order.
   std::int32_t bx0 = g.nx, bx1 = -1, by0 = g.ny, by1 = -1;
   const float inv_cell = 1.0f / g.cell, gx = g.origin.x(), gy = g.origin.y(), ccx = centre.x(), ccy = centre.y();
   const float mx = static_cast<float>(g.nx - 1), my = static_cast<float>(g.ny - 1), fnx = static_cast<float>(g.nx);
@@ -74,7 +74,7 @@ Rect accumulate_cells(const ArchGeometry& geo, Pipeline::Workspace& ws, const Ei
     const std::size_t first = ws.load_begin[static_cast<std::size_t>(ci)], last = ws.load_begin[static_cast<std::size_t>(ci) + 1];
     for (std::size_t i = first; i < last; ++i) {
       const float x = xs[i], y = ys[i];
-      const std::int32_t skip = ((flags[i] & kMixed) != 0) | ((x - ccx) * tx + (y - ccy) * ty < 0);
+      const std::int32_t skip = ((flags[i] & (kMixed | kSnapped)) == kMixed) | ((x - ccx) * tx + (y - ccy) * ty < 0);
       const auto cx = static_cast<std::int32_t>(std::min(std::max((x - gx) * inv_cell, 0.0f), mx));
       const auto cy = static_cast<std::int32_t>(std::min(std::max((y - gy) * inv_cell, 0.0f), my));
       cell_of[i] = static_cast<std::int32_t>(static_cast<float>(cy) * fnx + static_cast<float>(cx)) | -skip;
@@ -131,23 +131,72 @@ std::size_t observe_cells(Pipeline::Workspace& ws, const Rect& box) {
   return any;
 }
 
-// The footprint (hm_mask): the top camera's samples closed over its sample spacing (`radius`, at
-// the deck, the sparsest), the side cameras' dense cells closed by one cell only (a wider closing
-// would fuse their noise fringe into a strip), the union opened to drop specks narrower than 3
-// cells, holes filled (an occluded cell inside the load is load: §5's no-inner-holes assumption).
+// What the cameras looking down see of the top (hm_top_cover): each of their samples in its
+// cell's top band stands for its pixel's footprint, and covers the cells whose centres lie within
+// half a sample spacing (depth / fx) of it. So the cover ends half a spacing beyond the outermost
+// samples, where the pixels turn from mostly goods to mostly background: at an edge, to half a
+// pixel either way (deproject() keeps a mixed pixel as goods when it mostly is), in whatever
+// direction the edge runs (a disc, not the pixel's square, whose corners would stand out from an
+// edge turned against the image). Between the samples the discs leave holes at the pixels'
+// corners; the closing of the sample cells fills them (build_footprint).
+void splat_top_samples(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws, const Rect& box) {
+  const Grid2& g = ws.hmap;
+  const Cloud& cl = ws.cloud;
+  // Goods chosen by the pallet lie inside its gate (cluster()): no footprint reaches beyond it.
+  const bool gated = ws.pallet.found && !cfg.load_is_largest_cluster;
+  for (int y = box.y0; y < box.y1; ++y)
+    std::fill_n(ws.hm_top_cover.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + box.x0),
+                box.x1 - box.x0, std::uint8_t{0});
+  const float inv = 1.0f / g.cell;
+  constexpr float kBand = 0.02f;  // accumulate_cells()'s
+  for (int ci = 0; ci < geo.camera_count; ++ci) {
+    const CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
+    if (!cw.looks_down) continue;
+    const float inv_f = 1.0f / static_cast<float>(geo.cameras[static_cast<std::size_t>(ci)].intrinsics.fx);
+    const Eigen::Vector3f axis = cw.R.col(2);
+    for (std::size_t i = ws.load_begin[static_cast<std::size_t>(ci)]; i < ws.load_begin[static_cast<std::size_t>(ci) + 1]; ++i) {
+      const std::int32_t c = cl.vox[i];  // its cell, -1 if skipped (accumulate_cells)
+      if (c < 0 || cl.z[i] < ws.hm_cells[static_cast<std::size_t>(c)].max - kBand) continue;
+      const float half = 0.5f * (Eigen::Vector3f(cl.x[i], cl.y[i], cl.z[i]) - cw.t).dot(axis) * inv_f;
+      // The cells whose centres ((k + 0.5) · cell) lie within half a spacing of the sample.
+      const float u = (cl.x[i] - g.origin.x()) * inv - 0.5f, v = (cl.y[i] - g.origin.y()) * inv - 0.5f, r = half * inv;
+      const int x0 = std::max(box.x0, static_cast<int>(std::ceil(u - r))),
+                x1 = std::min(box.x1 - 1, static_cast<int>(std::floor(u + r)));
+      const int y0 = std::max(box.y0, static_cast<int>(std::ceil(v - r))),
+                y1 = std::min(box.y1 - 1, static_cast<int>(std::floor(v + r)));
+      // Well inside the gate, none of its cells can be beyond it.
+      const bool near_gate = gated && !ws.pallet.contains(cl.x[i], cl.y[i], cfg.overhang_allowance_m - half - g.cell);
+      for (int y = y0; y <= y1; ++y) {
+        const float dy = static_cast<float>(y) - v;
+        for (int x = x0; x <= x1; ++x) {
+          const float dx = static_cast<float>(x) - u;
+          if (dx * dx + dy * dy > r * r) continue;
+          if (near_gate && !ws.pallet.contains(g.origin.x() + (static_cast<float>(x) + 0.5f) * g.cell,
+                                               g.origin.y() + (static_cast<float>(y) + 0.5f) * g.cell, cfg.overhang_allowance_m))
+            continue;
+          ws.hm_top_cover[static_cast<std::size_t>(y) * g.nx + x] = 1;
+        }
+      }
+    }
+  }
+}
+
+// The footprint (hm_mask): the top camera's samples' footprints (splat_top_samples) and its
+// sample cells closed over its sample spacing at the deck (`radius`), the side cameras' dense
+// cells closed by one cell only (a wider closing would fuse their noise fringe into a strip), the
+// union opened to drop specks narrower than 3 cells, holes filled (an occluded cell inside the
+// load is load: §5's no-inner-holes assumption).
 // Without a camera looking down (`side_radius` > 0) the side cameras' cells are all there is: the
 // faces they see head-on are lines one or two cells wide, and the tops they see at a grazing
 // angle are fragments, so they are closed by side_radius, not opened, and filled across the lane
 // between the outermost cells of each column (what lies between the two sides' faces is load).
 void build_footprint(Pipeline::Workspace& ws, const Rect& box, int radius, int side_radius) {
   const Grid2& g = ws.hmap;
-  const auto* cells = ws.hm_cells.data();
   imgproc::Mask mask = box_of(ws.hm_mask, g, box), scratch = box_of(ws.hm_scratch, g, box);
   imgproc::Mask observed = box_of(ws.hm_observed, g, box), cover = box_of(ws.hm_top_cover, g, box);
   for (int y = box.y0; y < box.y1; ++y)
     for (int x = box.x0; x < box.x1; ++x) {
       const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
-      ws.hm_top_cover[c] = cells[c].down > 0 && ws.hm_observed[c] != 0;  // a top-camera sample
       ws.hm_observed[c] = ws.hm_observed[c] == 1;
     }
   if (side_radius > 0) {
@@ -161,12 +210,22 @@ void build_footprint(Pipeline::Workspace& ws, const Rect& box, int radius, int s
     }
     return;
   }
-  imgproc::close(cover, cover, radius, scratch);
+  // The sample cells closed over the sample spacing at the deck, the sparsest: where a sample is
+  // missing (a weak return the camera dropped), its neighbours' footprints leave a hole.
+  const auto* cells = ws.hm_cells.data();
+  imgproc::Mask samples = box_of(ws.hm_samples, g, box);
+  for (int y = box.y0; y < box.y1; ++y)
+    for (int x = box.x0; x < box.x1; ++x) {
+      const std::size_t c = static_cast<std::size_t>(y) * g.nx + x;
+      ws.hm_samples[c] = cells[c].down > 0 && cells[c].top_n > 0;
+    }
+  imgproc::close(samples, samples, radius, scratch);
   imgproc::close(observed, mask, 1, scratch);
   for (int y = 0; y < mask.height; ++y) {
     std::uint8_t* __restrict m = mask.row(y);
     const std::uint8_t* __restrict t = cover.row(y);
-    for (int x = 0; x < mask.width; ++x) m[x] = m[x] | t[x];
+    const std::uint8_t* __restrict k = samples.row(y);
+    for (int x = 0; x < mask.width; ++x) m[x] = m[x] | t[x] | k[x];
   }
   imgproc::erode(mask, mask, 1, scratch);
   imgproc::dilate(mask, mask, 1, scratch);
@@ -328,26 +387,25 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   const Eigen::Vector2f centre = load_centre(geo, ws);
   const Rect touched = accumulate_cells(geo, ws, centre);  // inclusive
   if (touched.x1 < 0) return;
-  // Footprint closing: radius from the top camera's sample spacing at the deck. Dilating by half
-  // the sample spacing joins neighbouring samples; a gap narrower than one spacing cannot be
-  // resolved by the camera anyway.
-  float fx = 0;
-  const float cam_z = top_camera_height(geo, ws, fx);
-  const float spacing = fx > 0 ? (cam_z - deck) / fx : 2 * g.cell;
-  const int radius = std::max(1, static_cast<int>(std::ceil(spacing / (2.0f * g.cell))));
-  // The box, grown beyond the reach of every morphology step (a closing grows the mask by its
-  // radius before it shrinks it), so its rim stays background: morphology, hole filling and
-  // region growing on the box give what they give on the whole grid.
   // Without a camera looking down, the side cameras' view of the top is all there is: its gaps
   // are closed over 4 cm and filled from their rims however far they reach.
+  float fx = 0;
+  const float cam_z = top_camera_height(geo, ws, fx);
   const bool top_view = fx > 0;
   const int side_radius = top_view ? 0 : static_cast<int>(std::ceil(0.04f / g.cell));
+  // The box, grown beyond the reach of every morphology step (a closing grows the mask by its
+  // radius before it shrinks it; a sample's footprint reaches half its spacing, at most `radius`),
+  // so its rim stays background: morphology, hole filling and region growing on the box give what
+  // they give on the whole grid.
+  const float spacing = top_view ? (cam_z - deck) / fx : 0.0f;  // the top camera's, at the deck
+  const int radius = top_view ? std::max(1, static_cast<int>(std::ceil(spacing / (2.0f * g.cell)))) : 0;
   const int pad = 2 * std::max(radius, side_radius) + 8;
   const Rect box{std::max(0, touched.x0 - pad), std::min(g.nx, touched.x1 + pad + 1), std::max(0, touched.y0 - pad),
                  std::min(g.ny, touched.y1 + pad + 1)};
   // Everything this measurement writes lies in the box (the accumulators in its unpadded core).
   ws.hm_dirty = box;
   if (observe_cells(ws, box) == 0) return;
+  splat_top_samples(cfg, geo, ws, box);
   build_footprint(ws, box, radius, side_radius);
   std::size_t footprint = 0, unseen_top = 0;
   fill_unobserved(ws, box, top_view ? 16 : g.nx + g.ny, footprint, unseen_top);

@@ -35,10 +35,8 @@ void cut_deck_tof(const PipelineConfig& cfg, const CameraWork& cw, const FrameVi
   std::uint8_t* __restrict flags = cl.flags.data();
   for (std::size_t i = cw.begin; i < cw.end; ++i) {
     float widen = 0;
-    if (amplitude) {
-      const float a = std::max<float>(1.0f, f.intensity.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
-      widen = std::min(0.3f, 3.0f * cfg.tof_noise_ref_m * cfg.tof_noise_ref_amplitude / a);
-    }
+    if (amplitude)
+      widen = tof_cut_widening(cfg, f.intensity.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
     flags[i] = pallet_filter(flags[i], below_deck(z[i], cut, widen), 0);
   }
 }

@@ -157,6 +157,7 @@ void size_volume_grids(const PipelineConfig& c, Pipeline::Workspace& ws) {
   ws.hm_scratch.resize(hn);
   ws.hm_observed.resize(hn);
   ws.hm_top_cover.resize(hn);
+  ws.hm_samples.resize(hn);
   ws.hm_labels.resize(hn);
   ws.hm_queue.resize(hn);
   ws.hm_values.resize(hn);
@@ -347,7 +348,7 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   remove_pallet(config_, geometry_, frames, ws, deck + config_.deck_margin_m);
   const auto t2 = Clock::now();
   // Step 4: the reflection filter (§3.3, Algorithm 1).
-  remove_reflections(config_, geometry_, ws, out);
+  remove_reflections(config_, geometry_, frames, ws, out);
   const auto t3 = Clock::now();
   // Step 5: clustering (§3.2); the load's points to the cloud's front.
   out.load_points = cluster(config_, ws, out);

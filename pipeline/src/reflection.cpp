@@ -23,6 +23,8 @@ void reflection_filter(const PipelineConfig& cfg, CameraWork& cw, Pipeline::Work
   for (std::size_t i = cw.begin; i < cw.end; ++i) {
     if (!(cl.flags[i] & kPalletCandidate)) continue;
     low[cl.pix[i]] = 1;
+    // A snapped mixed pixel's height is the face's it mostly covers (deproject), not the pallet's.
+    if (cl.flags[i] & kSnapped) continue;
     pallet_sum += cl.z[i];
     ++pallet_n;
   }
@@ -46,15 +48,27 @@ void reflection_filter(const PipelineConfig& cfg, CameraWork& cw, Pipeline::Work
 
 }  // namespace
 
-void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out) {
+void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
+                        Pipeline::Workspace& ws, Measurement& out) {
   Cloud& cl = ws.cloud;
   for (int ci = 0; ci < g.camera_count; ++ci) {
     const CameraModel& m = g.cameras[static_cast<std::size_t>(ci)];
     if (m.technology != Technology::TimeOfFlight) continue;
     CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
     if (cfg.reflection_filter && m.has_intensity) reflection_filter(cfg, cw, ws, cl, out.cameras[static_cast<std::size_t>(ci)]);
-    // Algorithm 1 has used the dark pixels: now they go, as on the other cameras in step 3.
-    for (std::size_t i = cw.begin; i < cw.end; ++i) cl.flags[i] = pallet_filter(cl.flags[i], 0, kPalletCandidate);
+    // Algorithm 1 has used the dark pixels: now those near the deck go, as on the other cameras
+    // in step 3 (a dark carton higher up is goods).
+    const float cut = out.deck_height_m + cfg.deck_margin_m;
+    const ImageView<const std::uint16_t> amplitude = frames[static_cast<std::size_t>(ci)].intensity;
+    const auto w = static_cast<std::uint32_t>(cw.width);
+    for (std::size_t i = cw.begin; i < cw.end; ++i) {
+      if (!(cl.flags[i] & kPalletCandidate)) continue;
+      const float noise =
+          amplitude.empty()
+              ? 0.0f
+              : 2.0f * tof_cut_widening(cfg, amplitude.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
+      cl.flags[i] = pallet_filter(candidates_near_deck(cl.flags[i], cl.z[i], cut, noise), 0, kPalletCandidate);
+    }
   }
 }
 

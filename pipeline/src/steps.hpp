@@ -43,8 +43,9 @@ void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<c
                    float cut);
 
 // Step 4 (reflection.cpp, §3.3 Algorithm 1): the reflection filter on each ToF camera with
-// intensity, then that camera's candidates are removed too.
-void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
+// intensity, then those of that camera's candidates near the deck are removed too.
+void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
+                        Pipeline::Workspace& ws, Measurement& out);
 
 // Step 5 (cluster.cpp, §3.2 Euclidean cluster extraction): marks the load's voxels and returns
 // its points (0 and kNoLoad without one); then gather_load() moves the load's points to the
@@ -77,12 +78,17 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
 [[gnu::always_inline]] inline std::uint8_t intensity_candidate(std::uint16_t amplitude, std::uint16_t min) {
   return static_cast<std::uint8_t>((amplitude < min) * kPalletCandidate);
 }
-// Geometry before colour: a colour candidate higher than this above the deck cut is not the
-// pallet (a dark carton, a black drum) and stays. (A ToF pixel of low amplitude goes wherever it
-// is: its depth noise grows as 1/amplitude.)
+// Geometry before colour: a colour or intensity candidate higher than this above the deck cut
+// (plus `noise`, twice a ToF point's widening of the cut: its depth noise grows as 1/amplitude,
+// and the black pallet's deck is noisy) is not the pallet (a dark carton, a black drum) and stays.
 inline constexpr float kCandidateBand = 0.03f;
-[[gnu::always_inline]] inline std::uint8_t candidates_near_deck(std::uint8_t flags, float z, float cut) {
-  return static_cast<std::uint8_t>(flags & ~((z >= cut + kCandidateBand) * kPalletCandidate));
+[[gnu::always_inline]] inline std::uint8_t candidates_near_deck(std::uint8_t flags, float z, float cut, float noise = 0) {
+  return static_cast<std::uint8_t>(flags & ~((z >= cut + kCandidateBand + noise) * kPalletCandidate));
+}
+// A ToF point's depth noise at amplitude `a`, three σ of ref_sigma · ref_amplitude / a (at most
+// 0.3 m): how far the height filter widens the deck cut for it.
+[[gnu::always_inline]] inline float tof_cut_widening(const PipelineConfig& cfg, std::uint16_t a) {
+  return std::min(0.3f, 3.0f * cfg.tof_noise_ref_m * cfg.tof_noise_ref_amplitude / std::max<float>(1.0f, a));
 }
 // The height filter's test: below the deck cut widened by the point's depth noise.
 [[gnu::always_inline]] inline std::uint8_t below_deck(float z, float cut, float widen) {

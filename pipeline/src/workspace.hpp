@@ -38,14 +38,15 @@ struct CameraWork {
 struct Cloud {
   std::vector<float> x, y, z;
   std::vector<std::uint32_t> pix;   // pixel index in its camera's image (whose points are CameraWork::begin..end)
-  std::vector<std::uint8_t> flags;  // kPalletCandidate, kRemoved, kLoad
+  std::vector<std::uint8_t> flags;  // kPalletCandidate, kRemoved, kLoad, kMixed, kSnapped
   std::vector<std::int32_t> vox;    // index into the voxel grid's occupied list, -1 = none
   std::size_t size = 0;
 };
 inline constexpr std::uint8_t kPalletCandidate = 1;  // colour/intensity says pallet
 inline constexpr std::uint8_t kRemoved = 2;          // removed by a filter
 inline constexpr std::uint8_t kLoad = 4;             // in the load's cluster
-inline constexpr std::uint8_t kMixed = 8;            // a ToF mixed (flying) pixel: not used for the height map
+inline constexpr std::uint8_t kMixed = 8;            // a ToF mixed (flying) pixel
+inline constexpr std::uint8_t kSnapped = 16;         // ... moved to the top face it mostly covers (the height map's)
 
 struct VoxelGrid {
   int nx = 0, ny = 0, nz = 0;
@@ -153,7 +154,7 @@ struct Pipeline::Workspace {
   };
   std::vector<HmCell> hm_cells;
   std::vector<float> hm_height;
-  std::vector<std::uint8_t> hm_mask, hm_scratch, hm_observed, hm_top_cover;
+  std::vector<std::uint8_t> hm_mask, hm_scratch, hm_observed, hm_top_cover, hm_samples;
   std::vector<std::int32_t> hm_labels, hm_queue;
   std::vector<float> hm_values;
   std::vector<Eigen::Vector2f> face_points;  // per side: (across, along) of its face's points (refine_faces)

@@ -75,11 +75,11 @@ TEST_F(EndToEnd, NoiseFreeHeightMapIsWithinQuantisationOfTheTruth) {
     const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
     ASSERT_TRUE(h.computed);
     EXPECT_LT(std::abs(vol_err(h, r.truth)), 10.0);
-    // Boxes turned against each other (hard07) leave no side that a camera sees head-on along
-    // its whole length, so the sides are only as good as the cells: two cells per side.
+    // Boxes turned against each other (hard07) or against the lane (case07) leave no side that a
+    // camera sees head-on along its whole length, so the sides are only as good as the cells:
+    // two cells per side.
     bool turned = false;
-    for (const auto& b : r.truth.boxes)
-      turned = turned || std::abs(std::remainder(b.yaw_deg - r.truth.boxes[0].yaw_deg, 90.0)) > 1.0;
+    for (const auto& b : r.truth.boxes) turned = turned || std::abs(std::remainder(b.yaw_deg, 90.0)) > 1.0;
     const double dims_bound = turned ? 20.0 : 10.0;
     EXPECT_LE(std::abs(h.dims.length_m * 1e3 - r.truth.length_mm), dims_bound);
     EXPECT_LE(std::abs(h.dims.width_m * 1e3 - r.truth.width_mm), dims_bound);

@@ -83,7 +83,16 @@ TEST(GoodsApart, AHandleTouchingTheEndFaceIsNotGoods) {
       "clutter": [{"center": [0.67, 0, 0.75], "size": [0.08, 0.5, 1.1], "material": "painted_metal"}])",
                                   paper_arch());
   EXPECT_EQ(r.m.pallet_type, 0) << "the EUR outline";
-  expect_goods_alone(r);
+  // The handle's foot stands 1 cm off the goods' end (x = 0.62 m), inside the gate (the pallet's
+  // end, 0.60 m, plus the 6 cm allowance): up to the gate it is as good as an overhanging face,
+  // and L may be up to 4 cm long, never more.
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  EXPECT_GE(h.dims.length_m * 1e3, r.truth.length_mm - 10.0);
+  EXPECT_LE(h.dims.length_m * 1e3, r.truth.length_mm + 40.0 + 5.0);
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 25.0);
+  EXPECT_NEAR(h.dims.height_m * 1e3, r.truth.height_mm, 15.0);
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.04 * r.truth.volume_m3);
+  EXPECT_TRUE(r.m.valid()) << reasons(r.m);
 }
 
 // An operator standing at the load's side with the torso against it: not goods, and the side he
@@ -120,6 +129,40 @@ TEST(GoodsApart, EveryStackOnThePalletIsGoods) {
   EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 25.0);
   EXPECT_GE(r.m.clusters, 3);
   EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.12 * r.truth.volume_m3) << "gaps narrower than a sample count as load";
+}
+
+// Four stacks with gaps between them, seen only from above: each side that only the top camera
+// sees is placed at its edge, to about half a sample (~7 mm here) and a 5 mm cell each, not a
+// whole sample inside it, and the gaps between the stacks stay gaps. The volume is checked on the
+// footprint: against the boxes' own volume over the deck as measured (the deck's accuracy from
+// above is another test's), within 4 % (2.5-3.3 % short on these seeds); taking only the pixels
+// wholly on the goods, and each as a point, not its footprint, cost 4.8-5.7 %.
+TEST(GoodsApart, TheTopCameraPlacesEachSideAtItsEdge) {
+  struct B {
+    double x, y, l, w, h;
+  };
+  const B boxes[] = {{-0.25, -0.17, 0.44, 0.29, 0.6},
+                     {0.25, -0.17, 0.42, 0.3, 0.45},
+                     {-0.25, 0.17, 0.44, 0.28, 0.5},
+                     {0.25, 0.17, 0.4, 0.29, 0.3}};
+  std::string json = R"("pallet": {"type": "eur", "lift_m": 0.0}, "boxes": [)";
+  double area = 0;
+  for (const B& b : boxes) {
+    json += (area > 0 ? ", " : "") + std::string(R"({"at": [)") + std::to_string(b.x) + ", " + std::to_string(b.y) +
+            R"(, 0], "size": [)" + std::to_string(b.l) + ", " + std::to_string(b.w) + ", " + std::to_string(b.h) + "]}";
+    area += b.l * b.w;
+  }
+  json += "]";
+  for (const std::uint64_t seed : {7u, 8u, 9u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const Outcome r = measure_scene(json, top_only_arch(), seed);
+    const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+    ASSERT_TRUE(h.computed) << reasons(r.m);
+    EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 20.0);
+    EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 20.0);
+    const double over_measured_deck = r.truth.volume_m3 + area * (r.deck_true - r.m.deck_height_m);
+    EXPECT_NEAR(h.volume_m3, over_measured_deck, 0.04 * over_measured_deck);
+  }
 }
 
 // A wooden EUR pallet seen only from above: the deck is measured on the rim the goods leave free

@@ -79,8 +79,10 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
   for (double v : volume) mean += v;
   mean /= static_cast<double>(volume.size());
   RecordProperty("mean_volume_abs_pct", std::to_string(mean));
-  EXPECT_LE(mean, 25.0);
-  EXPECT_LE(median_of(volume), 10.0);
+  // 18.0 % on x86-64, 20.4 % on aarch64: a few scenes' decisions (which cluster, which deck)
+  // turn on the last bits of a float.
+  EXPECT_LE(mean, 23.0);
+  EXPECT_LE(median_of(volume), 8.0);
   EXPECT_LE(median_of(length), 25.0);
   EXPECT_LE(median_of(width), 25.0);
   EXPECT_LE(median_of(height), 25.0);
