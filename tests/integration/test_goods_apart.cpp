@@ -165,6 +165,27 @@ TEST(GoodsApart, TheTopCameraPlacesEachSideAtItsEdge) {
   }
 }
 
+// A very dark carton on top of the goods (IR albedo 0.05, as black as the paper's pallet to the
+// ToF camera) on a black plastic pallet, seen only from above. Its weak returns are no pallet
+// 40 cm above the deck: they are goods, and the rest of the load is measured around them (the
+// dark pixels near the deck are the pallet for Algorithm 1, not the carton's). Taken wherever
+// they were, they removed the carton and, through the pallet's height Algorithm 1 took from
+// them, the box under it: 0.3 % of the volume was left. What is still wrong: the carton's depth
+// noise (σ of several cm) raises H (~+10 cm here), and the box's rim in its shadow is lost.
+TEST(GoodsApart, ADarkCartonAboveTheDeckIsGoods) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "plastic", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [0.8, 0.6, 0.4]},
+                {"at": [0, 0, 0.4], "size": [0.6, 0.5, 0.25], "material": "dark_cardboard"}])",
+                                  top_only_arch());
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  ASSERT_TRUE(h.computed) << reasons(r.m);
+  EXPECT_TRUE(r.m.valid()) << reasons(r.m);
+  EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 15.0);
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 15.0);
+  EXPECT_GE(h.dims.height_m * 1e3, r.truth.height_mm - 15.0) << "the carton on top counts";
+  EXPECT_GE(h.volume_m3, 0.6 * r.truth.volume_m3);
+}
+
 // A wooden EUR pallet seen only from above: the deck is measured on the rim the goods leave free
 // (10 cm all round, which a 0.3 m load hides only partly), lift and all.
 TEST(DeckFromAnyCamera, AWoodenPalletSeenOnlyFromAbove) {
