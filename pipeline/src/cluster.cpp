@@ -72,7 +72,7 @@ bool bin_points(const PipelineConfig& cfg, Pipeline::Workspace& ws) {
   // point counts (a gate wider than the working volume) and none is over the pallet.
   PalletPose pose = ws.pallet;
   float gate = cfg.overhang_allowance_m;
-  if (!pose.found || cfg.load_is_largest_cluster) {
+  if (!goods_by_pallet(cfg, ws)) {
     pose.half_l = pose.half_w = -1.0f;
     gate = 1e9f;
   }
@@ -235,9 +235,7 @@ LoadChoice choose_load(const PipelineConfig& cfg, VoxelGrid& vg, bool by_pallet,
 // rises above them there; an overhanging box does not.
 bool above_goods(const PipelineConfig& cfg, const Pipeline::Workspace& ws, const Cloud& cl, std::size_t i) {
   const PalletPose& p = ws.pallet;
-  if (!p.found || cfg.load_is_largest_cluster) return false;
-  const Eigen::Vector2f q = p.local(cl.x[i], cl.y[i]);
-  if (std::abs(q.x()) <= p.half_l && std::abs(q.y()) <= p.half_w) return false;
+  if (!goods_by_pallet(cfg, ws) || p.contains(cl.x[i], cl.y[i], 0.0f)) return false;
   const VoxelGrid& vg = ws.voxels;
   const std::int16_t top = vg.z_over[static_cast<std::size_t>(vg.parent[static_cast<std::size_t>(cl.vox[i])])];
   return (cl.z[i] - vg.origin.z()) / vg.cell > static_cast<float>(top + 2);
@@ -274,7 +272,7 @@ void assign_mixed(Pipeline::Workspace& ws) {
 // voxel-filtered cloud with tolerance √3·cell, in time linear in the points.
 int cluster(const PipelineConfig& cfg, Pipeline::Workspace& ws, Measurement& out) {
   VoxelGrid& vg = ws.voxels;
-  const bool by_pallet = ws.pallet.found && !cfg.load_is_largest_cluster;
+  const bool by_pallet = goods_by_pallet(cfg, ws);
   const bool overflow = bin_points(cfg, ws);
   join_neighbours(vg);
   sum_clusters(vg);

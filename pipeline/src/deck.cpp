@@ -27,8 +27,7 @@ std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, bool o
       // A run that reaches the image's last rows goes on out of view: its end is no edge.
       if (!(cw.bottom_edge[u] == cw.bottom_edge[u]) || cw.bottom_v[u] >= cw.height - 3) continue;
       if (on_outline) {
-        const Eigen::Vector2f q = p.local(cw.bottom_x[u], cw.bottom_y[u]);
-        const float inside = std::min(p.half_l - std::abs(q.x()), p.half_w - std::abs(q.y()));
+        const float inside = p.inset(cw.bottom_x[u], cw.bottom_y[u]);
         if (inside < -0.03f || inside > 0.06f) continue;
       }
       ws.deck_samples[n] = cw.bottom_edge[u];
@@ -73,8 +72,8 @@ bool edge_mode(const PipelineConfig& cfg, const Pipeline::Workspace& ws, std::si
 namespace {
 
 // The pallet's lift: the lowest mode of the edges on its outline, then the median of the edges on
-// the mode, each corrected for the rows a
-// structured-light camera loses at a silhouette plus half a row. False with too few columns.
+// the mode, each corrected for the rows a structured-light camera loses at a silhouette plus half
+// a row. False with too few columns.
 bool side_lift(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float& lift) {
   const std::size_t n = collect_edges(g, ws, ws.pallet.found);
   float centre = 0;
@@ -227,8 +226,7 @@ bool top_rim(const PipelineConfig& cfg, const ArchGeometry& g, const Pipeline::W
     if (!cw.looks_down) continue;
     for (std::size_t i = cw.begin; i < cw.end; ++i) {
       if (std::abs(cl.z[i] - zc) > 1.5f * kBin || (cl.flags[i] & kMixed)) continue;
-      const Eigen::Vector2f q = p.local(cl.x[i], cl.y[i]);
-      const float d = std::min(p.half_l - std::abs(q.x()), p.half_w - std::abs(q.y()));
+      const float d = p.inset(cl.x[i], cl.y[i]);
       if (d < 0.005f || d > 0.2f) continue;
       sum += cl.z[i];
       ++k;

@@ -246,19 +246,6 @@ struct Straddled {
   return s;
 }
 
-// Whether the eight neighbours of a pixel span `jump` or more in depth (those without depth
-// aside): most mixed pixels are one surface's depth noise, and this turns them away in a few
-// instructions, before straddled() looks where the two surfaces are.
-[[gnu::always_inline]] inline bool spans(const FrameView& f, int u, int v, int jump) {
-  const std::uint16_t* a = f.depth.row(v - 1) + u;
-  const std::uint16_t* m = f.depth.row(v) + u;
-  const std::uint16_t* b = f.depth.row(v + 1) + u;
-  const int d[8] = {a[-1], a[0], a[1], m[-1], m[1], b[-1], b[0], b[1]};
-  int hi = 0, lo = 65535;
-  for (const int x : d) hi = std::max(hi, x), lo = std::min(lo, x == 0 ? 65535 : x);
-  return hi - lo >= jump;
-}
-
 // Two surfaces 10 cm or more apart make an edge; nearer ones are as often depth noise that the
 // mixed-pixel test takes for one.
 constexpr int kEdgeJumpMm = 100;
@@ -298,7 +285,7 @@ void snap_mixed(const FrameView& f, const Eigen::Vector3f& t, std::uint16_t min_
     if (!(cl.flags[i] & kMixed)) continue;
     const int u = static_cast<int>(cl.pix[i] % static_cast<std::uint32_t>(w)),
               v = static_cast<int>(cl.pix[i] / static_cast<std::uint32_t>(w));
-    if ((!f.intensity.empty() && f.intensity.at(u, v) < min_amplitude) || !spans(f, u, v, kEdgeJumpMm)) continue;
+    if (!f.intensity.empty() && f.intensity.at(u, v) < min_amplitude) continue;
     const Straddled e = straddled(f, u, v);
     if (!at_edge(f, u, v, e)) continue;
     const float s = static_cast<float>(e.near) / static_cast<float>(f.depth.at(u, v));

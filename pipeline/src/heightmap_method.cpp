@@ -14,6 +14,9 @@ namespace {
 
 using Rect = Pipeline::Workspace::Rect;
 
+// A cell's top band: its points within this of its highest (accumulate_cells()).
+constexpr float kTopBand = 0.02f;
+
 // The part `r` of a grid-sized mask buffer, as a strided view.
 imgproc::Mask box_of(std::vector<std::uint8_t>& v, const Grid2& g, const Rect& r) {
   return imgproc::Mask{v.data() + static_cast<std::size_t>(r.y0) * g.nx + r.x0, r.x1 - r.x0, r.y1 - r.y0, g.nx};
@@ -31,9 +34,9 @@ Eigen::Vector2f load_centre(const ArchGeometry& geo, const Pipeline::Workspace& 
   return centre;
 }
 
-// Per cell, the centroid of the points in the top band (within kBand of the cell's highest
+// Per cell, the centroid of the points in the top band (within kTopBand of the cell's highest
 // point), from every camera: the top surface as the side cameras see it obliquely and the top
-// camera head-on, without the side faces' lower points. Kept online: a point more than kBand
+// camera head-on, without the side faces' lower points. Kept online: a point more than kTopBand
 // above the running maximum restarts the sum. A side camera sees the top faces at a grazing
 // angle, so its depth noise moves their points mostly sideways: beyond the far edge they would
 // widen the footprint. Its points count only on its own half of the load, where it sees the faces
@@ -41,7 +44,6 @@ Eigen::Vector2f load_centre(const ArchGeometry& geo, const Pipeline::Workspace& 
 Rect accumulate_cells(const ArchGeometry& geo, Pipeline::Workspace& ws, const Eigen::Vector2f& centre) {
   const Grid2& g = ws.hmap;
   const Cloud& cl = ws.cloud;
-  constexpr float kBand = 0.02f;
   // The accumulators were written only inside the last dirty rectangle.
   for (int y = ws.hm_dirty.y0; y < ws.hm_dirty.y1; ++y) {
     const auto a = static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + ws.hm_dirty.x0);
@@ -88,11 +90,11 @@ Rect accumulate_cells(const ArchGeometry& geo, Pipeline::Workspace& ws, const Ei
       const float z = zs[i];
       Pipeline::Workspace::HmCell& cell = cells[static_cast<std::size_t>(c)];
       cell.down += down;
-      if (z > cell.max + kBand) {
+      if (z > cell.max + kTopBand) {
         cell.max = z;
         cell.top_sum = z;
         cell.top_n = 1;
-      } else if (z >= cell.max - kBand) {
+      } else if (z >= cell.max - kTopBand) {
         cell.max = std::max(cell.max, z);
         cell.top_sum += z;
         ++cell.top_n;
@@ -143,12 +145,11 @@ void splat_top_samples(const PipelineConfig& cfg, const ArchGeometry& geo, Pipel
   const Grid2& g = ws.hmap;
   const Cloud& cl = ws.cloud;
   // Goods chosen by the pallet lie inside its gate (cluster()): no footprint reaches beyond it.
-  const bool gated = ws.pallet.found && !cfg.load_is_largest_cluster;
+  const bool gated = goods_by_pallet(cfg, ws);
   for (int y = box.y0; y < box.y1; ++y)
     std::fill_n(ws.hm_top_cover.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(y) * g.nx + box.x0),
                 box.x1 - box.x0, std::uint8_t{0});
   const float inv = 1.0f / g.cell;
-  constexpr float kBand = 0.02f;  // accumulate_cells()'s
   for (int ci = 0; ci < geo.camera_count; ++ci) {
     const CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
     if (!cw.looks_down) continue;
@@ -156,7 +157,7 @@ void splat_top_samples(const PipelineConfig& cfg, const ArchGeometry& geo, Pipel
     const Eigen::Vector3f axis = cw.R.col(2);
     for (std::size_t i = ws.load_begin[static_cast<std::size_t>(ci)]; i < ws.load_begin[static_cast<std::size_t>(ci) + 1]; ++i) {
       const std::int32_t c = cl.vox[i];  // its cell, -1 if skipped (accumulate_cells)
-      if (c < 0 || cl.z[i] < ws.hm_cells[static_cast<std::size_t>(c)].max - kBand) continue;
+      if (c < 0 || cl.z[i] < ws.hm_cells[static_cast<std::size_t>(c)].max - kTopBand) continue;
       const float half = 0.5f * (Eigen::Vector3f(cl.x[i], cl.y[i], cl.z[i]) - cw.t).dot(axis) * inv_f;
       // The cells whose centres ((k + 0.5) · cell) lie within half a spacing of the sample.
       const float u = (cl.x[i] - g.origin.x()) * inv - 0.5f, v = (cl.y[i] - g.origin.y()) * inv - 0.5f, r = half * inv;

@@ -9,12 +9,13 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 namespace palvol {
 
 namespace {
 
-constexpr float kPi = 3.14159265f;
+constexpr float kPi = std::numbers::pi_v<float>;
 
 constexpr float kCoarseCell = 0.05f, kFineCell = 0.025f;  // the two stages' grids
 constexpr float kCoarseYawStep = 5.0f, kMaxYaw = 15.0f;   // degrees; the pallet within ±15° of the lane

@@ -27,17 +27,21 @@ namespace {
 }
 
 // A ToF camera's points: its noise follows its amplitude, which it reports per pixel, so the cut
-// is widened by three of σ = ref_sigma · ref_amplitude / amplitude (at most 0.3 m). Its
-// candidates stay for Algorithm 1.
-void cut_deck_tof(const PipelineConfig& cfg, const CameraWork& cw, const FrameView& f, Cloud& cl, float cut, bool amplitude) {
+// is widened by three of σ = ref_sigma · ref_amplitude / amplitude (at most 0.3 m), with the
+// height filter on. Its candidates stay for Algorithm 1, those near the deck (within twice that
+// widening: the black pallet's deck is noisy; candidates_near_deck): a dark carton higher up is
+// no pallet, for Algorithm 1 either.
+void cut_deck_tof(const PipelineConfig& cfg, const CameraWork& cw, const FrameView& f, Cloud& cl, float cut, bool height_filter,
+                  bool amplitude) {
   const auto w = static_cast<std::uint32_t>(cw.width);
   const float* __restrict z = cl.z.data();
   std::uint8_t* __restrict flags = cl.flags.data();
+  const std::uint8_t filter = height_filter ? 1 : 0;
   for (std::size_t i = cw.begin; i < cw.end; ++i) {
     float widen = 0;
     if (amplitude)
       widen = tof_cut_widening(cfg, f.intensity.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
-    flags[i] = pallet_filter(flags[i], below_deck(z[i], cut, widen), 0);
+    flags[i] = pallet_filter(candidates_near_deck(flags[i], z[i], cut, 2.0f * widen), filter & below_deck(z[i], cut, widen), 0);
   }
 }
 
@@ -53,10 +57,8 @@ void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<c
     const bool plain = !m.has_color && !m.has_intensity;  // §3.2: the camera with neither gets the height filter
     const bool height_filter = plain || cfg.deck_filter;  // ours: with deck_filter every camera does
     if (m.technology == Technology::TimeOfFlight) {
-      // Without the height filter there is nothing to decide before Algorithm 1.
-      if (height_filter)
-        cut_deck_tof(cfg, cw, frames[static_cast<std::size_t>(ci)], cl, cut,
-                     m.has_intensity && !frames[static_cast<std::size_t>(ci)].intensity.empty());
+      cut_deck_tof(cfg, cw, frames[static_cast<std::size_t>(ci)], cl, cut, height_filter,
+                   m.has_intensity && !frames[static_cast<std::size_t>(ci)].intensity.empty());
     } else {
       cut_deck_structured_light(cl.x.data() + cw.begin, cl.y.data() + cw.begin, cl.z.data() + cw.begin,
                                 cl.flags.data() + cw.begin, cw.end - cw.begin, cw.t, cw.R.col(2), cut, height_filter,

@@ -348,7 +348,7 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   remove_pallet(config_, geometry_, frames, ws, deck + config_.deck_margin_m);
   const auto t2 = Clock::now();
   // Step 4: the reflection filter (§3.3, Algorithm 1).
-  remove_reflections(config_, geometry_, frames, ws, out);
+  remove_reflections(config_, geometry_, ws, out);
   const auto t3 = Clock::now();
   // Step 5: clustering (§3.2); the load's points to the cloud's front.
   out.load_points = cluster(config_, ws, out);

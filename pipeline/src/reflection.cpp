@@ -8,25 +8,11 @@ namespace palvol {
 
 namespace {
 
-// The candidates of the ToF camera's points that may be the pallet: near the deck cut, within
-// their own depth noise (candidates_near_deck()); the others lose the flag (a dark carton).
-void keep_candidates_near_deck(const PipelineConfig& cfg, const CameraWork& cw, const FrameView& f, Cloud& cl, float cut) {
-  const auto w = static_cast<std::uint32_t>(cw.width);
-  for (std::size_t i = cw.begin; i < cw.end; ++i) {
-    if (!(cl.flags[i] & kPalletCandidate)) continue;
-    const float noise =
-        f.intensity.empty()
-            ? 0.0f
-            : 2.0f * tof_cut_widening(cfg, f.intensity.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
-    cl.flags[i] = candidates_near_deck(cl.flags[i], cl.z[i], cut, noise);
-  }
-}
-
 // §3.3, Algorithm 1. Works on the ToF image: the pallet's (low-intensity) pixels are closed by
 // dilation+erosion so the reflection's hole fills (step 2); kept pixels inside the closed
 // pallet region (step 3) that are near the image centre and at the pallet's height (step 4) are
-// the reflection. The pallet's pixels are the candidates near the deck: a dark carton on the
-// goods is no pallet, and its height would raise the pallet's.
+// the reflection. The pallet's pixels are the candidates near the deck (step 3 kept only those):
+// a dark carton on the goods is no pallet, and its height would raise the pallet's.
 void reflection_filter(const PipelineConfig& cfg, CameraWork& cw, Pipeline::Workspace& ws, Cloud& cl, CameraStats& st) {
   const int w = cw.width, h = cw.height;
   const std::size_t n = static_cast<std::size_t>(w) * h;
@@ -61,14 +47,12 @@ void reflection_filter(const PipelineConfig& cfg, CameraWork& cw, Pipeline::Work
 
 }  // namespace
 
-void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
-                        Pipeline::Workspace& ws, Measurement& out) {
+void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out) {
   Cloud& cl = ws.cloud;
   for (int ci = 0; ci < g.camera_count; ++ci) {
     const CameraModel& m = g.cameras[static_cast<std::size_t>(ci)];
     if (m.technology != Technology::TimeOfFlight) continue;
     CameraWork& cw = ws.cams[static_cast<std::size_t>(ci)];
-    keep_candidates_near_deck(cfg, cw, frames[static_cast<std::size_t>(ci)], cl, out.deck_height_m + cfg.deck_margin_m);
     if (cfg.reflection_filter && m.has_intensity) reflection_filter(cfg, cw, ws, cl, out.cameras[static_cast<std::size_t>(ci)]);
     // Algorithm 1 has used the dark pixels: now they go, as on the other cameras in step 3.
     for (std::size_t i = cw.begin; i < cw.end; ++i) cl.flags[i] = pallet_filter(cl.flags[i], 0, kPalletCandidate);

@@ -37,15 +37,20 @@ inline constexpr float kOccupancyCell = 0.02f;  // the cells of the occupancy it
 [[nodiscard]] float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
 
 // Step 3 (pallet.cpp, §3.2 pallet removal): the height (deck) filter below `cut` on the plain
-// camera (with deck_filter on every camera), and the colour/intensity candidates of every camera
-// but the ToF one, which keeps them for Algorithm 1.
+// camera (with deck_filter on every camera), and the colour/intensity candidates near the deck of
+// every camera but the ToF one, which keeps those for Algorithm 1.
 void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
                    float cut);
 
 // Step 4 (reflection.cpp, §3.3 Algorithm 1): the reflection filter on each ToF camera with
-// intensity, then those of that camera's candidates near the deck are removed too.
-void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames,
-                        Pipeline::Workspace& ws, Measurement& out);
+// intensity, then that camera's candidates (those near the deck, step 3) are removed too.
+void remove_reflections(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, Measurement& out);
+
+// Whether the goods are what stands on the pallet found, inside its gate (the outline grown by
+// overhang_allowance_m), rather than the paper's largest cluster.
+[[nodiscard]] inline bool goods_by_pallet(const PipelineConfig& cfg, const Pipeline::Workspace& ws) {
+  return ws.pallet.found && !cfg.load_is_largest_cluster;
+}
 
 // Step 5 (cluster.cpp, §3.2 Euclidean cluster extraction): marks the load's voxels and returns
 // its points (0 and kNoLoad without one); then gather_load() moves the load's points to the

@@ -4,6 +4,7 @@
 
 #include "palvol/pipeline/pipeline.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <ranges>
@@ -87,11 +88,13 @@ struct PalletPose {
     const float dx = x - centre.x(), dy = y - centre.y();
     return {dx * axis.x() + dy * axis.y(), -dx * axis.y() + dy * axis.x()};
   }
-  // Inside the outline grown by `margin` on every side.
-  [[nodiscard]] bool contains(float x, float y, float margin) const {
+  // How far inside the outline a floor point lies (negative outside).
+  [[nodiscard]] float inset(float x, float y) const {
     const Eigen::Vector2f q = local(x, y);
-    return std::abs(q.x()) <= half_l + margin && std::abs(q.y()) <= half_w + margin;
+    return std::min(half_l - std::abs(q.x()), half_w - std::abs(q.y()));
   }
+  // Inside the outline grown by `margin` on every side.
+  [[nodiscard]] bool contains(float x, float y, float margin) const { return inset(x, y) >= -margin; }
 };
 
 struct Pipeline::Workspace {
@@ -113,7 +116,7 @@ struct Pipeline::Workspace {
   // The pallet found by locate_pallet() (locate.cpp) and the occupancy it was found in.
   PalletPose pallet;
   Grid2 occ_grid;                            // 2 cm cells over the working volume's footprint
-  std::vector<std::uint8_t> occ;             // 1 where some point stands above the floor
+  std::vector<std::uint8_t> occ;             // per cell, the points 5 cm or more above the floor (mark_occupancy)
   std::vector<Eigen::Vector2f> occ_points;   // the occupied cells' centres
   std::vector<float> occ_x, occ_y;           // ... their coordinates, for the medians
   std::vector<Eigen::Vector2f> edge_points;  // the pallet's bottom edges seen by side cameras, on their mode
