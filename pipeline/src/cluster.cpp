@@ -324,6 +324,7 @@ float gather_load(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
         cl.x[loads] = cl.x[i];
         cl.y[loads] = cl.y[i];
         cl.z[loads] = cl.z[i];
+        cl.sigma[loads] = cl.sigma[i];
         cl.flags[loads] = static_cast<std::uint8_t>(cl.flags[i] | kLoad);
         ++loads;
         border += only_down && at_image_border(cl.pix[i], w, h);

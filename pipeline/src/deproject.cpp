@@ -282,7 +282,7 @@ void snap_mixed(const FrameView& f, const Eigen::Vector3f& t, std::uint16_t min_
                 std::size_t last) {
   const int w = f.depth.width;
   for (std::size_t i = first; i < last; ++i) {
-    if (!(cl.flags[i] & kMixed)) continue;
+    if ((cl.flags[i] & (kMixed | kNoisy)) != kMixed) continue;
     const int u = static_cast<int>(cl.pix[i] % static_cast<std::uint32_t>(w)),
               v = static_cast<int>(cl.pix[i] / static_cast<std::uint32_t>(w));
     if (!f.intensity.empty() && f.intensity.at(u, v) < min_amplitude) continue;
@@ -381,6 +381,8 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
   float* __restrict cz = cl.z.data();
   std::uint32_t* __restrict cpix = cl.pix.data();
   std::uint8_t* __restrict cflags = cl.flags.data();
+  float* __restrict csigma = cl.sigma.data();
+  const bool amplitude = !f.intensity.empty();  // a ToF camera's depth noise follows it
   std::size_t n = cl.size;
   RowCounts counts;
   // About 30 000 of the camera's pixels for the occupancy (a ToF camera's every one), spread over
@@ -394,9 +396,10 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
     const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
     // Pixel u's point at the cloud's write position, with its flags and the colour/intensity
     // filters' verdict (§3.2).
-    auto put = [&](int u, std::uint8_t flags) {
+    auto put = [&](int u, std::uint8_t flags, float sigma) {
       if constexpr (kColor) flags |= colour_candidate(f.color.at(u, v), dark);
       if constexpr (kIntensity) flags |= intensity_candidate(f.intensity.at(u, v), min_intensity);
+      csigma[n] = sigma;
       cx[n] = X[u];
       cy[n] = Y[u];
       cz[n] = Z[u];
@@ -413,7 +416,18 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
         for (std::uint64_t kept = word; kept != 0; kept &= kept - 1) {
           const int u = u0 + (std::countr_zero(kept) >> 3);
           const bool interior = u > 0 && v > 0 && u + 1 < w && v + 1 < h;
-          put(u, interior && is_mixed(f, u, v, jump) ? kMixed : 0);
+          std::uint8_t mixed = interior && is_mixed(f, u, v, jump) ? kMixed : 0;
+          float sigma = 0;
+          if (amplitude) {
+            sigma = tof_sigma(cfg, f.intensity.at(u, v));
+            // Depths spread within the pixel's own noise may be no edge: on a dark carton (σ of
+            // several centimetres) neighbours differ by more than 3 cm anyway (kNoisy).
+            if (mixed) {
+              const Straddled s = straddled(f, u, v);
+              if (s.far - s.near < noise_spread(sigma)) mixed |= kNoisy;
+            }
+          }
+          put(u, mixed, sigma);
           ++n;
         }
       } else {
@@ -424,7 +438,7 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
         const int count = std::min(8, w - u0);
         for (int b = 0; b < count; ++b) {
           const int u = u0 + b;
-          put(u, 0);
+          put(u, 0, 0.0f);
           n += keep[u];
         }
       }

@@ -68,6 +68,7 @@ Rect accumulate_cells(const ArchGeometry& geo, Pipeline::Workspace& ws, const Ei
   const float* __restrict ys = cl.y.data();
   const float* __restrict zs = cl.z.data();
   const std::uint8_t* __restrict flags = cl.flags.data();
+  const float* __restrict sigmas = cl.sigma.data();
   std::int32_t* __restrict cell_of = ws.cloud.vox.data();
   for (int ci = 0; ci < geo.camera_count; ++ci) {
     // Per camera, so its half-plane and whether it looks down are decided once.
@@ -87,17 +88,19 @@ Rect accumulate_cells(const ArchGeometry& geo, Pipeline::Workspace& ws, const Ei
     for (std::size_t i = first; i < last; ++i) {
       const std::int32_t c = cell_of[i];
       if (c < 0) continue;
-      const float z = zs[i];
+      const float z = zs[i], var = sigmas[i] * sigmas[i];
       Pipeline::Workspace::HmCell& cell = cells[static_cast<std::size_t>(c)];
       cell.down += down;
       if (z > cell.max + kTopBand) {
         cell.max = z;
         cell.top_sum = z;
         cell.top_n = 1;
+        cell.top_var = var;
       } else if (z >= cell.max - kTopBand) {
         cell.max = std::max(cell.max, z);
         cell.top_sum += z;
         ++cell.top_n;
+        cell.top_var += var;
       }
     }
   }
@@ -128,6 +131,7 @@ std::size_t observe_cells(Pipeline::Workspace& ws, const Rect& box) {
       // observed: 1 = side cameras' evidence (dense), 2 = top camera only (sparse samples).
       ws.hm_observed[c] = seen ? (cells[c].down > 0 && cnt < 2 ? 2 : 1) : 0;
       ws.hm_height[c] = seen ? cells[c].top_sum / static_cast<float>(cnt) : kNaN;
+      ws.hm_sigma[c] = seen ? std::sqrt(cells[c].top_var) / static_cast<float>(cnt) : 0.0f;  // the mean's
       any += seen;
     }
   return any;
@@ -256,17 +260,19 @@ void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, int max_sweeps, s
       const auto c = static_cast<std::size_t>(todo[t]);
       const int x = static_cast<int>(c % static_cast<std::size_t>(g.nx)),
                 y = static_cast<int>(c / static_cast<std::size_t>(g.nx));
-      float sum = 0;
+      float sum = 0, var = 0;
       int k = 0;
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           const int xx = x + dx, yy = y + dy;
           if (xx < 0 || yy < 0 || xx >= g.nx || yy >= g.ny) continue;
-          const float v = ws.hm_height[static_cast<std::size_t>(yy) * g.nx + xx];
-          if (v == v) sum += v, ++k;
+          const std::size_t o = static_cast<std::size_t>(yy) * g.nx + xx;
+          const float v = ws.hm_height[o];
+          if (v == v) sum += v, var += ws.hm_sigma[o] * ws.hm_sigma[o], ++k;
         }
       if (k > 0) {
         ws.hm_height[c] = sum / static_cast<float>(k);
+        ws.hm_sigma[c] = std::sqrt(var) / static_cast<float>(k);
         changed = true;
         if (sweep > 1) ++unseen_top;  // far from any observation: occluded, not just between samples
       } else {
@@ -296,7 +302,10 @@ std::size_t grow_surface(const PipelineConfig& cfg, Pipeline::Workspace& ws, std
       const std::size_t o = static_cast<std::size_t>(nys[k]) * g.nx + nxs[k];
       if (!ws.hm_mask[o] || ws.hm_labels[o]) continue;
       const float h = ws.hm_height[o];
-      if (!(h == h) || std::abs(h - ws.hm_height[c]) >= cfg.heightmap_step_m) continue;
+      // Two cells of one surface differ by their noise too: by N(0, √(σo² + σc²)).
+      const float so = ws.hm_sigma[o], sc = ws.hm_sigma[c];
+      const float step = cfg.heightmap_step_m + 2.0f * std::sqrt(so * so + sc * sc);
+      if (!(h == h) || std::abs(h - ws.hm_height[c]) >= step) continue;
       ws.hm_labels[o] = label;
       ws.hm_queue[tail++] = static_cast<std::int32_t>(o);
     }
@@ -333,14 +342,26 @@ float flatten_surfaces(const PipelineConfig& cfg, Pipeline::Workspace& ws, const
       return *it;
     };
     const float p10 = at(0.10), p90 = at(0.90);
-    if (p90 - p10 <= 2.0f * cfg.heightmap_step_m) {
+    // The surface's own depth noise (RMS of its cells') spreads it too: p90 − p10 of N(0, σ) is 2.56 σ.
+    double var = 0;
+    for (std::size_t k = 0; k < count; ++k) {
+      const float s = ws.hm_sigma[static_cast<std::size_t>(ws.hm_queue[k])];
+      var += static_cast<double>(s) * s;
+    }
+    const auto noise = static_cast<float>(std::sqrt(var / static_cast<double>(count)));
+    if (p90 - p10 <= 2.0f * cfg.heightmap_step_m + 2.56f * noise) {
       // A flat surface (a box's top): its median height for every cell.
       const float level = at(0.5);
       top = std::max(top, level);
       for (std::size_t k = 0; k < count; ++k) ws.hm_height[static_cast<std::size_t>(ws.hm_queue[k])] = level;
     } else {
       // A slanted or curved surface (a leaning box): keep the cells' own heights; its top is
-      // a high quantile, not the median.
+      // a high quantile, not the median, of the heights less their noise's (2.33 σ: its 99th
+      // percentile), so that a noisy surface's top is not its highest noise.
+      for (std::size_t k = 0; k < count; ++k) {
+        const auto c = static_cast<std::size_t>(ws.hm_queue[k]);
+        ws.hm_values[k] = ws.hm_height[c] - 2.33f * ws.hm_sigma[c];
+      }
       top = std::max(top, at(0.99));
     }
   }

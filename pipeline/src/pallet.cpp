@@ -27,28 +27,25 @@ namespace {
 }
 
 // A ToF camera's points: its noise follows its amplitude, which it reports per pixel, so the cut
-// is widened by three of σ = ref_sigma · ref_amplitude / amplitude (at most 0.3 m), with the
-// height filter on. Its candidates stay for Algorithm 1, those near the deck (within twice that
+// is widened by three of the point's σ (Cloud::sigma, from deproject()), with the height filter
+// on. Its candidates stay for Algorithm 1, those near the deck (within twice that
 // widening: the black pallet's deck is noisy; candidates_near_deck): a dark carton higher up is
 // no pallet, for Algorithm 1 either.
-void cut_deck_tof(const PipelineConfig& cfg, const CameraWork& cw, const FrameView& f, Cloud& cl, float cut, bool height_filter,
-                  bool amplitude) {
-  const auto w = static_cast<std::uint32_t>(cw.width);
+void cut_deck_tof(const CameraWork& cw, Cloud& cl, float cut, bool height_filter) {
   const float* __restrict z = cl.z.data();
+  const float* __restrict sigma = cl.sigma.data();
   std::uint8_t* __restrict flags = cl.flags.data();
   const std::uint8_t filter = height_filter ? 1 : 0;
   for (std::size_t i = cw.begin; i < cw.end; ++i) {
-    float widen = 0;
-    if (amplitude)
-      widen = tof_cut_widening(cfg, f.intensity.at(static_cast<int>(cl.pix[i] % w), static_cast<int>(cl.pix[i] / w)));
-    flags[i] = pallet_filter(candidates_near_deck(flags[i], z[i], cut, 2.0f * widen), filter & below_deck(z[i], cut, widen), 0);
+    const float widen = 3.0f * sigma[i];
+    const std::uint8_t kept = noisy_above_deck(candidates_near_deck(flags[i], z[i], cut, 2.0f * widen), z[i], cut, 2.0f * widen);
+    flags[i] = pallet_filter(kept, filter & below_deck(z[i], cut, widen), 0);
   }
 }
 
 }  // namespace
 
-void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
-                   float cut) {
+void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float cut) {
   Cloud& cl = ws.cloud;
   // Per camera over its own points, so what depends on the camera is decided once.
   for (int ci = 0; ci < g.camera_count; ++ci) {
@@ -57,8 +54,7 @@ void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<c
     const bool plain = !m.has_color && !m.has_intensity;  // §3.2: the camera with neither gets the height filter
     const bool height_filter = plain || cfg.deck_filter;  // ours: with deck_filter every camera does
     if (m.technology == Technology::TimeOfFlight) {
-      cut_deck_tof(cfg, cw, frames[static_cast<std::size_t>(ci)], cl, cut, height_filter,
-                   m.has_intensity && !frames[static_cast<std::size_t>(ci)].intensity.empty());
+      cut_deck_tof(cw, cl, cut, height_filter);
     } else {
       cut_deck_structured_light(cl.x.data() + cw.begin, cl.y.data() + cw.begin, cl.z.data() + cw.begin,
                                 cl.flags.data() + cw.begin, cw.end - cw.begin, cw.t, cw.R.col(2), cut, height_filter,

@@ -99,6 +99,7 @@ void size_cameras(const ArchGeometry& g, Pipeline::Workspace& ws) {
   cl.z.resize(total_pixels);
   cl.pix.resize(total_pixels);
   cl.flags.resize(total_pixels);
+  cl.sigma.resize(total_pixels);
   cl.vox.resize(total_pixels);
   const std::size_t tof_n = static_cast<std::size_t>(widest_top) * tallest_top;
   ws.refl_low.resize(tof_n);
@@ -153,6 +154,7 @@ void size_volume_grids(const PipelineConfig& c, Pipeline::Workspace& ws) {
   const std::size_t hn = ws.hmap.size();
   ws.hm_cells.assign(hn, Pipeline::Workspace::HmCell{});
   ws.hm_height.resize(hn);
+  ws.hm_sigma.resize(hn);
   ws.hm_mask.resize(hn);
   ws.hm_scratch.resize(hn);
   ws.hm_observed.resize(hn);
@@ -345,7 +347,7 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   // Step 3: the pallet located and its deck measured (ours), then pallet removal (§3.2).
   locate_pallet(config_, geometry_, ws, out);
   const float deck = deck_height(config_, geometry_, ws, out);
-  remove_pallet(config_, geometry_, frames, ws, deck + config_.deck_margin_m);
+  remove_pallet(config_, geometry_, ws, deck + config_.deck_margin_m);
   const auto t2 = Clock::now();
   // Step 4: the reflection filter (§3.3, Algorithm 1).
   remove_reflections(config_, geometry_, ws, out);

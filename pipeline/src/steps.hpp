@@ -39,8 +39,7 @@ inline constexpr float kOccupancyCell = 0.02f;  // the cells of the occupancy it
 // Step 3 (pallet.cpp, §3.2 pallet removal): the height (deck) filter below `cut` on the plain
 // camera (with deck_filter on every camera), and the colour/intensity candidates near the deck of
 // every camera but the ToF one, which keeps those for Algorithm 1.
-void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
-                   float cut);
+void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float cut);
 
 // Step 4 (reflection.cpp, §3.3 Algorithm 1): the reflection filter on each ToF camera with
 // intensity, then that camera's candidates (those near the deck, step 3) are removed too.
@@ -90,10 +89,22 @@ inline constexpr float kCandidateBand = 0.03f;
 [[gnu::always_inline]] inline std::uint8_t candidates_near_deck(std::uint8_t flags, float z, float cut, float noise = 0) {
   return static_cast<std::uint8_t>(flags & ~((z >= cut + kCandidateBand + noise) * kPalletCandidate));
 }
-// A ToF point's depth noise at amplitude `a`, three σ of ref_sigma · ref_amplitude / a (at most
-// 0.3 m): how far the height filter widens the deck cut for it.
-[[gnu::always_inline]] inline float tof_cut_widening(const PipelineConfig& cfg, std::uint16_t a) {
-  return std::min(0.3f, 3.0f * cfg.tof_noise_ref_m * cfg.tof_noise_ref_amplitude / std::max<float>(1.0f, a));
+// A ToF point's depth noise at amplitude `a`: σ = ref_sigma · ref_amplitude / a, at most 0.1 m
+// (Cloud::sigma). The height filter widens the deck cut for it by three σ.
+[[gnu::always_inline]] inline float tof_sigma(const PipelineConfig& cfg, std::uint16_t a) {
+  return std::min(0.1f, cfg.tof_noise_ref_m * cfg.tof_noise_ref_amplitude / std::max<float>(1.0f, a));
+}
+// The widest spread of a ToF pixel's eight neighbours' depths that its depth noise σ makes on
+// one surface, in mm: six σ (nine samples of N(0, σ) span more than that about once in a
+// hundred).
+[[gnu::always_inline]] inline int noise_spread(float sigma) { return static_cast<int>(6000.0f * sigma); }
+// A mixed pixel whose neighbours spread within its own noise (kNoisy) and that lies well above the deck
+// (as candidates_near_deck() decides) is a noisy surface, a dark carton's, and is kept; near the
+// deck it stays mixed, as the black pallet's noisy deck should.
+[[gnu::always_inline]] inline std::uint8_t noisy_above_deck(std::uint8_t flags, float z, float cut, float noise) {
+  const std::uint8_t high = static_cast<std::uint8_t>(z >= cut + kCandidateBand + noise);
+  const std::uint8_t noisy = static_cast<std::uint8_t>((flags & kNoisy) != 0);
+  return static_cast<std::uint8_t>(flags & ~((high & noisy) * kMixed));
 }
 // The height filter's test: below the deck cut widened by the point's depth noise.
 [[gnu::always_inline]] inline std::uint8_t below_deck(float z, float cut, float widen) {

@@ -39,7 +39,8 @@ struct CameraWork {
 struct Cloud {
   std::vector<float> x, y, z;
   std::vector<std::uint32_t> pix;   // pixel index in its camera's image (whose points are CameraWork::begin..end)
-  std::vector<std::uint8_t> flags;  // kPalletCandidate, kRemoved, kLoad, kMixed, kSnapped
+  std::vector<std::uint8_t> flags;  // kPalletCandidate, kRemoved, kLoad, kMixed, kSnapped, kNoisy
+  std::vector<float> sigma;         // a ToF point's depth noise (tof_sigma(), m); 0 for the others
   std::vector<std::int32_t> vox;    // index into the voxel grid's occupied list, -1 = none
   std::size_t size = 0;
 };
@@ -48,6 +49,7 @@ inline constexpr std::uint8_t kRemoved = 2;          // removed by a filter
 inline constexpr std::uint8_t kLoad = 4;             // in the load's cluster
 inline constexpr std::uint8_t kMixed = 8;            // a ToF mixed (flying) pixel
 inline constexpr std::uint8_t kSnapped = 16;         // ... moved to the top face it mostly covers (the height map's)
+inline constexpr std::uint8_t kNoisy = 32;           // ... or a jump within its own depth noise (kept well above the deck)
 
 struct VoxelGrid {
   int nx = 0, ny = 0, nz = 0;
@@ -153,10 +155,12 @@ struct Pipeline::Workspace {
     float max = -1.0f;       // highest point
     float top_sum = 0.0f;    // sum of the points within the top band of it
     std::int32_t top_n = 0;  // how many
+    float top_var = 0.0f;    // the sum of their depth noises' variances (Cloud::sigma²)
     std::int32_t down = 0;   // points of the top (looking-down) camera
   };
   std::vector<HmCell> hm_cells;
   std::vector<float> hm_height;
+  std::vector<float> hm_sigma;  // the noise (σ) of each cell's height
   std::vector<std::uint8_t> hm_mask, hm_scratch, hm_observed, hm_top_cover, hm_samples;
   std::vector<std::int32_t> hm_labels, hm_queue;
   std::vector<float> hm_values;

@@ -53,6 +53,15 @@ Arch top_only_arch() {
   return a;
 }
 
+// The paper's arch with its camera looking down raised to `height_m` (the random arches reach
+// 3.5 m).
+Arch paper_arch_top_at(double height_m) {
+  Arch a = paper_arch();
+  for (ArchCamera& c : a.cameras)
+    if (c.model.camera_to_world.linear()(2, 2) < -0.9) c.model.camera_to_world.translation().z() = height_m;
+  return a;
+}
+
 std::string reasons(const Measurement& m) {
   char buf[256];
   return quality_text(m.reasons, buf);
@@ -170,8 +179,9 @@ TEST(GoodsApart, TheTopCameraPlacesEachSideAtItsEdge) {
 // 40 cm above the deck: they are goods, and the rest of the load is measured around them (the
 // dark pixels near the deck are the pallet for Algorithm 1, not the carton's). Taken wherever
 // they were, they removed the carton and, through the pallet's height Algorithm 1 took from
-// them, the box under it: 0.3 % of the volume was left. What is still wrong: the carton's depth
-// noise (σ of several cm) raises H (~+10 cm here), and the box's rim in its shadow is lost.
+// them, the box under it: 0.3 % of the volume was left. Its top's depth noise (σ ~3 cm) raised
+// H by 10 cm until the height map weighed each cell by its noise. What is still wrong: the box's
+// rim around the carton is partly lost (−18 % of the volume here).
 TEST(GoodsApart, ADarkCartonAboveTheDeckIsGoods) {
   const Outcome r = measure_scene(R"("pallet": {"type": "plastic", "lift_m": 0.0},
       "boxes": [{"at": [0, 0, 0], "size": [0.8, 0.6, 0.4]},
@@ -182,8 +192,29 @@ TEST(GoodsApart, ADarkCartonAboveTheDeckIsGoods) {
   EXPECT_TRUE(r.m.valid()) << reasons(r.m);
   EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 15.0);
   EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 15.0);
-  EXPECT_GE(h.dims.height_m * 1e3, r.truth.height_mm - 15.0) << "the carton on top counts";
-  EXPECT_GE(h.volume_m3, 0.6 * r.truth.volume_m3);
+  EXPECT_NEAR(h.dims.height_m * 1e3, r.truth.height_mm, 15.0) << "the carton on top counts, not its noise";
+  EXPECT_GE(h.volume_m3, 0.75 * r.truth.volume_m3);
+}
+
+// A dark carton topping a tower, above where the side cameras see its top: only the ToF camera
+// looking down sees that top, with a depth noise of several centimetres (amplitude ~400), so that
+// neighbouring pixels differ by more than the 3 cm that marks a mixed pixel. Taken as mixed, every
+// one of them was dropped and the carton's top was lost with the tower's (10 % of the volume
+// was left).
+TEST(GoodsApart, ADarkCartonOnATowerIsSeenFromAbove) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "plastic", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [0.6, 0.5, 0.9]},
+                {"at": [0, 0, 0.9], "size": [0.6, 0.5, 0.4], "material": "dark_cardboard"}])",
+                                  paper_arch_top_at(3.3));
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  ASSERT_TRUE(h.computed) << reasons(r.m);
+  EXPECT_TRUE(r.m.valid()) << reasons(r.m);
+  // The noisy samples at its edges lie off the camera's axis, so their noise moves them sideways
+  // too (by σ · tan θ, θ ≈ 9° here): L and W widen by up to a few centimetres.
+  EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 40.0);
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 40.0);
+  EXPECT_NEAR(h.dims.height_m * 1e3, r.truth.height_mm, 15.0) << "the carton's top, not its noise";
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.03 * r.truth.volume_m3);
 }
 
 // A wooden EUR pallet seen only from above: the deck is measured on the rim the goods leave free

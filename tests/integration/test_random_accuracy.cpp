@@ -78,11 +78,13 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
   double mean = 0;
   for (double v : volume) mean += v;
   mean /= static_cast<double>(volume.size());
+  const double median = median_of(volume);
   RecordProperty("mean_volume_abs_pct", std::to_string(mean));
-  // 18.0 % on x86-64, 20.4 % on aarch64: a few scenes' decisions (which cluster, which deck)
-  // turn on the last bits of a float.
-  EXPECT_LE(mean, 23.0);
-  EXPECT_LE(median_of(volume), 8.0);
+  RecordProperty("median_volume_abs_pct", std::to_string(median));
+  // 15.6 % (median 5.6 %) on x86-64, 17.4 % (6.4 %) on aarch64: a few scenes' decisions (which cluster,
+  // which deck) turn on the last bits of a float.
+  EXPECT_LE(mean, 20.0);
+  EXPECT_LE(median, 7.0);
   EXPECT_LE(median_of(length), 25.0);
   EXPECT_LE(median_of(width), 25.0);
   EXPECT_LE(median_of(height), 25.0);
