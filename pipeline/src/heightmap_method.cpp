@@ -429,6 +429,7 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   if (observe_cells(ws, box) == 0) return;
   splat_top_samples(cfg, geo, ws, box);
   build_footprint(ws, box, radius, side_radius);
+  if (top_view) fill_shadows(cfg, geo, ws, box, deck, spacing);
   std::size_t footprint = 0, unseen_top = 0;
   fill_unobserved(ws, box, top_view ? 16 : g.nx + g.ny, footprint, unseen_top);
   const float top = flatten_surfaces(cfg, ws, box, deck);

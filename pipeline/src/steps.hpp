@@ -69,6 +69,11 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline
                       std::uint32_t& reasons);
 void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen::Vector2f& centre, float deck, float lost_pixels,
                   MethodResult& out);
+// Its shadows (shadows.cpp): the cells the camera looking down cannot see beyond a tall surface's
+// edge take the height of the surface that comes out of the shadow (`spacing`: the camera's
+// sample spacing at the deck).
+void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws,
+                  const Pipeline::Workspace::Rect& box, float deck, float spacing);
 
 // ---------------------------------------------------------------------------------------------
 // The pallet filter (§3.2), written once. Deprojection flags the candidates; pallet removal and

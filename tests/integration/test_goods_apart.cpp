@@ -22,6 +22,16 @@ struct Outcome {
   Truth truth;
   double deck_true = 0;
   PipelineConfig cfg;
+  // The fused height map (metres above the floor, NaN = not load) and where its cells lie.
+  std::vector<float> heights;
+  int nx = 0, ny = 0;
+  Eigen::Vector2f origin = Eigen::Vector2f::Zero();
+  // The height map's cell at floor point (x, y).
+  [[nodiscard]] float height_at(double x, double y) const {
+    const int ix = static_cast<int>((x - origin.x()) / cfg.heightmap_cell_m),
+              iy = static_cast<int>((y - origin.y()) / cfg.heightmap_cell_m);
+    return heights[static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix)];
+  }
 };
 
 // The scene `body` (the JSON members after "format" and "name") on `arch`, measured.
@@ -41,6 +51,10 @@ Outcome measure_scene(const std::string& body, const Arch& arch, std::uint64_t s
   std::vector<FrameView> frames;
   for (const auto& cam : c.cameras) frames.push_back(cam.view());
   p->measure(frames, kAllMethods, r.m);
+  const ImageView<const float> map = p->height_map();
+  r.nx = map.width, r.ny = map.height, r.origin = p->grid_origin();
+  for (int y = 0; y < map.height; ++y)
+    for (int x = 0; x < map.width; ++x) r.heights.push_back(map.at(x, y));
   r.truth = scene->truth;
   r.deck_true = scene->deck_height_m;
   return r;
@@ -215,6 +229,27 @@ TEST(GoodsApart, ADarkCartonOnATowerIsSeenFromAbove) {
   EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 40.0);
   EXPECT_NEAR(h.dims.height_m * 1e3, r.truth.height_mm, 15.0) << "the carton's top, not its noise";
   EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.03 * r.truth.volume_m3);
+}
+
+// A tower on a wide box, off the top camera's axis, seen only from above: the tower hides a band
+// of the box's top beyond it (its shadow: 0.6 m of drop, 0.3 m from the axis, 1.6 m under the
+// camera, so about 11 cm). That band is the box's top running on under the shadow; taken as
+// unseen cells inside the footprint, it took the mean of its neighbours, the tower's height
+// spread into it (+5.5 % of the volume).
+TEST(GoodsApart, WhatATowerShadowsIsTheSurfaceBeyondIt) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.7, 0.3]},
+                {"at": [0.12, 0.04, 0.3], "size": [0.3, 0.25, 0.6]}])",
+                                  top_only_arch());
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  ASSERT_TRUE(h.computed) << reasons(r.m);
+  // Beyond the tower's far corner (0.27, 0.165), in its shadow: the box's top, 0.3 m above the deck.
+  const double box_top = r.deck_true + 0.3;
+  for (const double d : {0.02, 0.05, 0.08})
+    EXPECT_NEAR(r.height_at(0.27 + d * 0.85, 0.165 + d * 0.5), box_top, 0.02) << d << " m beyond the corner";
+  EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 15.0);
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 15.0);
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.04 * r.truth.volume_m3);
 }
 
 // A wooden EUR pallet seen only from above: the deck is measured on the rim the goods leave free

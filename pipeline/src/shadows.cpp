@@ -1,0 +1,112 @@
+// Step 6c of the pipeline, within the fused height map (ours, docs/pipeline.md, "Shadows"): what
+// the camera looking down cannot see beyond a tall surface's edge.
+#include "steps.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+namespace palvol {
+
+namespace {
+
+using Rect = Pipeline::Workspace::Rect;
+
+// The cells a shadow crosses, three per step of the walk.
+using Crossed = std::array<std::int32_t, 3 * 512>;
+
+struct Walk {
+  const Grid2& g;
+  const Rect& box;
+  Eigen::Vector2f from, dir;  // the edge cell's centre, the unit direction away from the camera
+
+  // The cell `t` metres along the walk and `side` cells across it; false outside the box.
+  bool cell(float t, int side, std::size_t& out) const {
+    const Eigen::Vector2f q = from + dir * t + Eigen::Vector2f(-dir.y(), dir.x()) * (g.cell * static_cast<float>(side));
+    const int ix = static_cast<int>(std::floor((q.x() - g.origin.x()) / g.cell));
+    const int iy = static_cast<int>(std::floor((q.y() - g.origin.y()) / g.cell));
+    if (ix < box.x0 || iy < box.y0 || ix >= box.x1 || iy >= box.y1) return false;
+    out = static_cast<std::size_t>(iy) * g.nx + ix;
+    return true;
+  }
+};
+
+// A cell of the footprint with a height (a speck the footprint dropped is no surface).
+inline bool seen(const Pipeline::Workspace& ws, std::size_t c) { return ws.hm_mask[c] && ws.hm_height[c] == ws.hm_height[c]; }
+
+// From an edge cell at height `ha`, away from the camera: the first seen cell, if it is lower by
+// more than two steps and no farther than 1.2 times where the edge's shadow on it ends plus `tol`
+// (`per_m`: the shadow's length per metre of drop); the cells crossed on the way that are unseen
+// and covered by no sample (and those beside them: the rays from neighbouring edge cells diverge,
+// and would leave stripes between them) into `crossed`.
+std::size_t walk_shadow(const PipelineConfig& cfg, const Pipeline::Workspace& ws, const Walk& w, float ha, float deck,
+                        float per_m, float tol, Crossed& crossed, std::size_t& n) {
+  const float reach = std::min(1.2f * (ha - deck) * per_m + tol, static_cast<float>(crossed.size() / 3) * w.g.cell);
+  n = 0;
+  for (float t = w.g.cell; t <= reach; t += w.g.cell) {
+    std::size_t o = 0;
+    if (!w.cell(t, 0, o)) return SIZE_MAX;
+    if (seen(ws, o)) {
+      const float h = ws.hm_height[o];
+      return h < ha - 2.0f * cfg.heightmap_step_m && t <= 1.2f * (ha - h) * per_m + tol ? o : SIZE_MAX;
+    }
+    for (int side = -1; side <= 1; ++side) {
+      std::size_t q = 0;
+      if (w.cell(t, side, q) && !seen(ws, q) && !ws.hm_top_cover[q] && n < crossed.size())
+        crossed[n++] = static_cast<std::int32_t>(q);
+    }
+  }
+  return SIZE_MAX;
+}
+
+}  // namespace
+
+// What the camera looking down cannot see beyond a tall surface's edge (its shadow) is the lower
+// surface that comes out of the shadow there (§5's no-inner-holes assumption, along the camera's
+// rays). From each seen cell whose next cell away from the camera is unseen, a walk away from
+// the camera (walk_shadow); when it meets a lower surface where the shadow ends, the cells it
+// crossed take that surface's height and join the footprint (inside the gate). Without it a
+// shadow open to the outside was left out, and one the footprint's hole filling closed took its
+// neighbours' mean, the tall surface's height spread into it. A gap wider than the shadow shows
+// the deck beyond it, so the walk meets nothing there; past the goods' outermost face it meets
+// nothing either.
+void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws, const Rect& box, float deck,
+                  float spacing) {
+  const Grid2& g = ws.hmap;
+  const CameraWork* top = nullptr;
+  for (int i = 0; i < geo.camera_count && !top; ++i)
+    if (ws.cams[static_cast<std::size_t>(i)].looks_down) top = &ws.cams[static_cast<std::size_t>(i)];
+  if (!top) return;
+  const Eigen::Vector2f camera(top->t.x(), top->t.y());
+  const float cz = top->t.z(), tol = std::max(0.02f, spacing);
+  const bool gated = goods_by_pallet(cfg, ws);
+  Crossed crossed{};
+  for (int y = box.y0; y < box.y1; ++y)
+    for (int x = box.x0; x < box.x1; ++x) {
+      const std::size_t a = static_cast<std::size_t>(y) * g.nx + x;
+      const float ha = ws.hm_height[a];
+      if (!seen(ws, a) || cz - ha < 0.1f || ha - deck < 2.0f * cfg.heightmap_step_m) continue;
+      const Eigen::Vector2f centre =
+          g.origin + Eigen::Vector2f(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f) * g.cell;
+      const float r = (centre - camera).norm();
+      if (r < 2.0f * g.cell) continue;
+      const Walk w{g, box, centre, (centre - camera) / r};
+      std::size_t next = 0;
+      if (!w.cell(g.cell, 0, next) || seen(ws, next)) continue;
+      std::size_t n = 0;
+      const std::size_t b = walk_shadow(cfg, ws, w, ha, deck, r / (cz - ha), tol, crossed, n);
+      if (b == SIZE_MAX) continue;
+      for (std::size_t k = 0; k < n; ++k) {
+        const auto o = static_cast<std::size_t>(crossed[k]);
+        const Eigen::Vector2f q =
+            g.origin + Eigen::Vector2f(static_cast<float>(o % g.nx) + 0.5f, static_cast<float>(o / g.nx) + 0.5f) * g.cell;
+        if (gated && !ws.pallet.contains(q.x(), q.y(), cfg.overhang_allowance_m)) continue;
+        ws.hm_height[o] = ws.hm_height[b];
+        ws.hm_sigma[o] = ws.hm_sigma[b];
+        ws.hm_mask[o] = 1;
+      }
+    }
+}
+
+}  // namespace palvol
