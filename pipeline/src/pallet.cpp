@@ -4,7 +4,12 @@
 // rule (pallet_filter, steps.hpp). The ToF camera's go after Algorithm 1 (reflection.cpp).
 #include "steps.hpp"
 
+#include "palvol/base/numeric.hpp"
+
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <span>
 
 namespace palvol {
 
@@ -26,20 +31,49 @@ namespace {
   }
 }
 
+// A noisy ToF point's height as the height filter judges it: the lower quartile of the points of
+// its material in its 5 x 5 pixel neighbourhood (a depth noise within a factor of two of its own:
+// the same amplitude), whose noise is about 1.4 σ / √n. A black pallet's deck (σ up to 10 cm) and
+// a dark carton's top 20–30 cm above it are then told apart by where their surfaces are, not by
+// each pixel's noise: taken alone, the carton's pixels fell within the band near the deck that
+// their noise widens. Its material's: the deck between two bright boxes stays the deck's. The
+// lower quartile, not the median: a deck pixel beside a dark carton stays the deck's while a
+// quarter of its neighbours are. Points with σ under 2.5 cm (cardboard, wood, the floor) are
+// judged alone.
+constexpr float kJudgedAlone = 0.025f;
+float neighbourhood_height(const CameraWork& cw, const Cloud& cl, const std::int32_t* point, std::size_t i, float& sigma) {
+  std::array<float, 25> z{};
+  std::size_t n = 0;
+  const int u0 = static_cast<int>(cl.pix[i] % static_cast<std::uint32_t>(cw.width));
+  const int v0 = static_cast<int>(cl.pix[i] / static_cast<std::uint32_t>(cw.width));
+  for (int v = std::max(0, v0 - 2); v <= std::min(cw.height - 1, v0 + 2); ++v)
+    for (int u = std::max(0, u0 - 2); u <= std::min(cw.width - 1, u0 + 2); ++u) {
+      const std::int32_t k =
+          point[static_cast<std::size_t>(v) * static_cast<std::size_t>(cw.width) + static_cast<std::size_t>(u)];
+      if (k < 0) continue;
+      const float s = cl.sigma[static_cast<std::size_t>(k)];
+      if (s >= 0.5f * cl.sigma[i] && s <= 2.0f * cl.sigma[i]) z[n++] = cl.z[static_cast<std::size_t>(k)];
+    }
+  sigma = 1.4f * cl.sigma[i] / std::sqrt(static_cast<float>(n));
+  return quantile_inplace(std::span<float>(z.data(), n), 0.25);
+}
+
 // A ToF camera's points: its noise follows its amplitude, which it reports per pixel, so the cut
 // is widened by three of the point's σ (Cloud::sigma, from deproject()), with the height filter
-// on. Its candidates stay for Algorithm 1, those near the deck (within twice that
-// widening: the black pallet's deck is noisy; candidates_near_deck): a dark carton higher up is
-// no pallet, for Algorithm 1 either.
-void cut_deck_tof(const CameraWork& cw, Cloud& cl, float cut, bool height_filter) {
-  const float* __restrict z = cl.z.data();
-  const float* __restrict sigma = cl.sigma.data();
-  std::uint8_t* __restrict flags = cl.flags.data();
+// on; a noisy point is judged by its neighbourhood (neighbourhood_height()). Its candidates stay
+// for Algorithm 1, those near the deck (within twice that widening: the black pallet's deck is
+// noisy; candidates_near_deck): a dark carton higher up is no pallet, for Algorithm 1 either.
+void cut_deck_tof(const CameraWork& cw, Cloud& cl, std::int32_t* point, float cut, bool height_filter) {
+  const std::size_t pixels = static_cast<std::size_t>(cw.width) * static_cast<std::size_t>(cw.height);
+  std::fill_n(point, pixels, -1);
+  for (std::size_t i = cw.begin; i < cw.end; ++i) point[cl.pix[i]] = static_cast<std::int32_t>(i);
   const std::uint8_t filter = height_filter ? 1 : 0;
   for (std::size_t i = cw.begin; i < cw.end; ++i) {
-    const float widen = 3.0f * sigma[i];
-    const std::uint8_t kept = noisy_above_deck(candidates_near_deck(flags[i], z[i], cut, 2.0f * widen), z[i], cut, 2.0f * widen);
-    flags[i] = pallet_filter(kept, filter & below_deck(z[i], cut, widen), 0);
+    float z = cl.z[i], sigma = cl.sigma[i];
+    if (sigma >= kJudgedAlone) z = neighbourhood_height(cw, cl, point, i, sigma);
+    const float widen = 3.0f * sigma;
+    const std::uint8_t kept = noisy_above_deck(candidates_near_deck(cl.flags[i], z, cut, 2.0f * widen), z, cut, 2.0f * widen);
+    cl.flags[i] = pallet_filter(kept, filter & below_deck(z, cut, widen), 0);
   }
 }
 
@@ -54,7 +88,7 @@ void remove_pallet(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::W
     const bool plain = !m.has_color && !m.has_intensity;  // §3.2: the camera with neither gets the height filter
     const bool height_filter = plain || cfg.deck_filter;  // ours: with deck_filter every camera does
     if (m.technology == Technology::TimeOfFlight) {
-      cut_deck_tof(cw, cl, cut, height_filter);
+      cut_deck_tof(cw, cl, ws.tof_point.data(), cut, height_filter);
     } else {
       cut_deck_structured_light(cl.x.data() + cw.begin, cl.y.data() + cw.begin, cl.z.data() + cw.begin,
                                 cl.flags.data() + cw.begin, cw.end - cw.begin, cw.t, cw.R.col(2), cut, height_filter,

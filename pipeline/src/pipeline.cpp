@@ -104,6 +104,7 @@ void size_cameras(const ArchGeometry& g, Pipeline::Workspace& ws) {
   const std::size_t tof_n = static_cast<std::size_t>(widest_top) * tallest_top;
   ws.refl_low.resize(tof_n);
   ws.refl_closed.resize(tof_n);
+  ws.tof_point.resize(tof_n);
   ws.refl_scratch.resize(tof_n);
 }
 

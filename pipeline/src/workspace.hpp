@@ -128,6 +128,8 @@ struct Pipeline::Workspace {
 
   // Reflection filter images (the pixel grid of the largest ToF camera).
   std::vector<std::uint8_t> refl_low, refl_closed, refl_scratch;
+  // A ToF camera's cloud index per pixel (-1: no point), for the height filter's neighbourhoods.
+  std::vector<std::int32_t> tof_point;
 
   // Voxel method (Algorithm 2) columns.
   Grid2 vcol;

@@ -210,6 +210,26 @@ TEST(GoodsApart, ADarkCartonAboveTheDeckIsGoods) {
   EXPECT_GE(h.volume_m3, 0.75 * r.truth.volume_m3);
 }
 
+// A low dark carton beside a box on the black pallet, seen only from above: its top, 30 cm above
+// the deck, is as noisy as the deck (σ ≈ 9 cm at 2 m), so that its pixels alone lay within the
+// band near the deck that a dark pixel's noise widens (3 cm + 6 σ), and it went with the deck (L
+// short by the carton). Judged by the lower quartile of its neighbourhood it stands 30 cm up; the
+// deck's noisy pixels, beside the goods too, stay on the deck.
+TEST(GoodsApart, ALowDarkCartonIsNotTheDeck) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "plastic", "lift_m": 0.0},
+      "boxes": [{"at": [-0.25, 0, 0], "size": [0.5, 0.6, 0.5]},
+                {"at": [0.25, 0, 0], "size": [0.5, 0.6, 0.3], "material": "dark_cardboard"}])",
+                                  top_only_arch());
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  ASSERT_TRUE(h.computed) << reasons(r.m);
+  EXPECT_TRUE(r.m.valid()) << reasons(r.m);
+  EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 25.0) << "the carton counts";
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 25.0);
+  // The carton's own noise still costs a few per cent: its top's cells are noisy, and the rim
+  // pixels with deck in their neighbourhoods go with the deck.
+  EXPECT_NEAR(h.volume_m3, r.truth.volume_m3, 0.08 * r.truth.volume_m3);
+}
+
 // A dark carton topping a tower, above where the side cameras see its top: only the ToF camera
 // looking down sees that top, with a depth noise of several centimetres (amplitude ~400), so that
 // neighbouring pixels differ by more than the 3 cm that marks a mixed pixel. Taken as mixed, every
