@@ -303,8 +303,8 @@ std::size_t grow_surface(const PipelineConfig& cfg, Pipeline::Workspace& ws, std
       if (!ws.hm_mask[o] || ws.hm_labels[o]) continue;
       const float h = ws.hm_height[o];
       // Two cells of one surface differ by their noise too: by N(0, √(σo² + σc²)).
-      const float so = ws.hm_sigma[o], sc = ws.hm_sigma[c];
-      const float step = cfg.heightmap_step_m + 2.0f * std::sqrt(so * so + sc * sc);
+      const float so = ws.hm_sigma[o], sc = ws.hm_sigma[c], var = so * so + sc * sc;
+      const float step = var > 0 ? cfg.heightmap_step_m + 2.0f * std::sqrt(var) : cfg.heightmap_step_m;
       if (!(h == h) || std::abs(h - ws.hm_height[c]) >= step) continue;
       ws.hm_labels[o] = label;
       ws.hm_queue[tail++] = static_cast<std::int32_t>(o);

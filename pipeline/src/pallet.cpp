@@ -41,7 +41,12 @@ namespace {
 // quarter of its neighbours are. Points with σ under 2.5 cm (cardboard, wood, the floor) are
 // judged alone.
 constexpr float kJudgedAlone = 0.025f;
-float neighbourhood_height(const CameraWork& cw, const Cloud& cl, const std::int32_t* point, std::size_t i, float& sigma) {
+// Returns a height that the filter's tests (below_deck(), candidates_near_deck()) judge as they
+// would the quartile, with `sigma` its noise: only on which side of their two thresholds the
+// quartile falls matters, and that is a count (the quartile of n is below t when more than n/4
+// samples are), not a selection.
+float neighbourhood_height(const CameraWork& cw, const Cloud& cl, const std::int32_t* point, std::size_t i, float cut,
+                           float& sigma) {
   std::array<float, 25> z{};
   std::size_t n = 0;
   const int u0 = static_cast<int>(cl.pix[i] % static_cast<std::uint32_t>(cw.width));
@@ -55,7 +60,12 @@ float neighbourhood_height(const CameraWork& cw, const Cloud& cl, const std::int
       if (s >= 0.5f * cl.sigma[i] && s <= 2.0f * cl.sigma[i]) z[n++] = cl.z[static_cast<std::size_t>(k)];
     }
   sigma = 1.4f * cl.sigma[i] / std::sqrt(static_cast<float>(n));
-  return quantile_inplace(std::span<float>(z.data(), n), 0.25);
+  const float below = cut + 3.0f * sigma, near = cut + kCandidateBand + 6.0f * sigma;
+  std::size_t under_below = 0, under_near = 0;
+  for (std::size_t k = 0; k < n; ++k) under_below += z[k] < below, under_near += z[k] < near;
+  const std::size_t rank = n / 4;  // the quartile's (quantile_inplace(), q = 0.25)
+  if (under_below > rank) return cut;
+  return under_near > rank ? below : near;
 }
 
 // A ToF camera's points: its noise follows its amplitude, which it reports per pixel, so the cut
@@ -70,7 +80,10 @@ void cut_deck_tof(const CameraWork& cw, Cloud& cl, std::int32_t* point, float cu
   const std::uint8_t filter = height_filter ? 1 : 0;
   for (std::size_t i = cw.begin; i < cw.end; ++i) {
     float z = cl.z[i], sigma = cl.sigma[i];
-    if (sigma >= kJudgedAlone) z = neighbourhood_height(cw, cl, point, i, sigma);
+    // Below the cut, or above the band near the deck, its own height decides as its
+    // neighbourhood's would (but for a 6 σ outlier).
+    const bool in_band = z >= cut && z < cut + kCandidateBand + 6.0f * sigma;
+    if (sigma >= kJudgedAlone && in_band) z = neighbourhood_height(cw, cl, point, i, cut, sigma);
     const float widen = 3.0f * sigma;
     const std::uint8_t kept = noisy_above_deck(candidates_near_deck(cl.flags[i], z, cut, 2.0f * widen), z, cut, 2.0f * widen);
     cl.flags[i] = pallet_filter(kept, filter & below_deck(z, cut, widen), 0);

@@ -64,8 +64,8 @@ std::size_t walk_shadow(const PipelineConfig& cfg, const Pipeline::Workspace& ws
 
 // What the camera looking down cannot see beyond a tall surface's edge (its shadow) is the lower
 // surface that comes out of the shadow there (§5's no-inner-holes assumption, along the camera's
-// rays). From each seen cell whose next cell away from the camera is unseen, a walk away from
-// the camera (walk_shadow); when it meets a lower surface where the shadow ends, the cells it
+// rays). From each seen cell whose cell just beyond its cover, away from the camera, is neither
+// seen nor covered, a walk away from the camera (walk_shadow); when it meets a lower surface where the shadow ends, the cells it
 // crossed take that surface's height and join the footprint (inside the gate). Without it a
 // shadow open to the outside was left out, and one the footprint's hole filling closed took its
 // neighbours' mean, the tall surface's height spread into it. A gap wider than the shadow shows
@@ -80,6 +80,14 @@ void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::
   if (!top) return;
   const Eigen::Vector2f camera(top->t.x(), top->t.y());
   const float cz = top->t.z(), tol = std::max(0.02f, spacing);
+  // A sample's cover reaches half a spacing (at most the deck's) from it.
+  const float beyond_cover = (std::ceil(0.5f * spacing / g.cell) + 1.0f) * g.cell;
+  const int reach = static_cast<int>(std::lround(beyond_cover / g.cell));
+  auto inside = [&](int cx, int cy) {
+    if (cx < box.x0 || cy < box.y0 || cx >= box.x1 || cy >= box.y1) return false;
+    const std::size_t c = static_cast<std::size_t>(cy) * g.nx + cx;
+    return seen(ws, c) || ws.hm_top_cover[c] != 0;
+  };
   const bool gated = goods_by_pallet(cfg, ws);
   Crossed crossed{};
   for (int y = box.y0; y < box.y1; ++y)
@@ -89,11 +97,17 @@ void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::
       if (!seen(ws, a) || cz - ha < 0.1f || ha - deck < 2.0f * cfg.heightmap_step_m) continue;
       const Eigen::Vector2f centre =
           g.origin + Eigen::Vector2f(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f) * g.cell;
+      // Most cells lie inside a surface: the cells beyond their cover along both axes away from
+      // the camera, and the one diagonally between, are seen or covered (cheaper than the ray).
+      const int sx = centre.x() >= camera.x() ? reach : -reach, sy = centre.y() >= camera.y() ? reach : -reach;
+      if (inside(x + sx, y) && inside(x, y + sy) && inside(x + sx, y + sy)) continue;
       const float r = (centre - camera).norm();
       if (r < 2.0f * g.cell) continue;
       const Walk w{g, box, centre, (centre - camera) / r};
-      std::size_t next = 0;
-      if (!w.cell(g.cell, 0, next) || seen(ws, next)) continue;
+      // An edge: the cell just beyond its sample's cover is neither seen nor covered (inside a
+      // surface, the next sample or its cover is there).
+      std::size_t beyond = 0;
+      if (!w.cell(beyond_cover, 0, beyond) || seen(ws, beyond) || ws.hm_top_cover[beyond]) continue;
       std::size_t n = 0;
       const std::size_t b = walk_shadow(cfg, ws, w, ha, deck, r / (cz - ha), tol, crossed, n);
       if (b == SIZE_MAX) continue;
