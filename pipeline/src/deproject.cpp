@@ -416,7 +416,7 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
         for (std::uint64_t kept = word; kept != 0; kept &= kept - 1) {
           const int u = u0 + (std::countr_zero(kept) >> 3);
           const bool interior = u > 0 && v > 0 && u + 1 < w && v + 1 < h;
-          std::uint8_t mixed = interior && is_mixed(f, u, v, jump) ? kMixed : 0;
+          std::uint8_t mixed = interior && jump > 0 && is_mixed(f, u, v, jump) ? kMixed : 0;
           float sigma = 0;
           if (amplitude) {
             sigma = tof_sigma(cfg, f.intensity.at(u, v));
@@ -459,8 +459,9 @@ void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, Camer
   std::fill(cw.bottom_edge.begin(), cw.bottom_edge.end(), kNaN);
   std::fill(cw.run.begin(), cw.run.end(), std::uint8_t{0});
   cw.begin = cl.size;
-  const bool tof = model.technology == Technology::TimeOfFlight && cfg.flying_pixel_jump_m > 0;
-  cw.mixed = tof;  // only then can its points carry kMixed
+  // A ToF camera's points carry their depth noise (Cloud::sigma); kMixed only with the test on.
+  const bool tof = model.technology == Technology::TimeOfFlight;
+  cw.mixed = tof && cfg.flying_pixel_jump_m > 0;
   const bool color = cfg.color_filter && model.has_color && !f.color.empty();
   const bool intensity = cfg.intensity_filter && model.has_intensity && !f.intensity.empty();
   // One instantiation per combination, so the per-pixel loop tests none of them.

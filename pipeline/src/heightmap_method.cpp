@@ -272,6 +272,8 @@ void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, int max_sweeps, s
         }
       if (k > 0) {
         ws.hm_height[c] = sum / static_cast<float>(k);
+        // The noise of their mean, as if they were independent (cells filled from filled cells
+        // share their noise, so it is low there).
         ws.hm_sigma[c] = std::sqrt(var) / static_cast<float>(k);
         changed = true;
         if (sweep > 1) ++unseen_top;  // far from any observation: occluded, not just between samples
@@ -285,8 +287,8 @@ void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, int max_sweeps, s
 }
 
 // Region growing with the queue from `seed`: its 4-connected cells whose heights differ by less
-// than the step get `label`, their heights into hm_values and the cells into hm_queue, in the
-// same order. Returns how many.
+// than the step plus twice their noise (2 √(σ₁² + σ₂²)) get `label`, their heights into hm_values and the cells into hm_queue, in
+// the same order. Returns how many.
 std::size_t grow_surface(const PipelineConfig& cfg, Pipeline::Workspace& ws, std::size_t seed, int label) {
   const Grid2& g = ws.hmap;
   std::size_t head = 0, tail = 0, count = 0;
@@ -313,8 +315,9 @@ std::size_t grow_surface(const PipelineConfig& cfg, Pipeline::Workspace& ws, std
   return count;
 }
 
-// Surfaces: 4-connected cells whose heights differ by less than the step (grow_surface). A flat
-// one gets its median height in every cell; a slanted or curved one keeps its cells' heights.
+// Surfaces: 4-connected cells whose heights differ by less than the step plus their noise
+// (grow_surface). A flat one (p90 − p10 within twice the step plus its noise's spread) gets its
+// median height in every cell; a slanted or curved one keeps its cells' heights.
 // Returns the highest surface's height (the deck without one).
 float flatten_surfaces(const PipelineConfig& cfg, Pipeline::Workspace& ws, const Rect& box, float deck) {
   const Grid2& g = ws.hmap;
@@ -429,8 +432,8 @@ void heightmap_method(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeli
   if (observe_cells(ws, box) == 0) return;
   splat_top_samples(cfg, geo, ws, box);
   build_footprint(ws, box, radius, side_radius);
-  if (top_view) fill_shadows(cfg, geo, ws, box, deck, spacing);
   std::size_t footprint = 0, unseen_top = 0;
+  if (top_view) unseen_top += fill_shadows(cfg, geo, ws, box, deck, spacing);  // shadows are unseen too
   fill_unobserved(ws, box, top_view ? 16 : g.nx + g.ny, footprint, unseen_top);
   const float top = flatten_surfaces(cfg, ws, box, deck);
   for (int y = box.y0; y < box.y1; ++y)

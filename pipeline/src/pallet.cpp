@@ -4,12 +4,9 @@
 // rule (pallet_filter, steps.hpp). The ToF camera's go after Algorithm 1 (reflection.cpp).
 #include "steps.hpp"
 
-#include "palvol/base/numeric.hpp"
-
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <span>
 
 namespace palvol {
 
@@ -44,7 +41,8 @@ constexpr float kJudgedAlone = 0.025f;
 // Returns a height that the filter's tests (below_deck(), candidates_near_deck()) judge as they
 // would the quartile, with `sigma` its noise: only on which side of their two thresholds the
 // quartile falls matters, and that is a count (the quartile of n is below t when more than n/4
-// samples are), not a selection.
+// samples are), not a selection. Only points in the band near the deck are judged so (their own
+// height decides elsewhere, as the quartile's would but for a 6 σ outlier).
 float neighbourhood_height(const CameraWork& cw, const Cloud& cl, const std::int32_t* point, std::size_t i, float cut,
                            float& sigma) {
   std::array<float, 25> z{};
@@ -64,8 +62,9 @@ float neighbourhood_height(const CameraWork& cw, const Cloud& cl, const std::int
   std::size_t under_below = 0, under_near = 0;
   for (std::size_t k = 0; k < n; ++k) under_below += z[k] < below, under_near += z[k] < near;
   const std::size_t rank = n / 4;  // the quartile's (quantile_inplace(), q = 0.25)
-  if (under_below > rank) return cut;
-  return under_near > rank ? below : near;
+  // Heights well inside each interval, so that no rounding of the tests' own sums moves them.
+  if (under_below > rank) return cut - 1.0f;
+  return under_near > rank ? 0.5f * (below + near) : near + 1.0f;
 }
 
 // A ToF camera's points: its noise follows its amplitude, which it reports per pixel, so the cut

@@ -64,20 +64,23 @@ std::size_t walk_shadow(const PipelineConfig& cfg, const Pipeline::Workspace& ws
 
 // What the camera looking down cannot see beyond a tall surface's edge (its shadow) is the lower
 // surface that comes out of the shadow there (§5's no-inner-holes assumption, along the camera's
-// rays). From each seen cell whose cell just beyond its cover, away from the camera, is neither
-// seen nor covered, a walk away from the camera (walk_shadow); when it meets a lower surface where the shadow ends, the cells it
-// crossed take that surface's height and join the footprint (inside the gate). Without it a
-// shadow open to the outside was left out, and one the footprint's hole filling closed took its
-// neighbours' mean, the tall surface's height spread into it. A gap wider than the shadow shows
-// the deck beyond it, so the walk meets nothing there; past the goods' outermost face it meets
-// nothing either.
-void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws, const Rect& box, float deck,
-                  float spacing) {
+// rays). From each seen cell whose cell just beyond its sample's cover, away from the camera, is
+// neither seen nor covered, a walk away from the camera (walk_shadow); when it meets a lower
+// surface where the shadow ends, the cells it crossed take that surface's height and join the
+// footprint (inside the gate). The fills wait until every walk is done, so that no walk starts
+// from or ends on another's guess; where two walks fill a cell, the higher surface is kept.
+// Without it a shadow open to the outside was left out, and one the footprint's hole filling
+// closed took its neighbours' mean, the tall surface's height spread into it. A gap between
+// stacks wider than the shadow (by more than its margin: 20 % and a sample spacing, at least
+// 2 cm) shows the deck beyond it, so the walk meets nothing there; past the goods' outermost face
+// it meets nothing either. Returns how many cells it filled.
+std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws, const Rect& box, float deck,
+                         float spacing) {
   const Grid2& g = ws.hmap;
   const CameraWork* top = nullptr;
   for (int i = 0; i < geo.camera_count && !top; ++i)
     if (ws.cams[static_cast<std::size_t>(i)].looks_down) top = &ws.cams[static_cast<std::size_t>(i)];
-  if (!top) return;
+  if (!top) return 0;
   const Eigen::Vector2f camera(top->t.x(), top->t.y());
   const float cz = top->t.z(), tol = std::max(0.02f, spacing);
   // A sample's cover reaches half a spacing (at most the deck's) from it.
@@ -88,7 +91,10 @@ void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::
     const std::size_t c = static_cast<std::size_t>(cy) * g.nx + cx;
     return seen(ws, c) || ws.hm_top_cover[c] != 0;
   };
-  const bool gated = goods_by_pallet(cfg, ws);
+  // The fills as (cell, surface) pairs in the queue, free until fill_unobserved().
+  std::int32_t* fills = ws.hm_queue.data();
+  const std::size_t capacity = ws.hm_queue.size() / 2;
+  std::size_t pending = 0;
   Crossed crossed{};
   for (int y = box.y0; y < box.y1; ++y)
     for (int x = box.x0; x < box.x1; ++x) {
@@ -104,23 +110,32 @@ void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::
       const float r = (centre - camera).norm();
       if (r < 2.0f * g.cell) continue;
       const Walk w{g, box, centre, (centre - camera) / r};
-      // An edge: the cell just beyond its sample's cover is neither seen nor covered (inside a
-      // surface, the next sample or its cover is there).
       std::size_t beyond = 0;
       if (!w.cell(beyond_cover, 0, beyond) || seen(ws, beyond) || ws.hm_top_cover[beyond]) continue;
       std::size_t n = 0;
       const std::size_t b = walk_shadow(cfg, ws, w, ha, deck, r / (cz - ha), tol, crossed, n);
-      if (b == SIZE_MAX) continue;
-      for (std::size_t k = 0; k < n; ++k) {
-        const auto o = static_cast<std::size_t>(crossed[k]);
-        const Eigen::Vector2f q =
-            g.origin + Eigen::Vector2f(static_cast<float>(o % g.nx) + 0.5f, static_cast<float>(o / g.nx) + 0.5f) * g.cell;
-        if (gated && !ws.pallet.contains(q.x(), q.y(), cfg.overhang_allowance_m)) continue;
-        ws.hm_height[o] = ws.hm_height[b];
-        ws.hm_sigma[o] = ws.hm_sigma[b];
-        ws.hm_mask[o] = 1;
+      for (std::size_t k = 0; b != SIZE_MAX && k < n && pending < capacity; ++k, ++pending) {
+        fills[2 * pending] = crossed[k];
+        fills[2 * pending + 1] = static_cast<std::int32_t>(b);
       }
     }
+  const bool gated = goods_by_pallet(cfg, ws);
+  std::size_t filled = 0;
+  for (std::size_t k = 0; k < pending; ++k) {
+    const auto o = static_cast<std::size_t>(fills[2 * k]), b = static_cast<std::size_t>(fills[2 * k + 1]);
+    const Eigen::Vector2f q =
+        g.origin + Eigen::Vector2f(static_cast<float>(o % g.nx) + 0.5f, static_cast<float>(o / g.nx) + 0.5f) * g.cell;
+    if (gated && !ws.pallet.contains(q.x(), q.y(), cfg.overhang_allowance_m)) continue;
+    // Every cell listed was unseen before: seen now, it was filled by another walk, and the
+    // higher of the surfaces coming out of the shadows is kept.
+    const bool first = !seen(ws, o);
+    if (!first && ws.hm_height[b] <= ws.hm_height[o]) continue;
+    filled += first;
+    ws.hm_height[o] = ws.hm_height[b];
+    ws.hm_sigma[o] = ws.hm_sigma[b];
+    ws.hm_mask[o] = 1;
+  }
+  return filled;
 }
 
 }  // namespace palvol

@@ -71,9 +71,9 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
                   MethodResult& out);
 // Its shadows (shadows.cpp): the cells the camera looking down cannot see beyond a tall surface's
 // edge take the height of the surface that comes out of the shadow (`spacing`: the camera's
-// sample spacing at the deck).
-void fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws,
-                  const Pipeline::Workspace::Rect& box, float deck, float spacing);
+// sample spacing at the deck). Returns how many cells it filled.
+std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws,
+                         const Pipeline::Workspace::Rect& box, float deck, float spacing);
 
 // ---------------------------------------------------------------------------------------------
 // The pallet filter (§3.2), written once. Deprojection flags the candidates; pallet removal and
@@ -100,8 +100,7 @@ inline constexpr float kCandidateBand = 0.03f;
   return std::min(0.1f, cfg.tof_noise_ref_m * cfg.tof_noise_ref_amplitude / std::max<float>(1.0f, a));
 }
 // The widest spread of a ToF pixel's eight neighbours' depths that its depth noise σ makes on
-// one surface, in mm: six σ (nine samples of N(0, σ) span more than that about once in a
-// hundred).
+// one surface, in mm: six σ (eight samples of N(0, σ) span more than that about once in 1 600).
 [[gnu::always_inline]] inline int noise_spread(float sigma) { return static_cast<int>(6000.0f * sigma); }
 // A mixed pixel whose neighbours spread within its own noise (kNoisy) and that lies well above the deck
 // (as candidates_near_deck() decides) is a noisy surface, a dark carton's, and is kept; near the

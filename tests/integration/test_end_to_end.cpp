@@ -129,7 +129,7 @@ TEST_F(EndToEnd, NoisyPaperCasesMeetTheAccuracyTarget) {
       sum_dh += std::abs(h.dims.height_m * 1e3 - r.truth.height_mm);
       ++n;
     }
-  // Measured 1.67 % mean, 7.55 % worst, |dL| 3.0, |dW| 0.6, |dH| 0.5 mm (`palvol bench accuracy --seeds 2`).
+  // Measured 1.72 % mean, 7.55 % worst, |dL| 2.9, |dW| 0.6, |dH| 0.5 mm (`palvol bench accuracy --seeds 2`).
   EXPECT_LT(sum_abs / n, 2.0);
   EXPECT_LT(worst, 8.0);
   EXPECT_LT(sum_dl / n, 8.0);

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -26,10 +27,11 @@ struct Outcome {
   std::vector<float> heights;
   int nx = 0, ny = 0;
   Eigen::Vector2f origin = Eigen::Vector2f::Zero();
-  // The height map's cell at floor point (x, y).
+  // The height map's cell at floor point (x, y); NaN off the grid.
   [[nodiscard]] float height_at(double x, double y) const {
-    const int ix = static_cast<int>((x - origin.x()) / cfg.heightmap_cell_m),
-              iy = static_cast<int>((y - origin.y()) / cfg.heightmap_cell_m);
+    const int ix = static_cast<int>(std::floor((x - origin.x()) / cfg.heightmap_cell_m)),
+              iy = static_cast<int>(std::floor((y - origin.y()) / cfg.heightmap_cell_m));
+    if (ix < 0 || iy < 0 || ix >= nx || iy >= ny) return std::numeric_limits<float>::quiet_NaN();
     return heights[static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix)];
   }
 };

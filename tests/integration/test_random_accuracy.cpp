@@ -81,7 +81,7 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
   const double median = median_of(volume);
   RecordProperty("mean_volume_abs_pct", std::to_string(mean));
   RecordProperty("median_volume_abs_pct", std::to_string(median));
-  // 15.0 % (median 4.9 %) on x86-64, 17.0 % (5.8 %) on aarch64: a few scenes' decisions (which cluster,
+  // 14.9 % (median 4.9 %) on x86-64, 16.9 % (5.7 %) on aarch64: a few scenes' decisions (which cluster,
   // which deck) turn on the last bits of a float.
   EXPECT_LE(mean, 20.0);
   EXPECT_LE(median, 7.0);
