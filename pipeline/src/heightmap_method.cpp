@@ -176,9 +176,10 @@ void splat_top_samples(const PipelineConfig& cfg, const ArchGeometry& geo, Pipel
         for (int x = x0; x <= x1; ++x) {
           const float dx = static_cast<float>(x) - u;
           if (dx * dx + dy * dy > r * r) continue;
-          if (near_gate && !ws.pallet.contains(g.origin.x() + (static_cast<float>(x) + 0.5f) * g.cell,
-                                               g.origin.y() + (static_cast<float>(y) + 0.5f) * g.cell, cfg.overhang_allowance_m))
-            continue;
+          if (near_gate) {
+            const Eigen::Vector2f q = g.centre(x, y);
+            if (!ws.pallet.contains(q.x(), q.y(), cfg.overhang_allowance_m)) continue;
+          }
           ws.hm_top_cover[static_cast<std::size_t>(y) * g.nx + x] = 1;
         }
       }

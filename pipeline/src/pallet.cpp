@@ -58,7 +58,7 @@ float neighbourhood_height(const CameraWork& cw, const Cloud& cl, const std::int
       if (s >= 0.5f * cl.sigma[i] && s <= 2.0f * cl.sigma[i]) z[n++] = cl.z[static_cast<std::size_t>(k)];
     }
   sigma = 1.4f * cl.sigma[i] / std::sqrt(static_cast<float>(n));
-  const float below = cut + 3.0f * sigma, near = cut + kCandidateBand + 6.0f * sigma;
+  const float below = cut + 3.0f * sigma, near = near_deck_limit(cut, 6.0f * sigma);
   std::size_t under_below = 0, under_near = 0;
   for (std::size_t k = 0; k < n; ++k) under_below += z[k] < below, under_near += z[k] < near;
   const std::size_t rank = n / 4;  // the quartile's (quantile_inplace(), q = 0.25)
@@ -81,7 +81,7 @@ void cut_deck_tof(const CameraWork& cw, Cloud& cl, std::int32_t* point, float cu
     float z = cl.z[i], sigma = cl.sigma[i];
     // Below the cut, or above the band near the deck, its own height decides as its
     // neighbourhood's would (but for a 6 σ outlier).
-    const bool in_band = z >= cut && z < cut + kCandidateBand + 6.0f * sigma;
+    const bool in_band = z >= cut && z < near_deck_limit(cut, 6.0f * sigma);
     if (sigma >= kJudgedAlone && in_band) z = neighbourhood_height(cw, cl, point, i, cut, sigma);
     const float widen = 3.0f * sigma;
     const std::uint8_t kept = noisy_above_deck(candidates_near_deck(cl.flags[i], z, cut, 2.0f * widen), z, cut, 2.0f * widen);

@@ -52,8 +52,8 @@ std::size_t walk_shadow(const PipelineConfig& cfg, const Pipeline::Workspace& ws
       return h < ha - 2.0f * cfg.heightmap_step_m && t <= 1.2f * (ha - h) * per_m + tol ? o : SIZE_MAX;
     }
     for (int side = -1; side <= 1; ++side) {
-      std::size_t q = 0;
-      if (w.cell(t, side, q) && !seen(ws, q) && !ws.hm_top_cover[q] && n < crossed.size())
+      std::size_t q = o;
+      if ((side == 0 || w.cell(t, side, q)) && !seen(ws, q) && !ws.hm_top_cover[q] && n < crossed.size())
         crossed[n++] = static_cast<std::int32_t>(q);
     }
   }
@@ -77,9 +77,7 @@ std::size_t walk_shadow(const PipelineConfig& cfg, const Pipeline::Workspace& ws
 std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws, const Rect& box, float deck,
                          float spacing) {
   const Grid2& g = ws.hmap;
-  const CameraWork* top = nullptr;
-  for (int i = 0; i < geo.camera_count && !top; ++i)
-    if (ws.cams[static_cast<std::size_t>(i)].looks_down) top = &ws.cams[static_cast<std::size_t>(i)];
+  const CameraWork* top = looking_down_camera(geo, ws);
   if (!top) return 0;
   const Eigen::Vector2f camera(top->t.x(), top->t.y());
   const float cz = top->t.z(), tol = std::max(0.02f, spacing);
@@ -101,8 +99,7 @@ std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pip
       const std::size_t a = static_cast<std::size_t>(y) * g.nx + x;
       const float ha = ws.hm_height[a];
       if (!seen(ws, a) || cz - ha < 0.1f || ha - deck < 2.0f * cfg.heightmap_step_m) continue;
-      const Eigen::Vector2f centre =
-          g.origin + Eigen::Vector2f(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f) * g.cell;
+      const Eigen::Vector2f centre = g.centre(x, y);
       // Most cells lie inside a surface: the cells beyond their cover along both axes away from
       // the camera, and the one diagonally between, are seen or covered (cheaper than the ray).
       const int sx = centre.x() >= camera.x() ? reach : -reach, sy = centre.y() >= camera.y() ? reach : -reach;
@@ -123,8 +120,7 @@ std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pip
   std::size_t filled = 0;
   for (std::size_t k = 0; k < pending; ++k) {
     const auto o = static_cast<std::size_t>(fills[2 * k]), b = static_cast<std::size_t>(fills[2 * k + 1]);
-    const Eigen::Vector2f q =
-        g.origin + Eigen::Vector2f(static_cast<float>(o % g.nx) + 0.5f, static_cast<float>(o / g.nx) + 0.5f) * g.cell;
+    const Eigen::Vector2f q = g.centre(o);
     if (gated && !ws.pallet.contains(q.x(), q.y(), cfg.overhang_allowance_m)) continue;
     // Every cell listed was unseen before: seen now, it was filled by another walk, and the
     // higher of the surfaces coming out of the shadows is kept.

@@ -91,8 +91,10 @@ std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pip
 // (plus `noise`, twice a ToF point's widening of the cut: its depth noise grows as 1/amplitude,
 // and the black pallet's deck is noisy) is not the pallet (a dark carton, a black drum) and stays.
 inline constexpr float kCandidateBand = 0.03f;
+// The top of that band near the deck.
+[[gnu::always_inline]] inline float near_deck_limit(float cut, float noise) { return cut + kCandidateBand + noise; }
 [[gnu::always_inline]] inline std::uint8_t candidates_near_deck(std::uint8_t flags, float z, float cut, float noise = 0) {
-  return static_cast<std::uint8_t>(flags & ~((z >= cut + kCandidateBand + noise) * kPalletCandidate));
+  return static_cast<std::uint8_t>(flags & ~((z >= near_deck_limit(cut, noise)) * kPalletCandidate));
 }
 // A ToF point's depth noise at amplitude `a`: σ = ref_sigma · ref_amplitude / a, at most 0.1 m
 // (Cloud::sigma). The height filter widens the deck cut for it by three σ.
@@ -106,7 +108,7 @@ inline constexpr float kCandidateBand = 0.03f;
 // (as candidates_near_deck() decides) is a noisy surface, a dark carton's, and is kept; near the
 // deck it stays mixed, as the black pallet's noisy deck should.
 [[gnu::always_inline]] inline std::uint8_t noisy_above_deck(std::uint8_t flags, float z, float cut, float noise) {
-  const std::uint8_t high = static_cast<std::uint8_t>(z >= cut + kCandidateBand + noise);
+  const std::uint8_t high = static_cast<std::uint8_t>(z >= near_deck_limit(cut, noise));
   const std::uint8_t noisy = static_cast<std::uint8_t>((flags & kNoisy) != 0);
   return static_cast<std::uint8_t>(flags & ~((high & noisy) * kMixed));
 }
@@ -138,18 +140,17 @@ inline constexpr float kCandidateBand = 0.03f;
   return d;
 }
 
-// Height above the floor of the first camera that looks down (the top camera), for its ground
-// sampling distance; `f_px` its fx. 0 and 0 without one.
+// The first camera that looks down (the top camera), or none.
+[[nodiscard]] inline const CameraWork* looking_down_camera(const ArchGeometry& g, const Pipeline::Workspace& ws) {
+  for (int i = 0; i < g.camera_count; ++i)
+    if (ws.cams[static_cast<std::size_t>(i)].looks_down) return &ws.cams[static_cast<std::size_t>(i)];
+  return nullptr;
+}
+// Its height above the floor, for its ground sampling distance; `f_px` its fx. 0 and 0 without one.
 [[nodiscard]] inline float top_camera_height(const ArchGeometry& g, const Pipeline::Workspace& ws, float& f_px) {
-  for (int i = 0; i < g.camera_count; ++i) {
-    const auto& cw = ws.cams[static_cast<std::size_t>(i)];
-    if (cw.looks_down) {
-      f_px = static_cast<float>(g.cameras[static_cast<std::size_t>(i)].intrinsics.fx);
-      return cw.t.z();
-    }
-  }
-  f_px = 0;
-  return 0;
+  const CameraWork* top = looking_down_camera(g, ws);
+  f_px = top ? static_cast<float>(g.cameras[static_cast<std::size_t>(top - ws.cams.data())].intrinsics.fx) : 0.0f;
+  return top ? top->t.z() : 0.0f;
 }
 
 }  // namespace palvol

@@ -74,6 +74,13 @@ struct Grid2 {
   [[nodiscard]] std::size_t size() const { return static_cast<std::size_t>(nx) * ny; }
   [[nodiscard]] int ix(float x) const { return std::clamp(static_cast<int>((x - origin.x()) / cell), 0, nx - 1); }
   [[nodiscard]] int iy(float y) const { return std::clamp(static_cast<int>((y - origin.y()) / cell), 0, ny - 1); }
+  // The centre of cell (x, y), and of cell c = y · nx + x.
+  [[nodiscard]] Eigen::Vector2f centre(int x, int y) const {
+    return origin + Eigen::Vector2f(static_cast<float>(x) + 0.5f, static_cast<float>(y) + 0.5f) * cell;
+  }
+  [[nodiscard]] Eigen::Vector2f centre(std::size_t c) const {
+    return centre(static_cast<int>(c % static_cast<std::size_t>(nx)), static_cast<int>(c / static_cast<std::size_t>(nx)));
+  }
 };
 
 inline constexpr int kMaxPlanes = 32;
