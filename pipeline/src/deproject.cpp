@@ -311,19 +311,38 @@ void edge_row_heights(CameraWork& cw, const FrameView& f) {
 
 // Every `step`-th kept point of a row 5 cm or more above the floor counted into the floor
 // occupancy that locate_pallet() searches (the floor's noise reaches a few centimetres at range;
-// the pallet's bottom board is all of it that lies lower). The row is in cache; neighbouring
-// points mostly share a 2 cm cell, so they are counted in a register until the cell changes.
-void mark_occupancy(const RowPass& k, const Grid2& og, int step, std::uint8_t* __restrict occ) {
+// the pallet's bottom board is all of it that lies lower), and every `step`-th floor point into
+// the floor seen (what stands there, if anything, is lower than the ground tolerance). The row
+// is in cache; neighbouring points mostly share a 2 cm cell, so they are counted in a register
+// until the cell changes.
+void mark_occupancy(const RowPass& k, const PixelLabel* labels, const Grid2& og, int step, std::uint8_t* __restrict occ,
+                    std::uint8_t* __restrict floor) {
   constexpr float kAboveFloor = 0.05f;
   const float inv = 1.0f / og.cell, ox = og.origin.x(), oy = og.origin.y();
   const float mx = static_cast<float>(og.nx - 1), my = static_cast<float>(og.ny - 1);
-  std::size_t last = 0;
-  int run = 0;
-  for (int u = 0; u < k.width; u += step) {
-    if (!k.keep[u] || k.Z[u] < kAboveFloor) continue;
+  auto cell = [&](int u) {
     const auto cx = static_cast<std::size_t>(std::min(std::max((k.X[u] - ox) * inv, 0.0f), mx));
     const auto cy = static_cast<std::size_t>(std::min(std::max((k.Y[u] - oy) * inv, 0.0f), my));
-    const std::size_t c = cy * static_cast<std::size_t>(og.nx) + cx;
+    return cy * static_cast<std::size_t>(og.nx) + cx;
+  };
+  std::size_t last = 0, last_floor = 0;
+  int run = 0, run_floor = 0;
+  for (int u = 0; u < k.width; u += step) {
+    if (labels[u] == PixelLabel::Ground) {
+      // Off the grid the floor says nothing about the pallet (and clamped, it would mark an edge).
+      if (k.X[u] < k.x0 || k.X[u] > k.x1 || k.Y[u] < k.y0 || k.Y[u] > k.y1) continue;
+      const std::size_t c = cell(u);
+      if (c == last_floor) {
+        ++run_floor;
+        continue;
+      }
+      floor[last_floor] = static_cast<std::uint8_t>(std::min(255, floor[last_floor] + run_floor));
+      last_floor = c;
+      run_floor = 1;
+      continue;
+    }
+    if (!k.keep[u] || k.Z[u] < kAboveFloor) continue;
+    const std::size_t c = cell(u);
     if (c == last) {
       ++run;
       continue;
@@ -333,6 +352,7 @@ void mark_occupancy(const RowPass& k, const Grid2& og, int step, std::uint8_t* _
     run = 1;
   }
   occ[last] = static_cast<std::uint8_t>(std::min(255, occ[last] + run));
+  floor[last_floor] = static_cast<std::uint8_t>(std::min(255, floor[last_floor] + run_floor));
 }
 
 // The first pass's constants for one camera, and its row buffers.
@@ -364,7 +384,7 @@ RowPass row_pass(const PipelineConfig& cfg, CameraWork& cw) {
 // mixed-pixel flags. One instantiation per camera kind, so the per-pixel loops test neither.
 template <bool kTof, bool kColor, bool kIntensity>
 void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& f, Cloud& cl, CameraStats& st, const Grid2& og,
-                    std::uint8_t* occ) {
+                    std::uint8_t* occ, std::uint8_t* floor) {
   static_assert(std::endian::native == std::endian::little, "the keep bytes are read eight at a time, lowest first");
   const Eigen::Vector3f c1 = cw.R.col(1), c2 = cw.R.col(2);
   const RowPass k = row_pass(cfg, cw);
@@ -392,7 +412,7 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
     const Eigen::Vector3f base = c1 * cw.yn[static_cast<std::size_t>(v)] + c2;
     first_pass(k, v, base.x(), base.y(), base.z(), f.depth.row(v),
                reinterpret_cast<std::uint8_t*>(cw.labels.data() + static_cast<std::size_t>(v) * w), counts);
-    mark_occupancy(k, og, occ_step, occ);
+    mark_occupancy(k, cw.labels.data() + static_cast<std::size_t>(v) * w, og, occ_step, occ, floor);
     const std::uint32_t row_pix = static_cast<std::uint32_t>(v * w);
     // Pixel u's point at the cloud's write position, with its flags and the colour/intensity
     // filters' verdict (§3.2).
@@ -455,7 +475,7 @@ void deproject_rows(const PipelineConfig& cfg, CameraWork& cw, const FrameView& 
 }
 
 void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, CameraWork& cw, const FrameView& f, Cloud& cl,
-                      CameraStats& st, const Grid2& og, std::uint8_t* occ) {
+                      CameraStats& st, const Grid2& og, std::uint8_t* occ, std::uint8_t* floor) {
   std::fill(cw.bottom_edge.begin(), cw.bottom_edge.end(), kNaN);
   std::fill(cw.run.begin(), cw.run.end(), std::uint8_t{0});
   cw.begin = cl.size;
@@ -467,14 +487,14 @@ void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, Camer
   // One instantiation per combination, so the per-pixel loop tests none of them.
   const int which = (tof ? 4 : 0) | (color ? 2 : 0) | (intensity ? 1 : 0);
   switch (which) {
-    case 0: deproject_rows<false, false, false>(cfg, cw, f, cl, st, og, occ); break;
-    case 1: deproject_rows<false, false, true>(cfg, cw, f, cl, st, og, occ); break;
-    case 2: deproject_rows<false, true, false>(cfg, cw, f, cl, st, og, occ); break;
-    case 3: deproject_rows<false, true, true>(cfg, cw, f, cl, st, og, occ); break;
-    case 4: deproject_rows<true, false, false>(cfg, cw, f, cl, st, og, occ); break;
-    case 5: deproject_rows<true, false, true>(cfg, cw, f, cl, st, og, occ); break;
-    case 6: deproject_rows<true, true, false>(cfg, cw, f, cl, st, og, occ); break;
-    default: deproject_rows<true, true, true>(cfg, cw, f, cl, st, og, occ); break;
+    case 0: deproject_rows<false, false, false>(cfg, cw, f, cl, st, og, occ, floor); break;
+    case 1: deproject_rows<false, false, true>(cfg, cw, f, cl, st, og, occ, floor); break;
+    case 2: deproject_rows<false, true, false>(cfg, cw, f, cl, st, og, occ, floor); break;
+    case 3: deproject_rows<false, true, true>(cfg, cw, f, cl, st, og, occ, floor); break;
+    case 4: deproject_rows<true, false, false>(cfg, cw, f, cl, st, og, occ, floor); break;
+    case 5: deproject_rows<true, false, true>(cfg, cw, f, cl, st, og, occ, floor); break;
+    case 6: deproject_rows<true, true, false>(cfg, cw, f, cl, st, og, occ, floor); break;
+    default: deproject_rows<true, true, true>(cfg, cw, f, cl, st, og, occ, floor); break;
   }
   cw.end = cl.size;
 }
@@ -484,10 +504,11 @@ void deproject_camera(const PipelineConfig& cfg, const CameraModel& model, Camer
 void deproject(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
                Measurement& out) {
   std::fill(ws.occ.begin(), ws.occ.end(), std::uint8_t{0});
+  std::fill(ws.floor_seen.begin(), ws.floor_seen.end(), std::uint8_t{0});
   for (int i = 0; i < g.camera_count; ++i) {
     const auto ci = static_cast<std::size_t>(i);
     CameraStats& st = out.cameras[ci];
-    deproject_camera(cfg, g.cameras[ci], ws.cams[ci], frames[ci], ws.cloud, st, ws.occ_grid, ws.occ.data());
+    deproject_camera(cfg, g.cameras[ci], ws.cams[ci], frames[ci], ws.cloud, st, ws.occ_grid, ws.occ.data(), ws.floor_seen.data());
     if (st.valid < ws.cams[ci].width * ws.cams[ci].height / 100) out.reasons |= kCameraNoData;
   }
 }

@@ -169,7 +169,9 @@ void size_volume_grids(const PipelineConfig& c, Pipeline::Workspace& ws) {
 
   ws.occ_grid = make_grid(wv, kOccupancyCell);
   ws.occ.resize(ws.occ_grid.size());
+  ws.floor_seen.resize(ws.occ_grid.size());
   ws.occ_points.resize(ws.occ_grid.size());
+  ws.floor_points.resize(ws.occ_grid.size());
   ws.occ_x.resize(ws.occ_grid.size());
   ws.occ_y.resize(ws.occ_grid.size());
   ws.fit_side = outline_fit_side(c);

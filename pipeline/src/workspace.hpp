@@ -124,12 +124,14 @@ struct Pipeline::Workspace {
   std::vector<std::int32_t> deck_u;    // ... and image column
   // The pallet found by locate_pallet() (locate.cpp) and the occupancy it was found in.
   PalletPose pallet;
-  Grid2 occ_grid;                            // 2 cm cells over the working volume's footprint
-  std::vector<std::uint8_t> occ;             // per cell, the points 5 cm or more above the floor (mark_occupancy)
-  std::vector<Eigen::Vector2f> occ_points;   // the occupied cells' centres
-  std::vector<float> occ_x, occ_y;           // ... their coordinates, for the medians
-  std::vector<Eigen::Vector2f> edge_points;  // the pallet's bottom edges seen by side cameras, on their mode
-  std::vector<std::int32_t> fit_table;       // a turned grid's summed-area table (fit_stage)
+  Grid2 occ_grid;                             // 2 cm cells over the working volume's footprint
+  std::vector<std::uint8_t> occ;              // per cell, the points 5 cm or more above the floor (mark_occupancy)
+  std::vector<std::uint8_t> floor_seen;       // per cell, the floor points (mark_occupancy)
+  std::vector<Eigen::Vector2f> occ_points;    // the occupied cells' centres
+  std::vector<float> occ_x, occ_y;            // ... their coordinates, for the quartiles
+  std::vector<Eigen::Vector2f> floor_points;  // the centres of the cells where only the floor was seen
+  std::vector<Eigen::Vector2f> edge_points;   // the pallet's bottom edges seen by side cameras, on their mode
+  std::vector<std::uint64_t> fit_table;       // a turned grid's summed-area table (fit_stage)
 
   int fit_side = 0;  // ... its cells per side (the table has one more)
 

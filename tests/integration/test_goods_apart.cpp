@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -66,6 +67,13 @@ Outcome measure_scene(const std::string& body, const Arch& arch, std::uint64_t s
 Arch top_only_arch() {
   Arch a = paper_arch();
   std::erase_if(a.cameras, [](const ArchCamera& c) { return c.model.camera_to_world.linear()(2, 2) > -0.9; });
+  return a;
+}
+
+// The paper's arch without its camera looking down.
+Arch sides_only_arch() {
+  Arch a = paper_arch();
+  std::erase_if(a.cameras, [](const ArchCamera& c) { return c.model.camera_to_world.linear()(2, 2) < -0.9; });
   return a;
 }
 
@@ -325,6 +333,23 @@ TEST(DeckFromAnyCamera, APalletOnTheFloorIsNotASlipSheet) {
                                   paper_arch());
   EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.01) << reasons(r.m);
   EXPECT_EQ(r.m.deck_source, DeckSource::SideFaces);
+}
+
+// Seen only from the sides, the goods on an EUR pallet (near its whole deck, taller than the
+// side cameras) show two long faces and the floor before them, not their inside: that an outline
+// would leave unseen is no sign it is too large. The pallet's bottom boards run its whole length
+// on both sides, so it is found lengthwise and whole, and the goods are not cut to a half
+// pallet's outline.
+TEST(DeckFromAnyCamera, APalletSeenOnlyFromTheSidesIsFoundWhole) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.03},
+      "boxes": [{"at": [-0.295, 0, 0], "size": [0.59, 0.78, 1.45]},
+                {"at": [0.295, 0, 0], "size": [0.59, 0.78, 1.45]}])",
+                                  sides_only_arch());
+  ASSERT_EQ(r.m.pallet_type, 0) << reasons(r.m);
+  EXPECT_LT(std::abs(std::remainder(r.m.pallet_yaw_rad, std::numbers::pi)), 0.05);
+  const MethodResult& h = r.m.result(VolumeMethod::HeightMap);
+  EXPECT_NEAR(h.dims.length_m * 1e3, r.truth.length_mm, 25.0) << reasons(r.m);
+  EXPECT_NEAR(h.dims.width_m * 1e3, r.truth.width_mm, 25.0);
 }
 
 // Under cameras that only look down, goods that reach the edge of the image go on where nothing

@@ -83,8 +83,8 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
   RecordProperty("median_volume_abs_pct", std::to_string(median));
   // 14.9 % (median 4.9 %) on x86-64, 16.9 % (5.7 %) on aarch64: a few scenes' decisions (which cluster,
   // which deck) turn on the last bits of a float.
-  EXPECT_LE(mean, 20.0);
-  EXPECT_LE(median, 7.0);
+  EXPECT_LE(mean, 15.0);
+  EXPECT_LE(median, 6.0);
   EXPECT_LE(median_of(length), 25.0);
   EXPECT_LE(median_of(width), 25.0);
   EXPECT_LE(median_of(height), 25.0);
