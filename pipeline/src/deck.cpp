@@ -172,10 +172,11 @@ Underside underside(const ArchGeometry& g, Pipeline::Workspace& ws, float lift) 
 }
 
 // The deck seen from above: the lowest horizontal surface a camera looking down sees inside the
-// outline within 20 cm of its edge, in 5 mm bins. It must run along three of the outline's sides,
-// or two opposite ones (a low box at a corner meets two that meet), and lie 5 cm or more below
-// the highest point seen inside (a single layer of boxes is not its own deck). The mean of its
-// points is the deck.
+// outline within 20 cm of its edge, in 5 mm bins, that runs along three of the outline's sides,
+// or two opposite ones when it is the lowest of all (a low box at a corner meets two that meet),
+// no more than 6 cm above that lowest (below),
+// and lies 5 cm or more below the highest point seen inside (a single layer of boxes is not its
+// own deck). The mean of its points is the deck.
 bool top_rim(const PipelineConfig& cfg, const ArchGeometry& g, const Pipeline::Workspace& ws, float& rim) {
   const PalletPose& p = ws.pallet;
   const Cloud& cl = ws.cloud;
@@ -206,19 +207,31 @@ bool top_rim(const PipelineConfig& cfg, const ArchGeometry& g, const Pipeline::W
     return hist[static_cast<std::size_t>(b)] + (b > 0 ? hist[static_cast<std::size_t>(b - 1)] : 0) +
            (b + 1 < kBins ? hist[static_cast<std::size_t>(b + 1)] : 0);
   };
-  int b = 0;
-  while (b < kBins && (three(b) < 30 || (b + 1 < kBins && three(b + 1) > three(b)))) ++b;  // the lowest peak
-  if (b == kBins) return false;
-  std::array<bool, 4> seen{};
-  for (int k = 0; k < 4; ++k) {
-    int n = 0;
-    for (int j = std::max(0, b - 1); j <= std::min(kBins - 1, b + 1); ++j)
-      n += side[static_cast<std::size_t>(j)][static_cast<std::size_t>(k)];
-    seen[static_cast<std::size_t>(k)] = n >= 5;
+  // Peaks from the lowest up: the first that runs along the outline is the deck. Just below the
+  // deck a peak can run along none or one side (a wooden pallet's stringers through the gaps of
+  // its top boards, 22 mm down; its faces seen edge-on); above such a peak, and within
+  // kAboveLowest of it, the deck must run along three sides (a row of boxes along two opposite
+  // sides is a common first layer, and further up a layer of goods is more likely than a deck).
+  constexpr float kAboveLowest = 0.06f;
+  float zc = 0, lowest = 0;
+  bool found = false;
+  for (int b = 0, peaks = 0; b < kBins && !found; ++b) {
+    if (three(b) < 30 || (b + 1 < kBins && three(b + 1) > three(b)) || (b > 0 && three(b - 1) >= three(b))) continue;
+    std::array<bool, 4> seen{};
+    for (int k = 0; k < 4; ++k) {
+      int n = 0;
+      for (int j = std::max(0, b - 1); j <= std::min(kBins - 1, b + 1); ++j)
+        n += side[static_cast<std::size_t>(j)][static_cast<std::size_t>(k)];
+      seen[static_cast<std::size_t>(k)] = n >= 5;
+    }
+    const int sides = seen[0] + seen[1] + seen[2] + seen[3];
+    zc = lo + (static_cast<float>(b) + 0.5f) * kBin;
+    if (peaks == 0) lowest = zc;
+    if (zc > highest - 0.05f || zc > lowest + kAboveLowest) return false;
+    found = sides >= 3 || (peaks == 0 && ((seen[0] && seen[1]) || (seen[2] && seen[3])));
+    ++peaks;
   }
-  const int sides = seen[0] + seen[1] + seen[2] + seen[3];
-  const float zc = lo + (static_cast<float>(b) + 0.5f) * kBin;
-  if (!(sides >= 3 || (seen[0] && seen[1]) || (seen[2] && seen[3])) || zc > highest - 0.05f) return false;
+  if (!found) return false;
   double sum = 0;
   int k = 0;
   for (int ci = 0; ci < g.camera_count; ++ci) {

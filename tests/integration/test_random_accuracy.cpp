@@ -22,10 +22,10 @@ struct Scored {
   double volume_pct = 0, length_mm = 0, width_mm = 0, height_mm = 0;
 };
 
-Scored score(std::uint64_t seed) {
-  const sim::RandomScene rs = sim::draw_random_scene(seed);
+// The scene rendered on its own arch and measured, as the bench does.
+Measurement measure(const sim::RandomScene& rs) {
   Capture capture;
-  sim::ArchRenderer(rs.arch).render(rs.scene, seed, capture);
+  sim::ArchRenderer(rs.arch).render(rs.scene, rs.seed, capture);
   auto g = rs.arch.geometry();
   EXPECT_TRUE(g);
   PipelineConfig cfg;
@@ -36,6 +36,12 @@ Scored score(std::uint64_t seed) {
   for (const auto& c : capture.cameras) frames.push_back(c.view());
   Measurement m;
   p->measure(frames, kAllMethods, m);
+  return m;
+}
+
+Scored score(std::uint64_t seed) {
+  const sim::RandomScene rs = sim::draw_random_scene(seed);
+  const Measurement m = measure(rs);
   const Truth& t = rs.scene.truth;
   const MethodResult& h = m.result(VolumeMethod::HeightMap);
   Scored s;
@@ -90,6 +96,23 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
   EXPECT_LE(median_of(height), 25.0);
   EXPECT_LE(false_invalid, 3);
   EXPECT_LE(missed_invalid, 6);
+}
+
+// Random scenes whose deck only a camera looking down sees, around goods on a wooden pallet a
+// forklift or a truck holds up: below the deck that camera sees the forks and the stringers
+// through the gaps of the top boards, a lower surface that runs along none or one of the
+// outline's sides. The deck is the next one up, not an assumed pallet on the floor 10-14 cm
+// lower. (Where the stringers run along all four sides, as at the ends of an EUR pallet whose
+// outer top boards the goods cover, they are taken for it: 3.5 cm low on seed 164.)
+TEST(RandomAccuracy, ALiftedWoodenPalletSeenOnlyFromAboveHasItsDeck) {
+  for (const std::uint64_t seed : {118u, 164u, 241u, 269u}) {
+    const sim::RandomScene rs = sim::draw_random_scene(seed);
+    ASSERT_EQ(rs.draw.arch_class, sim::ArchClass::TopOnly) << seed;
+    ASSERT_NE(rs.draw.handling, sim::Handling::None) << seed;
+    const Measurement m = measure(rs);
+    EXPECT_EQ(m.deck_source, DeckSource::TopRim) << "seed " << seed;
+    EXPECT_NEAR(m.deck_height_m, rs.scene.deck_height_m, 0.04) << "seed " << seed;
+  }
 }
 
 }  // namespace
