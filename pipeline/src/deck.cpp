@@ -173,10 +173,9 @@ Underside underside(const ArchGeometry& g, Pipeline::Workspace& ws, float lift) 
 
 // The deck seen from above: the lowest horizontal surface a camera looking down sees inside the
 // outline within 20 cm of its edge, in 5 mm bins, that runs along three of the outline's sides,
-// or two opposite ones when it is the lowest of all (a low box at a corner meets two that meet),
-// no more than 6 cm above that lowest (below),
-// and lies 5 cm or more below the highest point seen inside (a single layer of boxes is not its
-// own deck). The mean of its points is the deck.
+// or two opposite ones when it is the lowest of all (a low box at a corner meets two that meet);
+// at most 6 cm above that lowest (below), and 5 cm or more below the highest point seen inside
+// (a single layer of boxes is not its own deck). The mean of its points is the deck.
 bool top_rim(const PipelineConfig& cfg, const ArchGeometry& g, const Pipeline::Workspace& ws, float& rim) {
   const PalletPose& p = ws.pallet;
   const Cloud& cl = ws.cloud;
