@@ -15,9 +15,10 @@
 namespace palvol {
 
 // The bottom edges of the side cameras' columns (deprojection tracked them), with their camera
-// and column; with `on_outline` only those on the pallet's outline (within 3 cm outside it and
-// 6 cm inside), where its bottom board is: wheels, legs and the truck's chassis stand elsewhere.
-std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, bool on_outline) {
+// and column: on the pallet's outline only those within 3 cm outside it and 6 cm inside, where
+// its bottom board is (wheels, legs and the truck's chassis stand elsewhere); inside it, those
+// from 3 cm outside in.
+std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, EdgesWhere where) {
   const PalletPose& p = ws.pallet;
   std::size_t n = 0;
   for (int i = 0; i < g.camera_count; ++i) {
@@ -26,9 +27,9 @@ std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, bool o
     for (std::size_t u = 0; u < cw.bottom_edge.size(); ++u) {
       // A run that reaches the image's last rows goes on out of view: its end is no edge.
       if (!(cw.bottom_edge[u] == cw.bottom_edge[u]) || cw.bottom_v[u] >= cw.height - 3) continue;
-      if (on_outline) {
+      if (where != EdgesWhere::Anywhere) {
         const float inside = p.inset(cw.bottom_x[u], cw.bottom_y[u]);
-        if (inside < -0.03f || inside > 0.06f) continue;
+        if (inside < -0.03f || (where == EdgesWhere::OnOutline && inside > 0.06f)) continue;
       }
       ws.deck_samples[n] = cw.bottom_edge[u];
       ws.deck_cam[n] = static_cast<std::uint8_t>(i);
@@ -71,11 +72,11 @@ bool edge_mode(const PipelineConfig& cfg, const Pipeline::Workspace& ws, std::si
 
 namespace {
 
-// The pallet's lift: the lowest mode of the edges on its outline, then the median of the edges on
-// the mode, each corrected for the rows a structured-light camera loses at a silhouette plus half
-// a row. False with too few columns.
-bool side_lift(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, float& lift) {
-  const std::size_t n = collect_edges(g, ws, ws.pallet.found);
+// The pallet's lift: the lowest mode of the edges `where` (collect_edges()), then the median of
+// the edges on the mode, each corrected for the rows a structured-light camera loses at a
+// silhouette plus half a row. False with too few columns.
+bool side_lift(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws, EdgesWhere where, float& lift) {
+  const std::size_t n = collect_edges(g, ws, where);
   float centre = 0;
   if (!edge_mode(cfg, ws, n, true, centre)) return false;
   std::size_t m = 0;
@@ -269,7 +270,20 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
   int type = ws.pallet.found ? ws.pallet.type : 0;
   float lift = 0, rim = 0;
   out.deck_source = DeckSource::Assumed;
-  if (cfg.estimate_deck && side_lift(cfg, g, ws, lift)) {
+  bool side = cfg.estimate_deck &&
+              side_lift(cfg, g, ws, ws.pallet.found ? EdgesWhere::OnOutline : EdgesWhere::Anywhere, lift);
+  if (!side && cfg.estimate_deck && ws.pallet.found) {
+    // Edges further in: a lifted pallet's inner bottom boards where its outer ones are hidden
+    // (a black pallet's face returns little depth), or goods on a slip sheet, which stand where
+    // the outline says little (the sheet itself is floor). On the floor, only with the goods'
+    // face down to the edges: a truck's wheels and rollers stand on the floor under a lifted
+    // pallet, with no such face above them.
+    float inner = 0;
+    side = side_lift(cfg, g, ws, EdgesWhere::InsideOutline, inner) &&
+           (inner >= 0.01f || underside(g, ws, inner) == Underside::Flat);
+    if (side) lift = inner;
+  }
+  if (side) {
     // A side or end camera: the lift, and whether a pallet or a sheet stands there. Something
     // lifted off the floor is a pallet; on the floor its face tells.
     // The edge is a goods' face's bottom where that face runs down to it without blocks: on the

@@ -212,7 +212,7 @@ void locate_pallet(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::W
   // The side cameras' bottom edges on their largest mode: the pallet's bottom board.
   std::size_t edges = 0;
   float mode = 0;
-  if (const std::size_t n = collect_edges(g, ws, false); edge_mode(cfg, ws, n, false, mode))
+  if (const std::size_t n = collect_edges(g, ws, EdgesWhere::Anywhere); edge_mode(cfg, ws, n, false, mode))
     for (std::size_t i = 0; i < n && edges < kMaxEdges; ++i) {
       if (std::abs(ws.deck_samples[i] - mode) > 0.0125f) continue;
       const CameraWork& cw = ws.cams[ws.deck_cam[i]];

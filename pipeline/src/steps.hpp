@@ -26,8 +26,10 @@ inline constexpr float kOccupancyCell = 0.02f;  // the cells of the occupancy it
 [[nodiscard]] int outline_fit_side(const PipelineConfig& cfg);
 
 // The side cameras' column bottom edges (deck.cpp) into Workspace::deck_samples, deck_cam,
-// deck_u (all, or those on the pallet's outline), and their largest or lowest mode.
-[[nodiscard]] std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, bool on_outline);
+// deck_u (all, those on the pallet's outline, or those on or inside it), and their largest or
+// lowest mode.
+enum class EdgesWhere : std::uint8_t { Anywhere, OnOutline, InsideOutline };
+[[nodiscard]] std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, EdgesWhere where);
 [[nodiscard]] bool edge_mode(const PipelineConfig& cfg, const Pipeline::Workspace& ws, std::size_t n, bool lowest, float& centre);
 
 // The deck height (deck.cpp, ours): the pallet's lift from its bottom edge in a side or end

@@ -115,5 +115,19 @@ TEST(RandomAccuracy, ALiftedWoodenPalletSeenOnlyFromAboveHasItsDeck) {
   }
 }
 
+// Random scenes of lifted pallets on four-camera arches whose side cameras find no bottom edge
+// on the outline (the outline fit is off, or the outer board is hidden): the edges further in,
+// the pallet's inner bottom boards, give its lift; the deck is not assumed on the floor. Edges
+// on the floor further in (a truck's rollers) would not count without a goods' face above them.
+TEST(RandomAccuracy, ALiftedPalletHasItsLiftFromItsInnerBoards) {
+  for (const std::uint64_t seed : {84u, 31430u}) {
+    const sim::RandomScene rs = sim::draw_random_scene(seed);
+    ASSERT_NE(rs.draw.handling, sim::Handling::None) << seed;
+    const Measurement m = measure(rs);
+    EXPECT_EQ(m.deck_source, DeckSource::SideFaces) << "seed " << seed;
+    EXPECT_NEAR(m.deck_height_m, rs.scene.deck_height_m, 0.025) << "seed " << seed;
+  }
+}
+
 }  // namespace
 }  // namespace palvol
