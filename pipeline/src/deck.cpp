@@ -270,8 +270,7 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
   int type = ws.pallet.found ? ws.pallet.type : 0;
   float lift = 0, rim = 0;
   out.deck_source = DeckSource::Assumed;
-  bool side = cfg.estimate_deck &&
-              side_lift(cfg, g, ws, ws.pallet.found ? EdgesWhere::OnOutline : EdgesWhere::Anywhere, lift);
+  bool side = cfg.estimate_deck && side_lift(cfg, g, ws, ws.pallet.found ? EdgesWhere::OnOutline : EdgesWhere::Anywhere, lift);
   if (!side && cfg.estimate_deck && ws.pallet.found) {
     // Edges further in: a lifted pallet's inner bottom boards where its outer ones are hidden
     // (a black pallet's face returns little depth), or goods on a slip sheet, which stand where
@@ -279,8 +278,8 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
     // face down to the edges: a truck's wheels and rollers stand on the floor under a lifted
     // pallet, with no such face above them.
     float inner = 0;
-    side = side_lift(cfg, g, ws, EdgesWhere::InsideOutline, inner) &&
-           (inner >= 0.01f || underside(g, ws, inner) == Underside::Flat);
+    side =
+        side_lift(cfg, g, ws, EdgesWhere::InsideOutline, inner) && (inner >= 0.01f || underside(g, ws, inner) == Underside::Flat);
     if (side) lift = inner;
   }
   if (side) {
