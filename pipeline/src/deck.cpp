@@ -292,9 +292,15 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
     type = same_outline(cfg, type, false);
     const float height = cfg.pallet_types[static_cast<std::size_t>(type)].height_m;
     const bool on_floor = lift < 0.01f, above_a_pallet = lift >= height - 0.02f;
-    if (ws.pallet.found && (on_floor || above_a_pallet) && underside(g, ws, lift) == Underside::Flat) {
-      if (on_floor) type = same_outline(cfg, type, true);
-      if (above_a_pallet) lift -= height;
+    if (ws.pallet.found && (on_floor || above_a_pallet)) {
+      const Underside u = underside(g, ws, lift);
+      if (u == Underside::Flat) {
+        if (on_floor) type = same_outline(cfg, type, true);
+        if (above_a_pallet) lift -= height;
+      } else if (u == Underside::Unknown && on_floor) {
+        // On the floor with neither blocks nor one face seen: a pallet is assumed, and said so.
+        out.reasons |= kDeckAssumed;
+      }
     }
   } else if (cfg.estimate_deck && ws.pallet.found && top_rim(cfg, g, ws, rim) && rim <= cfg.deck_max_m) {
     // Only a camera looking down: the deck itself around the goods, on a pallet of that outline.
