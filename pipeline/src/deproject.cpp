@@ -309,6 +309,23 @@ void edge_row_heights(CameraWork& cw, const FrameView& f) {
   }
 }
 
+// Counts into a grid of saturating 8-bit cells, held in a register while the cell repeats.
+struct CellRun {
+  std::uint8_t* __restrict counts;
+  std::size_t last = 0;
+  int run = 0;
+  void add(std::size_t c) {
+    if (c == last) {
+      ++run;
+      return;
+    }
+    flush();
+    last = c;
+    run = 1;
+  }
+  void flush() { counts[last] = static_cast<std::uint8_t>(std::min(255, counts[last] + run)); }
+};
+
 // Every `step`-th kept point of a row 5 cm or more above the floor counted into the floor
 // occupancy that locate_pallet() searches (the floor's noise reaches a few centimetres at range;
 // the pallet's bottom board is all of it that lies lower), and every `step`-th floor point into
@@ -325,34 +342,17 @@ void mark_occupancy(const RowPass& k, const PixelLabel* labels, const Grid2& og,
     const auto cy = static_cast<std::size_t>(std::min(std::max((k.Y[u] - oy) * inv, 0.0f), my));
     return cy * static_cast<std::size_t>(og.nx) + cx;
   };
-  std::size_t last = 0, last_floor = 0;
-  int run = 0, run_floor = 0;
+  CellRun standing{occ}, seen_floor{floor};
   for (int u = 0; u < k.width; u += step) {
     if (labels[u] == PixelLabel::Ground) {
       // Off the grid the floor says nothing about the pallet (and clamped, it would mark an edge).
-      if (k.X[u] < k.x0 || k.X[u] > k.x1 || k.Y[u] < k.y0 || k.Y[u] > k.y1) continue;
-      const std::size_t c = cell(u);
-      if (c == last_floor) {
-        ++run_floor;
-        continue;
-      }
-      floor[last_floor] = static_cast<std::uint8_t>(std::min(255, floor[last_floor] + run_floor));
-      last_floor = c;
-      run_floor = 1;
-      continue;
+      if (k.X[u] >= k.x0 && k.X[u] <= k.x1 && k.Y[u] >= k.y0 && k.Y[u] <= k.y1) seen_floor.add(cell(u));
+    } else if (k.keep[u] && k.Z[u] >= kAboveFloor) {
+      standing.add(cell(u));
     }
-    if (!k.keep[u] || k.Z[u] < kAboveFloor) continue;
-    const std::size_t c = cell(u);
-    if (c == last) {
-      ++run;
-      continue;
-    }
-    occ[last] = static_cast<std::uint8_t>(std::min(255, occ[last] + run));
-    last = c;
-    run = 1;
   }
-  occ[last] = static_cast<std::uint8_t>(std::min(255, occ[last] + run));
-  floor[last_floor] = static_cast<std::uint8_t>(std::min(255, floor[last_floor] + run_floor));
+  standing.flush();
+  seen_floor.flush();
 }
 
 // The first pass's constants for one camera, and its row buffers.
