@@ -90,8 +90,10 @@ bool side_lift(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Works
   std::nth_element(ws.deck_samples.begin(), mid, ws.deck_samples.begin() + static_cast<std::ptrdiff_t>(m));
   // A pallet resting on the floor shows no gap: its lowest points are cut at the ground
   // tolerance, and the corrected edge falls below it.
-  lift = *mid < cfg.ground_tolerance_m ? 0.0f : *mid;
-  return lift <= cfg.deck_max_m;
+  const float found = *mid < cfg.ground_tolerance_m ? 0.0f : *mid;
+  if (found > cfg.deck_max_m) return false;
+  lift = found;
+  return true;
 }
 
 // What stands on the floor: a pallet (its blocks and the openings between them) or a slip sheet
@@ -271,6 +273,7 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
   float lift = 0, rim = 0;
   out.deck_source = DeckSource::Assumed;
   bool side = cfg.estimate_deck && side_lift(cfg, g, ws, ws.pallet.found ? EdgesWhere::OnOutline : EdgesWhere::Anywhere, lift);
+  bool inner_flat = false;  // underside() already said flat there
   if (!side && cfg.estimate_deck && ws.pallet.found) {
     // Edges further in: a lifted pallet's inner bottom boards where its outer ones are hidden
     // (a black pallet's face returns little depth), or goods on a slip sheet, which stand where
@@ -278,8 +281,10 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
     // face down to the edges: a truck's wheels and rollers stand on the floor under a lifted
     // pallet, with no such face above them.
     float inner = 0;
-    side =
-        side_lift(cfg, g, ws, EdgesWhere::InsideOutline, inner) && (inner >= 0.01f || underside(g, ws, inner) == Underside::Flat);
+    if (side_lift(cfg, g, ws, EdgesWhere::InsideOutline, inner)) {
+      inner_flat = inner < 0.01f && underside(g, ws, inner) == Underside::Flat;
+      side = inner >= 0.01f || inner_flat;
+    }
     if (side) lift = inner;
   }
   if (side) {
@@ -293,7 +298,7 @@ float deck_height(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Wo
     const float height = cfg.pallet_types[static_cast<std::size_t>(type)].height_m;
     const bool on_floor = lift < 0.01f, above_a_pallet = lift >= height - 0.02f;
     if (ws.pallet.found && (on_floor || above_a_pallet)) {
-      const Underside u = underside(g, ws, lift);
+      const Underside u = inner_flat ? Underside::Flat : underside(g, ws, lift);
       if (u == Underside::Flat) {
         if (on_floor) type = same_outline(cfg, type, true);
         if (above_a_pallet) lift -= height;

@@ -107,7 +107,7 @@ void fit_stage(const PipelineConfig& cfg, Pipeline::Workspace& ws, std::size_t p
   const int n = stage_side(cfg, window, cell);
   const int row = n + 1;
   // One table for all four counts, 16 bits each (a rect's sum of the packed values is the packed
-  // rect sums, none above 2^16). A grid cell holding both an occupied and a floor cell counts
+  // rect sums, each below 2^16). A grid cell holding both an occupied and a floor cell counts
   // as occupied.
   std::uint64_t* t = ws.fit_table.data();
   const float edge_weight = kEdgeWeight * (kOccupancyCell / cell) * (kOccupancyCell / cell);
@@ -150,7 +150,10 @@ void fit_stage(const PipelineConfig& cfg, Pipeline::Workspace& ws, std::size_t p
     auto sum = [&](int u0, int u1, int v0, int v1) { return count(0, u0, u1, v0, v1); };
     auto edge_sum = [&](int u0, int u1, int v0, int v1) { return count(16, u0, u1, v0, v1); };
     // The cells of a side `along` long without the bottom board, of which `with` have it: none
-    // unless a camera sees it there over a kSeenSide share of the side.
+    // unless a camera sees it there over a kSeenSide share of the side. (`with` counts the cells
+    // of the rim strip, two or three deep, that hold an edge: a board seen over part of a side
+    // whose edges fall in two of its rows counts up to twice, and a corner's cells for both
+    // sides; so a side is taken as less missing than it is, never more.)
     auto missing = [&](int along, std::int32_t with) {
       return static_cast<float>(with) >= kSeenSide * static_cast<float>(along) ? static_cast<float>(std::max(0, along - with))
                                                                                : 0.0f;

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace palvol {
@@ -87,7 +88,7 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
   const double median = median_of(volume);
   RecordProperty("mean_volume_abs_pct", std::to_string(mean));
   RecordProperty("median_volume_abs_pct", std::to_string(median));
-  // 14.9 % (median 4.9 %) on x86-64, 16.9 % (5.7 %) on aarch64: a few scenes' decisions (which cluster,
+  // 12.2 % (median 4.2 %) on x86-64, 10.5 % (3.1 %) on aarch64: a few scenes' decisions (which cluster,
   // which deck) turn on the last bits of a float.
   EXPECT_LE(mean, 15.0);
   EXPECT_LE(median, 6.0);
@@ -105,13 +106,15 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
 // lower. (Where the stringers run along all four sides, as at the ends of an EUR pallet whose
 // outer top boards the goods cover, they are taken for it: 3.5 cm low on seed 164.)
 TEST(RandomAccuracy, ALiftedWoodenPalletSeenOnlyFromAboveHasItsDeck) {
-  for (const std::uint64_t seed : {118u, 164u, 241u, 269u}) {
+  // The stringers lie 22 mm under the deck: within 12 mm is the deck, not them (but on 164).
+  const std::pair<std::uint64_t, double> cases[] = {{118u, 0.012}, {164u, 0.04}, {241u, 0.012}, {269u, 0.012}};
+  for (const auto& [seed, tolerance] : cases) {
     const sim::RandomScene rs = sim::draw_random_scene(seed);
     ASSERT_EQ(rs.draw.arch_class, sim::ArchClass::TopOnly) << seed;
     ASSERT_NE(rs.draw.handling, sim::Handling::None) << seed;
     const Measurement m = measure(rs);
     EXPECT_EQ(m.deck_source, DeckSource::TopRim) << "seed " << seed;
-    EXPECT_NEAR(m.deck_height_m, rs.scene.deck_height_m, 0.04) << "seed " << seed;
+    EXPECT_NEAR(m.deck_height_m, rs.scene.deck_height_m, tolerance) << "seed " << seed;
   }
 }
 
@@ -122,6 +125,7 @@ TEST(RandomAccuracy, ALiftedWoodenPalletSeenOnlyFromAboveHasItsDeck) {
 TEST(RandomAccuracy, ALiftedPalletHasItsLiftFromItsInnerBoards) {
   for (const std::uint64_t seed : {84u, 31430u}) {
     const sim::RandomScene rs = sim::draw_random_scene(seed);
+    ASSERT_EQ(rs.draw.arch_class, sim::ArchClass::Four) << seed;
     ASSERT_NE(rs.draw.handling, sim::Handling::None) << seed;
     const Measurement m = measure(rs);
     EXPECT_EQ(m.deck_source, DeckSource::SideFaces) << "seed " << seed;

@@ -129,11 +129,11 @@ enum QualityReason : std::uint32_t {
   kTooFewPoints = 1u << 1,           // the load has fewer points than min_cluster_points
   kLoadOutOfView = 1u << 2,          // the load touches the working volume's edge (or a top-only arch's image edge)
   kFootprintPartlyUnseen = 1u << 3,  // part of the footprint had no top-down observation
-  kDeckAssumed = 1u << 4,            // deck height is the pallet type's nominal one: no camera saw the deck
-  kCameraNoData = 1u << 5,           // a camera delivered (almost) no valid depth
-  kAmbiguousLoad = 1u << 6,          // a second cluster nearly as large as the load
-  kFrameMismatch = 1u << 7,          // a frame's size disagrees with the arch
-  kTooManyVoxels = 1u << 8,          // more occupied clustering voxels than max_voxels: points were left out
+  kDeckAssumed = 1u << 4,    // the deck's height or kind is assumed: no camera saw the deck, or none told pallet from sheet
+  kCameraNoData = 1u << 5,   // a camera delivered (almost) no valid depth
+  kAmbiguousLoad = 1u << 6,  // a second cluster nearly as large as the load
+  kFrameMismatch = 1u << 7,  // a frame's size disagrees with the arch
+  kTooManyVoxels = 1u << 8,  // more occupied clustering voxels than max_voxels: points were left out
 };
 inline constexpr std::uint32_t kInvalidatingReasons =
     kNoLoad | kTooFewPoints | kLoadOutOfView | kCameraNoData | kFrameMismatch | kTooManyVoxels;
