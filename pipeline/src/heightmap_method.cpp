@@ -288,8 +288,8 @@ void fill_unobserved(Pipeline::Workspace& ws, const Rect& box, int max_sweeps, s
 }
 
 // Region growing with the queue from `seed`: its 4-connected cells whose heights differ by less
-// than the step plus twice their noise (2 √(σ₁² + σ₂²)) get `label`, their heights into hm_values and the cells into hm_queue, in
-// the same order. Returns how many.
+// than the step plus twice their noise (2 √(σ₁² + σ₂²)) get `label`, their heights into
+// hm_values and the cells into hm_queue, in the same order. Returns how many.
 std::size_t grow_surface(const PipelineConfig& cfg, Pipeline::Workspace& ws, std::size_t seed, int label) {
   const Grid2& g = ws.hmap;
   std::size_t head = 0, tail = 0, count = 0;
@@ -306,8 +306,8 @@ std::size_t grow_surface(const PipelineConfig& cfg, Pipeline::Workspace& ws, std
       if (!ws.hm_mask[o] || ws.hm_labels[o]) continue;
       const float h = ws.hm_height[o];
       // Two cells of one surface differ by their noise too: by N(0, √(σo² + σc²)).
-      const float so = ws.hm_sigma[o], sc = ws.hm_sigma[c], var = so * so + sc * sc;
-      const float step = var > 0 ? cfg.heightmap_step_m + 2.0f * std::sqrt(var) : cfg.heightmap_step_m;
+      const float so = ws.hm_sigma[o], sc = ws.hm_sigma[c];
+      const float step = cfg.heightmap_step_m + 2.0f * std::sqrt(so * so + sc * sc);
       if (!(h == h) || std::abs(h - ws.hm_height[c]) >= step) continue;
       ws.hm_labels[o] = label;
       ws.hm_queue[tail++] = static_cast<std::int32_t>(o);

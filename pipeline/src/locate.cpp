@@ -60,9 +60,7 @@ std::size_t list_occupied(Pipeline::Workspace& ws) {
       if (c < 2) continue;
       const int busiest =
           std::max({x > 0 ? occ[i - 1] : 0, x + 1 < nx ? occ[i + 1] : 0, y > 0 ? occ[i - nx] : 0, y + 1 < ny ? occ[i + nx] : 0});
-      if (2 * c >= busiest)
-        ws.occ_points[n++] =
-            og.origin + Eigen::Vector2f((static_cast<float>(x) + 0.5f) * og.cell, (static_cast<float>(y) + 0.5f) * og.cell);
+      if (2 * c >= busiest) ws.occ_points[n++] = og.centre(x, y);
     }
   return n;
 }
