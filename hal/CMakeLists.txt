@@ -32,6 +32,7 @@ add_library(palvol_sim
   sim/scene.cpp
   sim/renderer.cpp
   sim/random_scene.cpp
+  sim/knock.cpp
 )
 target_include_directories(palvol_sim PUBLIC include)
 target_link_libraries(palvol_sim

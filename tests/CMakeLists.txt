@@ -51,6 +51,8 @@ palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS pa
   LABEL integration)
 palvol_unit_test(test_goods_apart SOURCES integration/test_goods_apart.cpp LIBS palvol_sim palvol_capture palvol_pipeline
   LABEL integration)
+palvol_unit_test(test_pose_check SOURCES integration/test_pose_check.cpp LIBS palvol_sim palvol_capture palvol_pipeline
+  LABEL integration)
 palvol_unit_test(test_random_accuracy SOURCES integration/test_random_accuracy.cpp LIBS palvol_sim palvol_capture
   palvol_pipeline Threads::Threads LABEL integration)
 # Real time with threads and rendering (a pass takes seconds under emulation): host only, like the

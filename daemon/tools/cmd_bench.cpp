@@ -50,18 +50,18 @@ int cmd_bench(const std::vector<std::string>& argv) {
   if (argv.empty() || argv[0] != "accuracy") {
     std::cerr << "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none] [--calibration "
                  "true|manual|auto|all]\n"
-                 "       palvol bench accuracy --random N [--seed S] [--json] [--effects all|none]\n";
+                 "       palvol bench accuracy --random N [--seed S] [--json] [--knock] [--effects all|none]\n";
     return 2;
   }
   Args args(std::vector<std::string>(argv.begin() + 1, argv.end()),
-            {"scenes", "seeds", "arch", "effects", "calibration", "random", "seed"}, {"json"});
+            {"scenes", "seeds", "arch", "effects", "calibration", "random", "seed"}, {"json", "knock"});
   if (args.error()) {
     std::cerr << "palvol bench accuracy: " << args.error()->message << "\n";
     return 2;
   }
   if (args.value("random")) return bench_random(args);  // random scenes and arches (random_bench.cpp)
-  if (args.value("seed") || args.flag("json")) {
-    std::cerr << "palvol bench accuracy: --seed and --json go with --random N\n";
+  if (args.value("seed") || args.flag("json") || args.flag("knock")) {
+    std::cerr << "palvol bench accuracy: --seed, --json and --knock go with --random N\n";
     return 2;
   }
   auto seeds = args.integer("seeds", 3, 1, 1000);

@@ -98,13 +98,39 @@ nlohmann::json to_json(const Measurement& m, const Capture& c, const Pipeline& p
     j["methods"][method_name(static_cast<VolumeMethod>(k))] = mj;
   }
   j["times_ms"] = {{"deproject", m.times.deproject_ms}, {"pallet", m.times.pallet_ms}, {"reflection", m.times.reflection_ms},
-                   {"cluster", m.times.cluster_ms},     {"volume", m.times.volume_ms}, {"total", m.times.total_ms}};
+                   {"cluster", m.times.cluster_ms},     {"volume", m.times.volume_ms}, {"pose", m.times.pose_ms},
+                   {"total", m.times.total_ms}};
+  auto estimate = [](const PoseDrift::Estimate& e) {
+    return nlohmann::json{{"points", e.points},
+                          {"rms_mm", e.rms_mm},
+                          {"rotation_deg", {e.rotation_deg.x(), e.rotation_deg.y(), e.rotation_deg.z()}},
+                          {"shift_mm", {e.shift_mm.x(), e.shift_mm.y(), e.shift_mm.z()}},
+                          {"effect_mm", e.effect_mm},
+                          {"effect_sigma_mm", e.effect_sigma_mm}};
+  };
   for (int i = 0; i < m.camera_count; ++i) {
     const auto& s = m.cameras[static_cast<std::size_t>(i)];
+    const PoseDrift& d = m.drift[static_cast<std::size_t>(i)];
     j["cameras"][p.geometry().cameras[static_cast<std::size_t>(i)].name] = {
-        {"valid", s.valid},           {"ground", s.ground},   {"outside", s.outside}, {"pallet", s.pallet},
-        {"reflection", s.reflection}, {"clutter", s.clutter}, {"load", s.load}};
+        {"valid", s.valid},
+        {"ground", s.ground},
+        {"outside", s.outside},
+        {"pallet", s.pallet},
+        {"reflection", s.reflection},
+        {"clutter", s.clutter},
+        {"load", s.load},
+        {"drift",
+         {{"floor", estimate(d.floor)},
+          {"overlap", estimate(d.overlap)},
+          {"against_bound", d.against(p.config().drift_bound_mm)}}}};
   }
+  j["drift"] = {
+      {"camera", m.drift_camera >= 0 ? nlohmann::json(p.geometry().cameras[static_cast<std::size_t>(m.drift_camera)].name)
+                                     : nlohmann::json(nullptr)},
+      {"effect_mm", m.drift_mm},
+      {"against_bound", m.drift_against},
+      {"bound_mm", p.config().drift_bound_mm},
+      {"pivot_m", {m.pivot.x(), m.pivot.y(), m.pivot.z()}}};
   if (c.truth)
     j["truth"] = {{"volume_m3", c.truth->volume_m3},
                   {"length_mm", c.truth->length_mm},
@@ -148,14 +174,24 @@ void print_text(const std::string& dir, const Measurement& m, const Capture& c, 
                 static_cast<double>(m.pallet_yaw_rad) * 180.0 / std::numbers::pi);
   else
     std::printf("  pallet: not found\n");
-  std::printf("  stages ms: deproject %.2f, pallet %.2f, reflection %.2f, cluster %.2f, volume %.2f, total %.2f\n",
+  std::printf("  stages ms: deproject %.2f, pallet %.2f, reflection %.2f, cluster %.2f, volume %.2f, pose %.2f, total %.2f\n",
               m.times.deproject_ms, m.times.pallet_ms, m.times.reflection_ms, m.times.cluster_ms, m.times.volume_ms,
-              m.times.total_ms);
+              m.times.pose_ms, m.times.total_ms);
   for (int i = 0; i < m.camera_count; ++i) {
     const auto& s = m.cameras[static_cast<std::size_t>(i)];
     std::printf("  camera %-8s valid %7d  ground %7d  outside %7d  pallet %6d  reflection %5d  clutter %6d  load %7d\n",
                 p.geometry().cameras[static_cast<std::size_t>(i)].name.c_str(), s.valid, s.ground, s.outside, s.pallet,
                 s.reflection, s.clutter, s.load);
+  }
+  // The pose check (docs/calibration.md, "Drift"): each camera's drift as its effect on the load.
+  for (int i = 0; i < m.camera_count; ++i) {
+    const PoseDrift& d = m.drift[static_cast<std::size_t>(i)];
+    std::printf(
+        "  drift  %-8s floor %5d points %6.1f +- %4.1f mm (%.3f deg)   overlap %5d points %6.1f +- %4.1f mm   %.2f of the "
+        "bound\n",
+        p.geometry().cameras[static_cast<std::size_t>(i)].name.c_str(), d.floor.points, d.floor.effect_mm,
+        d.floor.effect_sigma_mm, d.floor.rotation_deg.norm(), d.overlap.points, d.overlap.effect_mm, d.overlap.effect_sigma_mm,
+        d.against(p.config().drift_bound_mm));
   }
 }
 

@@ -72,11 +72,31 @@ struct SceneResult {
   bool computed[kMethodCount] = {};
   bool looks_down = false;  // a camera of the arch looks down (projecting planes needs one)
   TruthError err[kMethodCount];
+  // --knock: the knock drawn (camera -1: none), what the pose check said, and the reported
+  // method's error on the same scene rendered without the knock.
+  sim::Knock knock;
+  int drift_camera = -1;
+  bool idle_flagged = false;  // the check between pallets (the empty arch) said calibration-drift
+  TruthError unknocked;
   double render_ms = 0, measure_ms = 0;
   std::string error;  // the pipeline could not be made for this arch
 };
 
-SceneResult run_one(std::uint64_t seed, bool effects_none) {
+// The scene's capture, rendered by `arch` (the knocked one, for a knock).
+Capture render(const sim::RandomScene& rs, const Arch& arch, std::uint64_t seed) {
+  sim::ArchRenderer renderer(arch);
+  Capture capture;
+  renderer.render(rs.scene, seed, capture);
+  return capture;
+}
+
+void measure(Pipeline& pipeline, const Capture& capture, Measurement& m) {
+  std::vector<FrameView> frames;
+  for (const auto& c : capture.cameras) frames.push_back(c.view());
+  pipeline.measure(frames, kAllMethods, m);
+}
+
+SceneResult run_one(std::uint64_t seed, bool effects_none, bool knock) {
   SceneResult r;
   r.seed = seed;
   const auto t0 = std::chrono::steady_clock::now();
@@ -90,9 +110,13 @@ SceneResult run_one(std::uint64_t seed, bool effects_none) {
   r.expect_reasons = t.expect_reasons;
   // As the pipeline tells a camera looking down (pipeline.cpp): its axis within 26° of the vertical.
   for (const ArchCamera& c : rs.arch.cameras) r.looks_down = r.looks_down || c.model.camera_to_world.linear()(2, 2) < -0.9;
-  sim::ArchRenderer renderer(rs.arch);
-  Capture capture;
-  renderer.render(rs.scene, seed, capture);
+  if (knock) r.knock = sim::draw_knock(seed, rs.arch);
+  Arch physical = rs.arch;  // where the cameras really are: the calibration (rs.arch) is not told
+  if (r.knock.camera >= 0) {
+    auto& pose = physical.cameras[static_cast<std::size_t>(r.knock.camera)].model.camera_to_world;
+    pose = sim::knocked_pose(pose, r.knock);
+  }
+  const Capture capture = render(rs, physical, seed);
   const auto t1 = std::chrono::steady_clock::now();
   auto geometry = rs.arch.geometry();
   if (!geometry) {
@@ -105,11 +129,26 @@ SceneResult run_one(std::uint64_t seed, bool effects_none) {
     r.error = pipeline.error().message;
     return r;
   }
-  std::vector<FrameView> frames;
-  for (const auto& c : capture.cameras) frames.push_back(c.view());
   Measurement m;
-  pipeline->measure(frames, kAllMethods, m);
+  measure(*pipeline, capture, m);
   const auto t2 = std::chrono::steady_clock::now();
+  r.drift_camera = m.drift_camera;
+  if (r.knock.camera >= 0) {
+    Measurement clean;
+    measure(*pipeline, render(rs, rs.arch, seed), clean);
+    r.unknocked = error_against(clean.result(m.best), t);
+  }
+  if (knock) {
+    // Between pallets: the empty arch (the floor; the random arches have no structure of their own).
+    sim::RandomScene empty = rs;
+    empty.scene.solids.clear();
+    const Capture idle = render(empty, physical, seed + 1);
+    std::vector<FrameView> frames;
+    for (const auto& c : idle.cameras) frames.push_back(c.view());
+    Measurement im;
+    pipeline->measure(frames, 0, im);
+    r.idle_flagged = (im.reasons & kCalibrationDrift) != 0;
+  }
   r.valid = m.valid();
   r.reasons = m.reasons;
   r.best = m.best;
@@ -224,6 +263,76 @@ nlohmann::ordered_json methods_json(std::span<const SceneResult* const> rs) {
   return j;
 }
 
+// --knock: how the pose check did (docs/calibration.md, "Drift"), for the reported method `rk`.
+struct KnockStats {
+  int knocked = 0, significant = 0, detected = 0, named = 0, unknocked = 0, false_alarms = 0;
+  int valid_and_wrong = 0, valid_and_wrong_by_knock = 0;
+  int idle_detected = 0, idle_false_alarms = 0, either = 0;  // between pallets; by either check
+  double detected_pct = kNaN, false_alarm_pct = kNaN, named_pct = kNaN;
+  double idle_detected_pct = kNaN, idle_false_alarm_pct = kNaN, either_pct = kNaN;
+};
+bool beyond_tolerance(double volume_pct, double l_mm, double w_mm, double h_mm) {
+  return std::abs(volume_pct) > 1.0 || std::abs(l_mm) > 10.0 || std::abs(w_mm) > 10.0 || std::abs(h_mm) > 10.0;
+}
+KnockStats knock_stats(std::span<const SceneResult* const> rs, int rk) {
+  KnockStats k;
+  for (const SceneResult* r : rs) {
+    if (!r->error.empty()) continue;
+    const bool flagged = (r->reasons & kCalibrationDrift) != 0;
+    if (r->knock.camera < 0) {
+      ++k.unknocked;
+      k.false_alarms += flagged;
+      k.idle_false_alarms += r->idle_flagged;
+      continue;
+    }
+    ++k.knocked;
+    if (r->knock.significant()) {
+      ++k.significant;
+      k.detected += flagged;
+      k.named += flagged && r->drift_camera == r->knock.camera;
+      k.idle_detected += r->idle_flagged;
+      k.either += flagged || r->idle_flagged;
+    }
+    const TruthError& e = r->err[rk];
+    if (r->valid && beyond_tolerance(e.volume_pct, e.length_mm, e.width_mm, e.height_mm)) ++k.valid_and_wrong;
+    const TruthError& u = r->unknocked;
+    if (r->valid && beyond_tolerance(e.volume_pct - u.volume_pct, e.length_mm - u.length_mm, e.width_mm - u.width_mm,
+                                     e.height_mm - u.height_mm))
+      ++k.valid_and_wrong_by_knock;
+  }
+  auto pct = [](int a, int b) { return b > 0 ? 100.0 * a / b : kNaN; };
+  k.detected_pct = pct(k.detected, k.significant);
+  k.false_alarm_pct = pct(k.false_alarms, k.unknocked);
+  k.named_pct = pct(k.named, k.detected);
+  k.idle_detected_pct = pct(k.idle_detected, k.significant);
+  k.idle_false_alarm_pct = pct(k.idle_false_alarms, k.unknocked);
+  k.either_pct = pct(k.either, k.significant);
+  return k;
+}
+
+nlohmann::ordered_json knock_json(const KnockStats& k) {
+  auto j = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(round_to(v, 2)) : nlohmann::ordered_json(nullptr); };
+  return {{"detected_pct", j(k.detected_pct)},
+          {"false_alarm_pct", j(k.false_alarm_pct)},
+          {"valid_and_wrong", k.valid_and_wrong},
+          {"valid_and_wrong_by_knock", k.valid_and_wrong_by_knock},
+          {"named_right_pct", j(k.named_pct)},
+          {"between_pallets", {{"detected_pct", j(k.idle_detected_pct)}, {"false_alarm_pct", j(k.idle_false_alarm_pct)}}},
+          {"detected_by_either_pct", j(k.either_pct)},
+          {"knocked", k.knocked},
+          {"significant", k.significant},
+          {"unknocked", k.unknocked}};
+}
+
+void print_knock(const char* title, const KnockStats& k) {
+  std::printf(
+      "  %-10s knocked %3d (significant %3d): detected %6.2f %%, named right %6.2f %%; false alarms %6.2f %% of %d;"
+      " valid and wrong %d (by the knock itself %d)\n"
+      "  %-10s between pallets: detected %6.2f %%, false alarms %6.2f %%; detected by either %6.2f %%\n",
+      title, k.knocked, k.significant, k.detected_pct, k.named_pct, k.false_alarm_pct, k.unknocked, k.valid_and_wrong,
+      k.valid_and_wrong_by_knock, "", k.idle_detected_pct, k.idle_false_alarm_pct, k.either_pct);
+}
+
 void print_table(const char* title, std::span<const SceneResult* const> rs) {
   int tv = 0;
   for (const SceneResult* r : rs) tv += r->expect_valid ? 1 : 0;
@@ -290,13 +399,14 @@ int bench_random(const Args& args) {
     return 2;
   }
   const bool json = args.flag("json");
+  const bool knock = args.flag("knock");
   const auto count = static_cast<std::size_t>(*n);
   std::vector<SceneResult> results(count);
   std::atomic<std::size_t> next{0};
   const auto t0 = std::chrono::steady_clock::now();
   // Two workers (the box's two cores); each renders and measures whole scenes.
   auto work = [&] {
-    for (std::size_t i = next++; i < count; i = next++) results[i] = run_one(static_cast<std::uint64_t>(*first) + i, *off);
+    for (std::size_t i = next++; i < count; i = next++) results[i] = run_one(static_cast<std::uint64_t>(*first) + i, *off, knock);
   };
   std::thread other(work);
   work();
@@ -332,9 +442,11 @@ int bench_random(const Args& args) {
     j["effects"] = *off ? "none" : "all";
     j["methods"] = methods_json(all);
     j["reported_method"] = method_name(reported);
+    if (knock) j["knock"] = knock_json(knock_stats(all, rk));
     j["by_arch"] = nlohmann::ordered_json::object();
     for (const auto& [cls, rs] : by_arch) {
       nlohmann::ordered_json a = methods_json(rs);
+      if (knock) a["knock"] = knock_json(knock_stats(rs, rk));
       int tv = 0;
       for (const SceneResult* r : rs) tv += r->expect_valid ? 1 : 0;
       j["by_arch"][sim::arch_class_name(cls)] = a;
@@ -388,6 +500,11 @@ int bench_random(const Args& args) {
       "\n  (|e| over the scenes valid in truth; f.inv: valid in truth but flagged not valid; m.inv: must be\n"
       "   flagged but said valid; n.c.: planes left out where no camera looks down; a method not\n"
       "   computed elsewhere counts with its zeros)\n");
+  if (knock) {
+    std::printf("\nKnocks (docs/calibration.md, \"Drift\"; %s; significant: 0.5 deg or 10 mm):\n", method_name(reported));
+    print_knock("all", knock_stats(all, rk));
+    for (const auto& [cls, rs] : by_arch) print_knock(sim::arch_class_name(cls), knock_stats(rs, rk));
+  }
   std::printf("\nWorst scenes (%s):\n", method_name(reported));
   for (std::size_t i = 0; i < std::min<std::size_t>(worst.size(), 5); ++i) {
     const SceneResult* r = worst[i];

@@ -23,7 +23,7 @@ namespace {
   const std::uint8_t filter = height_filter ? 1 : 0;
   for (std::size_t i = 0; i < n; ++i) {
     const float depth = (x[i] - ox) * ax + (y[i] - oy) * ay + (z[i] - oz) * az;
-    const float widen = 3.0f * (0.0012f + 0.0019f * (depth - 0.4f) * (depth - 0.4f));
+    const float widen = 3.0f * structured_light_sigma(depth);
     flags[i] = pallet_filter(candidates_near_deck(flags[i], z[i], cut), filter & below_deck(z[i], cut, widen), drop_candidates);
   }
 }

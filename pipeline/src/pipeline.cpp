@@ -263,7 +263,8 @@ const char* quality_text(std::uint32_t reasons, std::span<char> buf) {
                 {kCameraNoData, "camera-no-data"},
                 {kAmbiguousLoad, "ambiguous-load"},
                 {kFrameMismatch, "frame-mismatch"},
-                {kTooManyVoxels, "too-many-voxels"}};
+                {kTooManyVoxels, "too-many-voxels"},
+                {kCalibrationDrift, "calibration-drift"}};
   if (buf.empty()) return "";
   std::size_t n = 0;
   buf[0] = '\0';
@@ -292,6 +293,7 @@ Result<Pipeline> Pipeline::create(const ArchGeometry& g, const PipelineConfig& c
   size_cameras(g, ws);
   if (std::string e = size_voxels(c, ws); !e.empty()) return fail(e);
   size_volume_grids(c, ws);
+  size_pose_check(c, g, ws);
   if (auto r = p.set_geometry(g); !r) return std::unexpected(r.error());
   return p;
 }
@@ -371,12 +373,16 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
       break;
     }
   const auto t5 = Clock::now();
+  // Step 7: the cameras' poses checked (ours).
+  if (config_.pose_check) check_poses(config_, geometry_, frames, ws, out);
+  const auto t6 = Clock::now();
   out.times.deproject_ms = ms_between(t0, t1);
   out.times.pallet_ms = ms_between(t1, t2);
   out.times.reflection_ms = ms_between(t2, t3);
   out.times.cluster_ms = ms_between(t3, t4);
   out.times.volume_ms = ms_between(t4, t5);
-  out.times.total_ms = ms_between(t0, t5);
+  out.times.pose_ms = ms_between(t5, t6);
+  out.times.total_ms = ms_between(t0, t6);
 }
 
 }  // namespace palvol

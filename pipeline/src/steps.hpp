@@ -77,6 +77,13 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
 std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws,
                          const Pipeline::Workspace::Rect& box, float deck, float spacing);
 
+// Step 7 (pose_check.cpp, ours, extending §3.1 and §4): each camera's floor pixels against the
+// calibrated floor and its load points against the other cameras' surfaces; out.drift, and
+// kCalibrationDrift beyond drift_bound_mm. size_pose_check() sizes its buffers at create().
+void check_poses(const PipelineConfig& cfg, const ArchGeometry& g, std::span<const FrameView> frames, Pipeline::Workspace& ws,
+                 Measurement& out);
+void size_pose_check(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws);
+
 // ---------------------------------------------------------------------------------------------
 // The pallet filter (§3.2), written once. Deprojection flags the candidates; pallet removal and
 // the reflection step remove what the rule says.
@@ -102,6 +109,11 @@ inline constexpr float kCandidateBand = 0.03f;
 // (Cloud::sigma). The height filter widens the deck cut for it by three σ.
 [[gnu::always_inline]] inline float tof_sigma(const PipelineConfig& cfg, std::uint16_t a) {
   return std::min(0.1f, cfg.tof_noise_ref_m * cfg.tof_noise_ref_amplitude / std::max<float>(1.0f, a));
+}
+// A structured-light camera's depth noise at `depth` metres (Nguyen et al.'s σz of the Kinect,
+// docs/sensors.md).
+[[gnu::always_inline]] inline float structured_light_sigma(float depth) {
+  return 0.0012f + 0.0019f * (depth - 0.4f) * (depth - 0.4f);
 }
 // The widest spread of a ToF pixel's eight neighbours' depths that its depth noise σ makes on
 // one surface, in mm: six σ (eight samples of N(0, σ) span more than that about once in 1 600).

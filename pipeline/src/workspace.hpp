@@ -178,6 +178,31 @@ struct Pipeline::Workspace {
   std::vector<Eigen::Vector2f> face_points;  // per side: (across, along) of its face's points (refine_faces)
   std::vector<float> face_values;
 
+  // The pose check (pose_check.cpp): one camera's floor samples at a time, and a coarse voxel grid
+  // of every camera's load points, each voxel's moments kept per camera.
+  struct PoseMoments {
+    float n = 0;
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero();  // about the voxel's centre
+    Eigen::Matrix3f outer = Eigen::Matrix3f::Zero();
+  };
+  struct PosePlane {
+    Eigen::Vector3f mean, normal;
+    float var = -1;  // the thickness² (smallest eigenvalue); < 0: not a plane
+  };
+  std::vector<float> floor_x, floor_y, floor_z, floor_r;
+  std::vector<std::uint8_t> pose_busy, pose_scratch;  // the occupancy grid's cells near what stands
+  std::size_t floor_capacity = 0;
+  int pose_nx = 0, pose_ny = 0, pose_nz = 0;
+  float pose_cell = 0;
+  Eigen::Vector3f pose_origin = Eigen::Vector3f::Zero();
+  std::vector<std::int32_t> pose_slot;       // voxel -> slot, -1 = empty
+  std::vector<std::int32_t> pose_voxel;      // slot -> voxel
+  std::vector<Eigen::Vector3f> pose_centre;  // ... and its centre
+  std::vector<PoseMoments> pose_moments;     // slot · cameras + camera
+  std::vector<PosePlane> pose_planes;        // slot -> the other cameras' plane there, for pose_plane_for
+  std::vector<std::int8_t> pose_plane_for;   // ... the camera it leaves out (-1: not computed)
+  std::size_t pose_slots = 0;
+
   // min-area-rectangle scratch, sized for the tallest grid.
   std::vector<Eigen::Vector2f> rect_points, rect_hull;
 };

@@ -95,6 +95,7 @@ void set_stage_counters(benchmark::State& state, const StageTimes& sum, const st
   state.counters["reflection_ms"] = avg(sum.reflection_ms);
   state.counters["cluster_ms"] = avg(sum.cluster_ms);
   state.counters["volume_ms"] = avg(sum.volume_ms);
+  state.counters["pose_ms"] = avg(sum.pose_ms);
   state.counters["total_ms"] = avg(sum.total_ms);
   for (int k = 0; k < kMethodCount; ++k)
     if (methods & method_bit(static_cast<VolumeMethod>(k)))
@@ -108,6 +109,7 @@ void accumulate(StageTimes& sum, const StageTimes& t) {
   sum.reflection_ms += t.reflection_ms;
   sum.cluster_ms += t.cluster_ms;
   sum.volume_ms += t.volume_ms;
+  sum.pose_ms += t.pose_ms;
   sum.total_ms += t.total_ms;
 }
 
@@ -276,7 +278,7 @@ int main(int argc, char** argv) {
   benchmark::Shutdown();
 
   if (!g_samples.empty()) {
-    std::vector<float> v[9];
+    std::vector<float> v[10];
     std::size_t invalid = 0;
     for (const Sample& s : g_samples) {
       v[0].push_back(s.times.deproject_ms);
@@ -286,6 +288,7 @@ int main(int argc, char** argv) {
       v[4].push_back(s.times.volume_ms);
       v[5].push_back(s.times.total_ms);
       for (std::size_t k = 0; k < 3; ++k) v[6 + k].push_back(s.method_ms[k]);
+      v[9].push_back(s.times.pose_ms);
       invalid += !s.valid;
     }
     std::printf(
@@ -300,10 +303,13 @@ int main(int argc, char** argv) {
                 g_samples.size(), g_cases.size(), invalid);
     std::printf(
         "  deproject %.3f | pallet %.3f | reflection %.3f | cluster %.3f | volume %.3f "
-        "(voxel %.3f, planes %.3f, heightmap %.3f) | total %.3f\n",
+        "(voxel %.3f, planes %.3f, heightmap %.3f) | pose check %.3f | total %.3f\n",
         static_cast<double>(median_of(v[0])), static_cast<double>(median_of(v[1])), static_cast<double>(median_of(v[2])),
         static_cast<double>(median_of(v[3])), static_cast<double>(median_of(v[4])), static_cast<double>(median_of(v[6])),
-        static_cast<double>(median_of(v[7])), static_cast<double>(median_of(v[8])), static_cast<double>(median_of(v[5])));
+        static_cast<double>(median_of(v[7])), static_cast<double>(median_of(v[8])), static_cast<double>(median_of(v[9])),
+        static_cast<double>(median_of(v[5])));
+    std::printf("  the pose check (step 7, docs/calibration.md \"Drift\"): %.1f %% of the median measurement\n",
+                100.0 * static_cast<double>(median_of(v[9])) / static_cast<double>(median_of(v[5])));
   }
   for (int k = 0; k < kMethodCount; ++k)
     if (!g_method_samples[static_cast<std::size_t>(k)].empty())

@@ -19,6 +19,9 @@
 //   6. volume: voxel (§5.1, Algorithm 2) and projecting planes (§5.2, Algorithm 3) down to the
 //      deck with the pallet found, else to the lowest load point (the paper's MinDist); a fused
 //      height map (ours) down to the deck
+//   7. every camera's pose checked (ours, docs/calibration.md "Drift"): its floor pixels against
+//      the calibrated floor, its load points against the other cameras' surfaces; a drift that
+//      moves the load by more than drift_bound_mm makes the result kCalibrationDrift
 // Pipeline::create() sizes every buffer from the arch; measure() then allocates nothing
 // (tests/test_pipeline_alloc.cpp), throws nothing, and reports problems as quality reasons in
 // the Measurement.
@@ -28,6 +31,7 @@
 #include "palvol/pipeline/imgproc.hpp"
 #include "palvol/pipeline/types.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -121,6 +125,12 @@ struct PipelineConfig {
   float heightmap_cell_m = 0.005f;
   float heightmap_step_m = 0.015f;  // neighbouring cells closer than this belong to one surface
   int heightmap_min_region_cells = 60;
+
+  // Ours: the pose check (step 7). A camera whose drift would move the load's points by more than
+  // this, beyond its noise (PoseDrift::against), makes the result not valid (docs/calibration.md,
+  // "Drift").
+  bool pose_check = true;
+  float drift_bound_mm = 6.0f;
 };
 
 // Why a result cannot be trusted (bit flags). Some only warn (see kInvalidatingReasons).
@@ -129,14 +139,15 @@ enum QualityReason : std::uint32_t {
   kTooFewPoints = 1u << 1,           // the load has fewer points than min_cluster_points
   kLoadOutOfView = 1u << 2,          // the load touches the working volume's edge (or a top-only arch's image edge)
   kFootprintPartlyUnseen = 1u << 3,  // part of the footprint had no top-down observation
-  kDeckAssumed = 1u << 4,    // the deck's height or kind is assumed: no camera saw the deck, or none told pallet from sheet
-  kCameraNoData = 1u << 5,   // a camera delivered (almost) no valid depth
-  kAmbiguousLoad = 1u << 6,  // a second cluster nearly as large as the load
-  kFrameMismatch = 1u << 7,  // a frame's size disagrees with the arch
-  kTooManyVoxels = 1u << 8,  // more occupied clustering voxels than max_voxels: points were left out
+  kDeckAssumed = 1u << 4,       // the deck's height or kind is assumed: no camera saw the deck, or none told pallet from sheet
+  kCameraNoData = 1u << 5,      // a camera delivered (almost) no valid depth
+  kAmbiguousLoad = 1u << 6,     // a second cluster nearly as large as the load
+  kFrameMismatch = 1u << 7,     // a frame's size disagrees with the arch
+  kTooManyVoxels = 1u << 8,     // more occupied clustering voxels than max_voxels: points were left out
+  kCalibrationDrift = 1u << 9,  // a camera is out of its calibrated pose (Measurement::drift_camera)
 };
 inline constexpr std::uint32_t kInvalidatingReasons =
-    kNoLoad | kTooFewPoints | kLoadOutOfView | kCameraNoData | kFrameMismatch | kTooManyVoxels;
+    kNoLoad | kTooFewPoints | kLoadOutOfView | kCameraNoData | kFrameMismatch | kTooManyVoxels | kCalibrationDrift;
 // Names of the set bits, comma-separated, into `buf`; returns buf.
 const char* quality_text(std::uint32_t reasons, std::span<char> buf);
 
@@ -171,7 +182,35 @@ struct StageTimes {
   float reflection_ms = 0;  // step 4
   float cluster_ms = 0;     // step 5
   float volume_ms = 0;      // step 6, all methods
+  float pose_ms = 0;        // step 7
   float total_ms = 0;
+};
+
+// One camera's pose as step 7 finds it (pose_check.cpp, docs/calibration.md "Drift"). Two
+// estimates of the small rigid motion that would bring its points back where they belong, both
+// about `pivot` (floor frame) and as how far that motion moves a point of the load at most
+// (`effect_mm`, with its 1σ uncertainty): from its floor pixels against z = 0 (tilt and height
+// only), and from its load points against the other cameras' surfaces (all six; none on an arch
+// of one camera or where the views share no surface). 0 points: that estimate was not made.
+struct PoseDrift {
+  struct Estimate {
+    int points = 0;
+    float rms_mm = 0;                                        // residual after the correction
+    Eigen::Vector3f rotation_deg = Eigen::Vector3f::Zero();  // small-angle vector, floor frame
+    Eigen::Vector3f shift_mm = Eigen::Vector3f::Zero();      // at the pivot
+    float effect_mm = 0, effect_sigma_mm = 0;
+  };
+  Estimate floor, overlap;
+  // How far each is beyond its noise: the floor's effect less three of its σ, the overlap's less
+  // four (it also carries what two views of one surface differ by), in mm, at least 0.
+  [[nodiscard]] float floor_certain_mm() const { return std::max(0.0f, floor.effect_mm - 3.0f * floor.effect_sigma_mm); }
+  [[nodiscard]] float overlap_certain_mm() const { return std::max(0.0f, overlap.effect_mm - 4.0f * overlap.effect_sigma_mm); }
+  // The drift against the bound (1: at it): the floor's against `bound_mm`, the overlap's against
+  // kOverlapBoundScale times it.
+  [[nodiscard]] float against(float bound_mm) const {
+    return std::max(floor_certain_mm() / bound_mm, overlap_certain_mm() / (kOverlapBoundScale * bound_mm));
+  }
+  static constexpr float kOverlapBoundScale = 2.5f;
 };
 
 // Where the deck height came from (deck_height(), deck.cpp).
@@ -199,6 +238,13 @@ struct Measurement {
   std::array<CameraStats, kMaxCameras> cameras{};
   int camera_count = 0;
   StageTimes times;
+  // Step 7: each camera's pose drift about the pivot, the camera furthest against the bound
+  // (PoseDrift::against; -1: none measured), its estimated effect on the load (mm) and how far it
+  // is against the bound (1: at it).
+  std::array<PoseDrift, kMaxCameras> drift{};
+  Eigen::Vector3f pivot = Eigen::Vector3f::Zero();
+  int drift_camera = -1;
+  float drift_mm = 0, drift_against = 0;
 
   [[nodiscard]] bool valid() const { return (reasons & kInvalidatingReasons) == 0; }
   [[nodiscard]] bool deck_estimated() const { return deck_source != DeckSource::Assumed; }

@@ -81,4 +81,20 @@ struct RandomSceneOptions {
 // one that only the truck, forklift, a person or clutter hide: "load-occluded".
 void judge_visibility(RandomScene& rs);
 
+// A knock (docs/simulator.md, "Knocks"): one camera out of the pose its calibration says, as a
+// forklift or a cleaner leaves it. Drawn for half of the seeds, from its own stream (the scene
+// stays the seed's): the camera, a turn of 0.2-3 deg about an axis of any direction through its
+// optical centre, a shift of 2-50 mm in any direction, or both (a third each).
+struct Knock {
+  int camera = -1;                                  // index into Arch::cameras; -1: no knock
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  // camera frame
+  double angle_deg = 0;
+  Eigen::Vector3d shift_mm = Eigen::Vector3d::Zero();  // camera frame
+  // At least 0.5 deg or 10 mm: the knocks a dimensioner must notice.
+  [[nodiscard]] bool significant() const { return camera >= 0 && (angle_deg >= 0.5 || shift_mm.norm() >= 10.0); }
+};
+[[nodiscard]] Knock draw_knock(std::uint64_t seed, const Arch& arch);
+// The camera's pose after the knock: camera_to_world · (turn about the centre, then the shift).
+[[nodiscard]] Pose knocked_pose(const Pose& camera_to_world, const Knock& k);
+
 }  // namespace palvol::sim
