@@ -4,6 +4,7 @@
 #include "palvol/calibration/calibration.hpp"
 #include "palvol/commissioning/commissioning.hpp"
 #include "palvol/hal/calibration_file.hpp"
+#include "palvol/hal/sim/random_scene.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 
@@ -245,6 +246,96 @@ TEST(Check, OverlapResidualsCatchAKnockedCamera) {
   EXPECT_GT(knocked[0].median_mm, 5.0);  // left-right
   EXPECT_GT(knocked[1].median_mm, 5.0);  // left-top
   EXPECT_LT(knocked[2].median_mm, 2.0);  // right-top untouched
+}
+
+// ---- re-levelling ----------------------------------------------------------------------------
+
+// The arch's true poses as a calibration file would hold them.
+calib::Calibration calibration_of(const Arch& a) {
+  calib::Calibration c;
+  c.method = "ground";
+  c.reference = "top";
+  for (const auto& cam : a.cameras)
+    c.cameras.push_back({cam.model.name, cam.model.camera_to_world, cam.model.name == "top", 0, 0, false, "", 0, 0, 0});
+  return c;
+}
+
+// The empty arch rendered with camera `i` knocked by `knock` (its calibration not told).
+Capture knocked_empty_arch(const Arch& a, int i, const sim::Knock& knock, std::uint64_t seed) {
+  Arch physical = a;
+  auto& pose = physical.cameras[static_cast<std::size_t>(i)].model.camera_to_world;
+  pose = sim::knocked_pose(pose, knock);
+  return sim::simulate(physical, sim::Scene{}, seed);
+}
+
+// A side camera tilted 1.5° in its bracket and lowered: re-levelled from the floor, its tilt and
+// height are the knocked camera's again; the other cameras keep their poses; the pipeline then
+// finds no drift.
+TEST(Relevel, AKnockedCameraGetsItsTiltAndHeightBack) {
+  const Arch a = arch(true);
+  sim::Knock k;
+  k.camera = 0;  // left
+  k.axis = Eigen::Vector3d(1, 0.3, 0).normalized();
+  k.angle_deg = 1.5;
+  const Eigen::Matrix3d R = a.cameras[0].model.camera_to_world.linear();
+  k.shift_mm = R.transpose() * Eigen::Vector3d(0, 0, -20.0);  // 20 mm lower
+  const Capture c = knocked_empty_arch(a, 0, k, 2);
+  const calib::Calibration cal = calibration_of(a);
+  auto r = calib::relevel(views_of(c), cal);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->calibration.method, "relevel");
+  const Pose truth = sim::knocked_pose(a.cameras[0].model.camera_to_world, k);
+  const Pose& got = r->calibration.cameras[0].camera_to_world;
+  // The tilt: the world's vertical in the camera's frame against the knocked camera's (a turn
+  // about the vertical, part of this knock, is what the floor cannot tell).
+  const Eigen::Vector3d up_got = got.linear().transpose() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d up_truth = truth.linear().transpose() * Eigen::Vector3d::UnitZ();
+  const double axis_deg = std::acos(std::min(1.0, up_got.dot(up_truth))) * 180 / M_PI;
+  std::printf("left: tilt %.3f deg off, height %.1f mm off, correction %.3f deg %.1f mm; before %.1f mm, after %.1f mm\n",
+              axis_deg, (got.translation().z() - truth.translation().z()) * 1000, r->cameras[0].tilt_deg, r->cameras[0].height_mm,
+              r->cameras[0].before_mm, r->cameras[0].after_mm);
+  EXPECT_LT(axis_deg, 0.15);
+  EXPECT_NEAR(got.translation().z(), truth.translation().z(), 0.004);
+  for (std::size_t i = 1; i < a.cameras.size(); ++i)
+    EXPECT_LT(calib::rotation_deg(r->calibration.cameras[i].camera_to_world, a.cameras[i].model.camera_to_world), 0.05)
+        << a.cameras[i].model.name;
+  // The re-levelled calibration file reads back and measures a load without drift.
+  auto back = calib::parse_calibration(calib::to_json(r->calibration), "relevelled.json");
+  ASSERT_TRUE(back) << back.error().message;
+  Arch physical = a;
+  physical.cameras[0].model.camera_to_world = truth;
+  const Capture loaded =
+      sim::simulate(physical, *sim::load_scene(std::filesystem::path(PALVOL_SOURCE_DIR) / "etc/scenes/case01.json"), 3);
+  std::vector<CameraModel> models;
+  for (const auto& cam : loaded.cameras) models.push_back(cam.model);
+  GroundPlane ground;
+  ASSERT_TRUE(calib::apply(*back, models, ground));
+  ArchGeometry g;
+  g.camera_count = static_cast<int>(models.size());
+  for (std::size_t i = 0; i < models.size(); ++i) g.cameras[i] = models[i];
+  g.ground = ground;
+  PipelineConfig pc;
+  pc.working_volume = a.working_volume;
+  auto p = Pipeline::create(g, pc);
+  ASSERT_TRUE(p);
+  std::vector<FrameView> frames;
+  for (const auto& cam : loaded.cameras) frames.push_back(cam.view());
+  Measurement m;
+  p->measure(frames, kAllMethods, m);
+  EXPECT_FALSE(m.reasons & kCalibrationDrift) << "camera " << m.drift_camera << ", " << m.drift_mm << " mm";
+}
+
+// More than re-levelling may correct: refused, naming the camera.
+TEST(Relevel, RefusesATurnBeyondItsMaximum) {
+  const Arch a = arch(true);
+  sim::Knock k;
+  k.camera = 1;  // right
+  k.axis = Eigen::Vector3d::UnitX();
+  k.angle_deg = 4.0;
+  auto r = calib::relevel(views_of(knocked_empty_arch(a, 1, k, 2)), calibration_of(a));
+  ASSERT_FALSE(r);
+  std::printf("refused: %s\n", r.error().message.c_str());
+  EXPECT_NE(r.error().message.find("camera right: it would need"), std::string::npos) << r.error().message;
 }
 
 constexpr double kManualMargin = 0.5, kAutoMargin = 1.0;  // percentage points, see below

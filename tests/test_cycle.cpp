@@ -2,6 +2,7 @@
 // handshake and the queue, faults with codes that clear by themselves, and no allocation per cycle.
 #include "cycle.hpp"
 
+#include "palvol/hal/sim/random_scene.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 
 #include <gtest/gtest.h>
@@ -23,7 +24,9 @@ namespace {
 
 class ScriptedSource final : public FrameSource {
  public:
-  explicit ScriptedSource(const Capture& c) : capture_(c) {}
+  explicit ScriptedSource(const Capture& c) : capture_(&c) {}
+  void use(const Capture& c) { capture_ = &c; }
+  std::uint32_t calibration = 0x1234ABCD;
   FaultCode check_result = FaultCode::None;
   FaultCode capture_result = FaultCode::None;
   FaultCode check() override { return check_result; }
@@ -31,13 +34,13 @@ class ScriptedSource final : public FrameSource {
   FaultCode capture(std::span<FrameView> frames, std::int64_t trigger_ns) override {
     last_trigger_ns = trigger_ns;
     if (capture_result != FaultCode::None) return capture_result;
-    for (std::size_t i = 0; i < frames.size(); ++i) frames[i] = capture_.cameras[i].view();
+    for (std::size_t i = 0; i < frames.size(); ++i) frames[i] = capture_->cameras[i].view();
     return FaultCode::None;
   }
-  std::uint32_t calibration_id() const override { return 0x1234ABCD; }
+  std::uint32_t calibration_id() const override { return calibration; }
 
  private:
-  const Capture& capture_;
+  const Capture* capture_;
 };
 
 struct CycleTest : ::testing::Test {
@@ -47,9 +50,19 @@ struct CycleTest : ::testing::Test {
     auto scene = sim::load_scene(std::filesystem::path(PALVOL_SOURCE_DIR) / "etc/scenes/case09.json");
     ASSERT_TRUE(scene) << scene.error().message;
     capture = new Capture(sim::simulate(*arch, *scene, 1));
+    // The same pallet with the left camera turned 2° in its bracket; the capture keeps the
+    // calibrated poses (what the camera's calibration says).
+    Arch physical = *arch;
+    sim::Knock k;
+    k.camera = 0;
+    k.angle_deg = 2.0;
+    physical.cameras[0].model.camera_to_world = sim::knocked_pose(physical.cameras[0].model.camera_to_world, k);
+    knocked = new Capture(sim::simulate(physical, *scene, 1));
+    for (std::size_t i = 0; i < knocked->cameras.size(); ++i) knocked->cameras[i].model = capture->cameras[i].model;
   }
   static inline Arch* arch = nullptr;
   static inline Capture* capture = nullptr;
+  static inline Capture* knocked = nullptr;
 
   void SetUp() override {
     dir = std::filesystem::temp_directory_path() /
@@ -196,6 +209,75 @@ TEST_F(CycleTest, FaultsHaveCodesAndClearThemselves) {
   source->capture_result = FaultCode::None;
   cycle->clear_fault(now);  // the PLC's clear-fault: re-check at once
   EXPECT_EQ(cycle->step(now), CycleEvent::Recovered);
+}
+
+// A camera knocked mid-run: its results are flagged at once, the fault comes after
+// drift_fault_after of them in a row, and it stays until a new calibration is in force or a
+// person clears it.
+TEST_F(CycleTest, AKnockedCameraIsAFaultAfterTheConfiguredCount) {
+  options.drift_fault_after = 2;
+  make_cycle();
+  auto pass = [&] {
+    cycle->trigger();
+    run();
+  };
+  pass();
+  ASSERT_NE(cycle->published(), nullptr);
+  EXPECT_EQ(cycle->published()->valid, 1);
+  EXPECT_EQ(cycle->published()->reasons & kCalibrationDrift, 0u);
+  EXPECT_EQ(cycle->ack(1), AckResult::Taken);
+
+  source->use(*knocked);
+  pass();
+  ASSERT_NE(cycle->published(), nullptr);
+  EXPECT_EQ(cycle->published()->valid, 0);
+  EXPECT_NE(cycle->published()->reasons & kCalibrationDrift, 0u);
+  EXPECT_EQ(cycle->published()->drift_camera, 1);  // camera 0, plus one
+  EXPECT_GT(cycle->published()->drift_100um, 100);
+  EXPECT_EQ(cycle->fault(), FaultCode::None);  // one result: not yet a fault
+  EXPECT_EQ(cycle->ack(2), AckResult::Taken);
+  pass();
+  EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
+  EXPECT_EQ(cycle->published()->sequence, 3u);  // the result that raised it is published too
+  now += 150ms;
+  EXPECT_EQ(cycle->step(now), CycleEvent::None);  // the same calibration: it stays
+  EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
+  source->calibration = 0x0BADCAFE;  // a new calibration is in force
+  now += 150ms;
+  EXPECT_EQ(cycle->step(now), CycleEvent::Recovered);
+
+  // Again, and this time a person clears it.
+  EXPECT_EQ(cycle->ack(3), AckResult::Taken);
+  pass();
+  EXPECT_EQ(cycle->ack(4), AckResult::Taken);
+  pass();
+  EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
+  cycle->clear_fault(now);
+  EXPECT_EQ(cycle->step(now), CycleEvent::Recovered);
+}
+
+// Between pallets the poses are checked every drift_check_interval: a knocked camera is found
+// before the next pallet comes, and the checks count towards the fault like results.
+TEST_F(CycleTest, AKnockedCameraIsFoundBetweenPallets) {
+  options.drift_fault_after = 2;
+  options.drift_check_interval = 1s;
+  make_cycle();
+  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);  // at start: the arch as calibrated
+  EXPECT_EQ(cycle->last_drift_check().reasons & kCalibrationDrift, 0u);
+  EXPECT_EQ(cycle->last_drift_check().drift_camera >= 0, true);
+  source->use(*knocked);
+  now += 500ms;
+  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);  // not due yet
+  EXPECT_EQ(cycle->last_drift_check().reasons & kCalibrationDrift, 0u);
+  now += 600ms;
+  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);  // the first finding
+  EXPECT_NE(cycle->last_drift_check().reasons & kCalibrationDrift, 0u);
+  EXPECT_EQ(cycle->last_drift_check().drift_camera, 0);
+  EXPECT_EQ(cycle->fault(), FaultCode::None);
+  now += 1100ms;
+  EXPECT_EQ(cycle->monitor(now), CycleEvent::FaultRaised);  // the second in a row
+  EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
+  EXPECT_EQ(cycle->published(), nullptr);  // no pallet was measured
 }
 
 TEST_F(CycleTest, AutomaticPassesFollowTheInterval) {

@@ -288,7 +288,8 @@ Result<> read_realtime(const ConfigNode& root, RealtimeSettings& c) {
 Result<> read_cycle(const ConfigNode& root, CycleSettings& c) {
   auto t = root.optional_table("cycle");
   if (!t) return {};
-  PALVOL_CHECK(t->reject_unknown({"queue_depth", "methods", "reported_method", "compute_budget_s", "fault_retry_s"}));
+  PALVOL_CHECK(t->reject_unknown(
+      {"queue_depth", "methods", "reported_method", "compute_budget_s", "fault_retry_s", "drift_fault_after", "drift_check_s"}));
   PALVOL_TRY(depth, t->integer_or("queue_depth", 4, 1, 64));
   c.queue_depth = static_cast<int>(depth);
   PALVOL_TRY(methods, t->choice_or("methods", "all", {"all", "voxel", "planes", "heightmap"}));
@@ -305,6 +306,10 @@ Result<> read_cycle(const ConfigNode& root, CycleSettings& c) {
   c.compute_budget_s = budget;
   PALVOL_TRY(retry, t->number_or("fault_retry_s", 1.0, 0.1, 60.0));
   c.fault_retry_s = retry;
+  PALVOL_TRY(drift, t->integer_or("drift_fault_after", 3, 0, 1000));
+  c.drift_fault_after = static_cast<int>(drift);
+  PALVOL_TRY(check, t->number_or("drift_check_s", 60.0, 0.0, 3600.0));
+  c.drift_check_s = check;
   return {};
 }
 
@@ -335,14 +340,17 @@ Result<> read_pallet_types(const ConfigNode& t, PipelineConfig& p) {
 Result<> read_pipeline(const ConfigNode& root, PipelineConfig& p) {
   auto t = root.optional_table("pipeline");
   if (!t) return {};
-  PALVOL_CHECK(t->reject_unknown({"ground_tolerance_m", "pallet_type", "overhang_allowance_m", "cluster_tolerance_m",
-                                  "min_cluster_points", "load_is_largest_cluster", "heightmap_cell_m"}));
+  PALVOL_CHECK(
+      t->reject_unknown({"ground_tolerance_m", "pallet_type", "overhang_allowance_m", "cluster_tolerance_m", "min_cluster_points",
+                         "load_is_largest_cluster", "heightmap_cell_m", "pose_check", "drift_bound_mm"}));
   PALVOL_TRY(ground, t->number_or("ground_tolerance_m", p.ground_tolerance_m, 0.001, 0.1));
   PALVOL_TRY(allowance, t->number_or("overhang_allowance_m", p.overhang_allowance_m, 0.0, 0.5));
   PALVOL_TRY(cluster, t->number_or("cluster_tolerance_m", p.cluster_tolerance_m, 0.005, 0.1));
   PALVOL_TRY(min_points, t->integer_or("min_cluster_points", p.min_cluster_points, 10, 1'000'000));
   PALVOL_TRY(largest, t->boolean_or("load_is_largest_cluster", p.load_is_largest_cluster));
   PALVOL_TRY(cell, t->number_or("heightmap_cell_m", p.heightmap_cell_m, 0.002, 0.05));
+  PALVOL_TRY(pose_check, t->boolean_or("pose_check", p.pose_check));
+  PALVOL_TRY(bound, t->number_or("drift_bound_mm", p.drift_bound_mm, 1.0, 100.0));
   PALVOL_CHECK(read_pallet_types(*t, p));
   p.ground_tolerance_m = static_cast<float>(ground);
   p.overhang_allowance_m = static_cast<float>(allowance);
@@ -350,6 +358,8 @@ Result<> read_pipeline(const ConfigNode& root, PipelineConfig& p) {
   p.min_cluster_points = static_cast<int>(min_points);
   p.load_is_largest_cluster = largest;
   p.heightmap_cell_m = static_cast<float>(cell);
+  p.pose_check = pose_check;
+  p.drift_bound_mm = static_cast<float>(bound);
   return {};
 }
 

@@ -98,6 +98,8 @@ struct CycleSettings {
   MethodMask methods = kAllMethods;                 // methods computed per pass
   VolumeMethod reported = VolumeMethod::HeightMap;  // method published on Modbus
   double compute_budget_s = 2.0;                    // a measurement slower than this is a fault (compute overrun)
+  int drift_fault_after = 3;                        // results in a row with calibration-drift that are a fault; 0 = never
+  double drift_check_s = 60.0;                      // the pose check between pallets this often; 0 = never
   double fault_retry_s = 1.0;                       // how often a fault's cause is checked again
 };
 

@@ -28,6 +28,7 @@ const char* fault_name(FaultCode f) {
     case FaultCode::CalibrationMissing: return "calibration-missing";
     case FaultCode::JournalFailed: return "journal-failed";
     case FaultCode::ComputeOverrun: return "compute-overrun";
+    case FaultCode::CalibrationDrift: return "calibration-drift";
   }
   return "?";
 }
@@ -86,14 +87,41 @@ CycleEvent Cycle::monitor(Clock::time_point now) {
   if (state_ != CycleState::Idle && state_ != CycleState::WaitingAck) return CycleEvent::None;
   const FaultCode f = source_.check();
   calibration_ok_ = f != FaultCode::CalibrationMissing;
-  if (f == FaultCode::None) return CycleEvent::None;
+  if (f == FaultCode::None) return check_drift(now);
   enter_fault(f, now);
   return CycleEvent::FaultRaised;
+}
+
+bool Cycle::count_drift(const Measurement& m, Clock::time_point now) {
+  drifted_ = (m.reasons & kCalibrationDrift) ? drifted_ + 1 : 0;
+  if (options_.drift_fault_after <= 0 || drifted_ < options_.drift_fault_after) return false;
+  log(LogCategory::Cycle, LogLevel::Error, "%d in a row with calibration-drift (camera %d, %.1f mm): a camera has moved",
+      drifted_, m.drift_camera, static_cast<double>(m.drift_mm));
+  drift_calibration_ = source_.calibration_id();
+  drift_cleared_ = false;
+  enter_fault(FaultCode::CalibrationDrift, now);
+  return true;
+}
+
+CycleEvent Cycle::check_drift(Clock::time_point now) {
+  if (options_.drift_check_interval.count() <= 0 || state_ != CycleState::Idle || trigger_pending_ || now < next_drift_check_)
+    return CycleEvent::None;
+  next_drift_check_ = now + options_.drift_check_interval;
+  // A frame set of the arch as it is now; a capture that fails is the cameras' business (check()).
+  if (source_.capture(frames_, std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count()) !=
+      FaultCode::None)
+    return CycleEvent::None;
+  pipeline_.measure(frames_, 0, idle_);
+  if (idle_.reasons & kCalibrationDrift)
+    log(LogCategory::Cycle, LogLevel::Warning, "between pallets: camera %d is out of its calibrated pose (%.1f mm on the load)",
+        idle_.drift_camera, static_cast<double>(idle_.drift_mm));
+  return count_drift(idle_, now) ? CycleEvent::FaultRaised : CycleEvent::None;
 }
 
 void Cycle::clear_fault(Clock::time_point now) {
   overrun_ = false;
   if (state_ == CycleState::Fault) next_retry_ = now;  // re-check the cause at the next step
+  drift_cleared_ = fault_ == FaultCode::CalibrationDrift;
 }
 
 AckResult Cycle::ack(std::uint32_t sequence) {
@@ -185,12 +213,18 @@ CycleEvent Cycle::step(Clock::time_point now) {
       pending_.compute_time_100us =
           static_cast<std::uint16_t>(std::clamp(std::lround(measurement_.times.total_ms * 10.0f), 0L, 65535L));
       pending_.calibration_id = source_.calibration_id();
+      pending_.drift_camera = static_cast<std::uint8_t>(measurement_.drift_camera + 1);
+      pending_.drift_100um = static_cast<std::uint16_t>(std::clamp(std::lround(measurement_.drift_mm * 10.0f), 0L, 65535L));
       // Journaled and fsync'ed before anyone can read it: a published result is never lost.
       if (journal_.append(pending_, queue_, last_sequence_, last_acked_) != JournalStatus::Ok) {
         enter_fault(FaultCode::JournalFailed, now);
         return CycleEvent::FaultRaised;
       }
       last_sequence_ = pending_.sequence;
+      if (count_drift(measurement_, now)) {
+        queue_.push_back(pending_);  // published all the same, flagged
+        return CycleEvent::FaultRaised;
+      }
       if (took > options_.compute_budget) {
         queue_.push_back(pending_);
         enter_fault(FaultCode::ComputeOverrun, now);
@@ -217,6 +251,12 @@ CycleEvent Cycle::step(Clock::time_point now) {
         next_retry_ = now + options_.fault_retry;
         return CycleEvent::None;
       }
+      // A drift stays until a new calibration is in force or a person clears it.
+      if (fault_ == FaultCode::CalibrationDrift && !drift_cleared_ && source_.calibration_id() == drift_calibration_) {
+        next_retry_ = now + options_.fault_retry;
+        return CycleEvent::None;
+      }
+      if (fault_ == FaultCode::CalibrationDrift) drifted_ = 0;
       // Journal and compute faults have no standing cause to check: the next cycle tries again.
       fault_ = FaultCode::None;
       after_result();

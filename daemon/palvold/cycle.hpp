@@ -38,6 +38,7 @@ enum class FaultCode : std::uint16_t {
   CalibrationMissing = 3,  // the calibration file is gone or unreadable
   JournalFailed = 4,       // a record could not be written and fsync'ed: nothing is published unjournaled
   ComputeOverrun = 5,      // the pipeline took longer than cycle.compute_budget_s
+  CalibrationDrift = 6,    // cycle.drift_fault_after results in a row said calibration-drift
 };
 [[nodiscard]] const char* fault_name(FaultCode f);
 
@@ -77,6 +78,9 @@ struct CycleOptions {
   std::chrono::nanoseconds compute_budget = std::chrono::seconds(2);
   std::chrono::nanoseconds fault_retry = std::chrono::seconds(1);
   std::chrono::nanoseconds pass_interval{0};  // a measurement this often without a trigger; 0 = none
+  int drift_fault_after =
+      3;  // results (or checks between pallets) in a row with kCalibrationDrift that raise the fault; 0 = never
+  std::chrono::nanoseconds drift_check_interval = std::chrono::seconds(60);  // the pose check between pallets; 0 = none
 };
 
 class Cycle {
@@ -93,14 +97,18 @@ class Cycle {
     trigger_pending_ = true;
     trigger_ns_ = timestamp_ns;
   }
-  // Leaves a fault at once if its cause is gone; clears the overrun flag.
+  // Leaves a fault at once if its cause is gone; clears the overrun flag. A calibration-drift
+  // fault goes only with a new calibration in force, or with this (a person has looked).
   void clear_fault(Clock::time_point now);
   [[nodiscard]] AckResult ack(std::uint32_t sequence);
 
   CycleEvent step(Clock::time_point now);
   // Between pallets (Idle, WaitingAck): checks the frame source, so a camera that went away or a
-  // calibration that vanished shows on Modbus at once, not only when the next pallet comes. The
-  // daemon calls it once a second and at start. Never blocks, never allocates.
+  // calibration that vanished shows on Modbus at once, not only when the next pallet comes; and,
+  // every drift_check_interval while idle, the cameras' poses on a frame set of the arch as it
+  // stands (the pipeline's pose check without the volume), so a knocked camera is found before
+  // the next pallet: such checks count towards drift_fault_after like results. The daemon calls
+  // it once a second and at start. Never blocks longer than a capture, never allocates.
   CycleEvent monitor(Clock::time_point now);
   // True while step() has work to do without waiting for anything.
   [[nodiscard]] bool busy() const;
@@ -114,6 +122,7 @@ class Cycle {
   [[nodiscard]] std::uint32_t last_sequence() const { return last_sequence_; }
   [[nodiscard]] std::uint32_t last_acked() const { return last_acked_; }
   [[nodiscard]] const Measurement& last_measurement() const { return measurement_; }
+  [[nodiscard]] const Measurement& last_drift_check() const { return idle_; }  // between pallets
   [[nodiscard]] const JournalRecord& last_result() const { return pending_; }  // the newest result
   [[nodiscard]] float last_compute_ms() const { return measurement_.times.total_ms; }
 
@@ -122,6 +131,9 @@ class Cycle {
  private:
   void enter_fault(FaultCode f, Clock::time_point now);
   void after_result();
+  // One more result or check with (or without) kCalibrationDrift; true when that makes the fault.
+  [[nodiscard]] bool count_drift(const Measurement& m, Clock::time_point now);
+  CycleEvent check_drift(Clock::time_point now);
 
   Pipeline& pipeline_;
   FrameSource& source_;
@@ -135,6 +147,11 @@ class Cycle {
   std::int64_t capture_ns_ = 0;  // of the pallet being measured
   bool overrun_ = false;
   std::uint32_t overruns_ = 0;
+  int drifted_ = 0;                      // results in a row with kCalibrationDrift
+  std::uint32_t drift_calibration_ = 0;  // the calibration in force when the drift fault came
+  bool drift_cleared_ = false;           // clear_fault() during it
+  Clock::time_point next_drift_check_{};
+  Measurement idle_;  // the last check between pallets
   std::uint32_t last_sequence_ = 0;
   std::uint32_t last_acked_ = 0;
   Clock::time_point next_retry_{};

@@ -19,7 +19,7 @@ namespace {
 // Record layout, little-endian (docs/modbus.md, "Journal"): offsets into the 64 bytes.
 constexpr std::size_t kOffMagic = 0, kOffKind = 4, kOffSeq = 8, kOffTime = 12, kOffVolume = 20, kOffLength = 24, kOffWidth = 26,
                       kOffHeight = 28, kOffValid = 30, kOffMethod = 31, kOffReasons = 32, kOffCompute = 36, kOffCalibration = 40,
-                      kOffLastAcked = 44, kOffCrc = 60;
+                      kOffLastAcked = 44, kOffDriftCamera = 48, kOffDrift = 50, kOffCrc = 60;
 
 template <typename T>
 void put(RecordBytes& b, std::size_t off, T v) {
@@ -68,6 +68,8 @@ void encode(const JournalRecord& r, RecordBytes& b) {
   put(b, kOffCompute, r.compute_time_100us);
   put(b, kOffCalibration, r.calibration_id);
   put(b, kOffLastAcked, r.last_acked);
+  put(b, kOffDriftCamera, r.drift_camera);
+  put(b, kOffDrift, r.drift_100um);
   put(b, kOffCrc, crc32(std::span(b.data(), kOffCrc)));
 }
 
@@ -89,6 +91,8 @@ bool decode(const RecordBytes& b, JournalRecord& r) {
   r.compute_time_100us = get<std::uint16_t>(b, kOffCompute);
   r.calibration_id = get<std::uint32_t>(b, kOffCalibration);
   r.last_acked = get<std::uint32_t>(b, kOffLastAcked);
+  r.drift_camera = get<std::uint8_t>(b, kOffDriftCamera);
+  r.drift_100um = get<std::uint16_t>(b, kOffDrift);
   return true;
 }
 

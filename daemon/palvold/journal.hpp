@@ -35,6 +35,10 @@ struct JournalRecord {
   std::uint16_t compute_time_100us = 0;
   std::uint32_t calibration_id = 0;  // CRC-32 of the calibration file in force
   std::uint32_t last_acked = 0;      // Checkpoint: highest sequence the PLC had taken
+  // Result: the camera the pose check found furthest out of its pose, plus one (0: none
+  // measured; records older than the check hold 0), and that drift's effect on the load, 0.1 mm.
+  std::uint8_t drift_camera = 0;
+  std::uint16_t drift_100um = 0;
 };
 
 using RecordBytes = std::array<std::byte, kJournalRecordSize>;

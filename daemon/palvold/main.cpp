@@ -53,6 +53,8 @@ CycleOptions cycle_options(const DaemonConfig& c) {
   o.methods = c.cycle.methods;
   o.reported = c.cycle.reported;
   o.compute_budget = seconds(c.cycle.compute_budget_s);
+  o.drift_fault_after = c.cycle.drift_fault_after;
+  o.drift_check_interval = seconds(c.cycle.drift_check_s);
   o.fault_retry = seconds(c.cycle.fault_retry_s);
   // On the simulated arch the pallets' own arrivals are the passes (its barrier reports them).
   if (c.trigger.backend != TriggerBackend::Sim) o.pass_interval = seconds(c.camera.pass_interval_s);

@@ -1,4 +1,4 @@
-// palvol calibrate ground | extrinsics | auto | check | demo: commissioning an arch
+// palvol calibrate ground | extrinsics | auto | check | relevel | demo: commissioning an arch
 // (docs/calibration.md; paper §3.1 and §4). Exit codes: 0 done, 2 bad input, 3 refused / drift.
 #include "cli.hpp"
 
@@ -23,6 +23,7 @@ constexpr const char* kUsage =
     "                                   [--max-icp-change-mm X] [--max-icp-change-deg X] [--no-icp]\n"
     "       palvol calibrate auto CAPTURE --target FILE [--out FILE] [--ground FILE] [--reference CAMERA] [--no-icp]\n"
     "       palvol calibrate check CAPTURE [--calibration FILE] [--max-residual-mm X] [--report OUTDIR]\n"
+    "       palvol calibrate relevel CAPTURE --calibration FILE [--arch FILE] [--out FILE]\n"
     "       palvol calibrate demo [--effects all|none] [--seed N] [--out DIR] [--no-icp]\n";
 
 int bad(const std::string& msg) {
@@ -156,6 +157,40 @@ int cmd_demo_calibration(const Args& a) {
 
 }  // namespace
 
+// palvol calibrate relevel: the calibration's cameras re-levelled from their floor in CAPTURE.
+int cmd_relevel(const Args& a, const std::string& dir, const std::vector<calib::CameraView>& views) {
+  auto file = a.value("calibration");
+  if (!file) return bad("relevel needs --calibration FILE, the calibration in force (docs/calibration.md)");
+  auto cal = calib::read_calibration(*file);
+  if (!cal) return bad(cal.error().message);
+  calib::RelevelOptions o;
+  if (auto arch_file = a.value("arch")) {
+    auto arch = load_arch(*arch_file);
+    if (!arch) return bad(arch.error().message);
+    o.pipeline = pipeline_config_for(&*arch);
+  }
+  auto r = calib::relevel(views, *cal, o);
+  if (!r) {
+    std::cerr << "palvol calibrate relevel: refused: " << r.error().message << "\n";
+    return 3;
+  }
+  std::printf("re-levelled from the floor, capture %s, calibration %s\n", dir.c_str(), file->c_str());
+  std::printf("  %-8s %8s %10s %10s %12s %11s\n", "camera", "floor", "tilt deg", "height mm", "before mm", "after mm");
+  for (const auto& c : r->cameras)
+    std::printf("  %-8s %8d %10.3f %10.1f %12.1f %11.1f\n", c.name.c_str(), c.floor_points, c.tilt_deg, c.height_mm, c.before_mm,
+                c.after_mm);
+  r->calibration.sources = {dir, *file};
+  r->calibration.created = utc_now_iso8601();
+  if (auto out = a.value("out")) {
+    if (auto w = calib::write_calibration(*out, r->calibration); !w) {
+      std::cerr << "palvol calibrate: " << w.error().message << "\n";
+      return 1;
+    }
+    std::printf("  written to %s (a new calibration: palvold records its id with every result)\n", out->c_str());
+  }
+  return 0;
+}
+
 int cmd_calibrate(const std::vector<std::string>& argv) {
   if (argv.empty()) {
     std::cerr << kUsage;
@@ -168,7 +203,7 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
          {"no-icp"});
   if (a.error()) return bad(a.error()->message);
   if (sub == "demo") return cmd_demo_calibration(a);
-  if (sub != "ground" && sub != "extrinsics" && sub != "auto" && sub != "check") {
+  if (sub != "ground" && sub != "extrinsics" && sub != "auto" && sub != "check" && sub != "relevel") {
     std::cerr << kUsage;
     return 2;
   }
@@ -180,6 +215,8 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
   auto capture = read_capture(dir);
   if (!capture) return bad(capture.error().message);
   const auto views = commissioning::views_of(*capture);
+
+  if (sub == "relevel") return cmd_relevel(a, dir, views);
 
   if (sub == "ground") {
     calib::GroundOptions o;

@@ -52,24 +52,26 @@ int cmd_journal(const std::vector<std::string>& argv) {
   if (pos[0] == "export") {
     std::printf(
         "sequence,time_utc,volume_cm3,length_mm,width_mm,height_mm,valid,quality,method,compute_ms,calibration_id,"
-        "acknowledged\n");
+        "acknowledged,drift_camera,drift_mm\n");
     for (const auto& r : scan->records) {
       if (r.kind != daemon::RecordKind::Result) continue;
-      std::printf("%u,%s,%u,%u,%u,%u,%u,\"%s\",%s,%.1f,%08x,%d\n", r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3,
+      const std::string drift_camera = r.drift_camera > 0 ? std::to_string(r.drift_camera - 1) : "";
+      std::printf("%u,%s,%u,%u,%u,%u,%u,\"%s\",%s,%.1f,%08x,%d,%s,%.1f\n", r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3,
                   r.length_mm, r.width_mm, r.height_mm, r.valid, quality_text(r.reasons, reasons),
                   method_name(static_cast<VolumeMethod>(r.method)), r.compute_time_100us / 10.0, r.calibration_id,
-                  acked(r.sequence) ? 1 : 0);
+                  acked(r.sequence) ? 1 : 0, drift_camera.c_str(), r.drift_100um / 10.0);
     }
   } else {
     std::printf("journal %s: %zu records, last sequence %u, last acknowledged %u, %zu unacknowledged\n", pos[1].c_str(),
                 scan->records.size(), state.last_sequence, state.last_acked, state.unacked.size());
     for (const auto& r : scan->records) {
       if (r.kind == daemon::RecordKind::Result)
-        std::printf("  %-10s seq %6u  %s  %9u cm3  %4u x %4u x %4u mm  %s%s%s  %s  %.1f ms  cal %08x%s\n", kind_name(r.kind),
-                    r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3, r.length_mm, r.width_mm, r.height_mm,
-                    r.valid ? "valid" : "NOT VALID", r.reasons ? ": " : "", quality_text(r.reasons, reasons),
-                    method_name(static_cast<VolumeMethod>(r.method)), r.compute_time_100us / 10.0, r.calibration_id,
-                    acked(r.sequence) ? "" : "  (unacknowledged)");
+        std::printf(
+            "  %-10s seq %6u  %s  %9u cm3  %4u x %4u x %4u mm  %s%s%s  %s  %.1f ms  cal %08x  drift %.1f mm (camera %d)%s\n",
+            kind_name(r.kind), r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3, r.length_mm, r.width_mm, r.height_mm,
+            r.valid ? "valid" : "NOT VALID", r.reasons ? ": " : "", quality_text(r.reasons, reasons),
+            method_name(static_cast<VolumeMethod>(r.method)), r.compute_time_100us / 10.0, r.calibration_id, r.drift_100um / 10.0,
+            r.drift_camera - 1, acked(r.sequence) ? "" : "  (unacknowledged)");
       else if (r.kind == daemon::RecordKind::Ack)
         std::printf("  %-10s seq %6u  %s\n", kind_name(r.kind), r.sequence, iso_time(r.time_ns).c_str());
       else

@@ -57,7 +57,7 @@ Result<Calibration> parse_calibration(const std::string& text, const std::string
   PALVOL_CHECK(root.choice("format", {kCalibrationFormat}));
   Calibration c;
   PALVOL_TRY(created, root.string("created"));
-  PALVOL_TRY(method, root.choice("method", {"ground", "manual", "auto"}));
+  PALVOL_TRY(method, root.choice("method", {"ground", "manual", "auto", "relevel"}));
   c.created = created;
   c.method = method;
   PALVOL_TRY(sources, root.array("sources", "an array of strings"));

@@ -6,6 +6,7 @@ if(PALVOL_WITH_PCL)
   add_library(palvol_calibration
     src/calibration.cpp
     src/pcl_backend.cpp
+    src/relevel.cpp
   )
   target_include_directories(palvol_calibration PUBLIC include)
   target_link_libraries(palvol_calibration

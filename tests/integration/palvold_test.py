@@ -6,6 +6,7 @@ usage: palvold_test.py SCENARIO BUILD_DIR SOURCE_DIR
 scenarios: tcp, restart, config, sighup, rtu, replay
 Every wait is bounded; a scenario fails on the first wrong answer.
 """
+import csv
 import json
 import os
 import re
@@ -361,9 +362,11 @@ def scenario_restart():
     check(out.returncode == 0 and out.stdout.count("result ") == 3 and "(unacknowledged)" in out.stdout,
           "palvol journal show: 3 results, the last unacknowledged")
     out = subprocess.run([PALVOL, "journal", "export", "--csv", journal], capture_output=True, text=True, timeout=10)
-    rows = out.stdout.strip().split("\n")
-    check(out.returncode == 0 and rows[0].startswith("sequence,") and len(rows) == 4 and rows[1].startswith("1,")
-          and rows[3].endswith(",0"), "palvol journal export --csv: header and 3 rows")
+    rows = list(csv.reader(out.stdout.strip().split("\n")))
+    acked = rows[0].index("acknowledged") if rows and "acknowledged" in rows[0] else -1
+    check(out.returncode == 0 and rows[0][0] == "sequence" and len(rows) == 4 and rows[1][0] == "1" and acked > 0
+          and rows[3][acked] == "0" and rows[0][-2:] == ["drift_camera", "drift_mm"],
+          "palvol journal export --csv: header and 3 rows, the last unacknowledged, the drift columns")
 
     # A power cut mid-write: the last record is torn.
     size = os.path.getsize(journal)

@@ -8,6 +8,7 @@
 
 #include "palvol/base/result.hpp"
 #include "palvol/pipeline/calibration.hpp"
+#include "palvol/pipeline/pipeline.hpp"
 #include "palvol/pipeline/types.hpp"
 
 #include <Eigen/Core>
@@ -112,5 +113,31 @@ struct PairResidual {
 // Every camera's points through `poses` (world), compared pairwise on their overlap.
 [[nodiscard]] std::vector<PairResidual> overlap_residuals(std::span<const CameraView> views, std::span<const Pose> poses,
                                                           const IcpOptions& opt = {});
+
+// ---- re-levelling (ours) ---------------------------------------------------------------------------
+// A camera knocked in pitch, roll or height corrected from its floor (docs/calibration.md,
+// "Drift"): the capture measured through `cal`, every camera whose floor the pose check finds off
+// (beyond three of its σ) turned and raised by the floor's correction, again until none is; the
+// others keep their poses. Refused, naming the camera: one that sees too little floor, a
+// correction beyond the maxima, and a camera the other cameras still find out of pose once its
+// floor is right (it moved along the floor or turned about the vertical, which the floor cannot
+// tell: calibrate again). Never writes a file; the caller stamps `created` and `sources`.
+struct RelevelOptions {
+  PipelineConfig pipeline;  // its working volume, pose check and drift bound
+  double max_tilt_deg = 3.0;
+  double max_height_mm = 60.0;
+};
+struct RelevelCamera {
+  std::string name;
+  int floor_points = 0;
+  double tilt_deg = 0, height_mm = 0;  // the correction applied: the turn, and the centre raised by (0: none)
+  double before_mm = 0, after_mm = 0;  // the drift's effect on the load, before and after (PoseDrift)
+};
+struct RelevelResult {
+  Calibration calibration;  // method "relevel"
+  std::vector<RelevelCamera> cameras;
+};
+[[nodiscard]] Result<RelevelResult> relevel(std::span<const CameraView> views, const Calibration& cal,
+                                            const RelevelOptions& opt = {});
 
 }  // namespace palvol::calib
