@@ -8,6 +8,8 @@
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 
+#include "measure_support.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -314,14 +316,7 @@ TEST(Relevel, AKnockedCameraGetsItsTiltAndHeightBack) {
   g.camera_count = static_cast<int>(models.size());
   for (std::size_t i = 0; i < models.size(); ++i) g.cameras[i] = models[i];
   g.ground = ground;
-  PipelineConfig pc;
-  pc.working_volume = a.working_volume;
-  auto p = Pipeline::create(g, pc);
-  ASSERT_TRUE(p);
-  std::vector<FrameView> frames;
-  for (const auto& cam : loaded.cameras) frames.push_back(cam.view());
-  Measurement m;
-  p->measure(frames, kAllMethods, m);
+  const Measurement m = palvol::testing::measure_capture(g, a.working_volume, loaded);
   EXPECT_FALSE(m.reasons & kCalibrationDrift) << "camera " << m.drift_camera << ", " << m.drift_mm << " mm";
 }
 

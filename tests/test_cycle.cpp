@@ -239,6 +239,7 @@ TEST_F(CycleTest, AKnockedCameraIsAFaultAfterTheConfiguredCount) {
   pass();
   EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
   EXPECT_EQ(cycle->published()->sequence, 3u);  // the result that raised it is published too
+  EXPECT_TRUE(cycle->fault_published_result());
   now += 150ms;
   EXPECT_EQ(cycle->step(now), CycleEvent::None);  // the same calibration: it stays
   EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
@@ -262,22 +263,37 @@ TEST_F(CycleTest, AKnockedCameraIsFoundBetweenPallets) {
   options.drift_fault_after = 2;
   options.drift_check_interval = 1s;
   make_cycle();
-  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);  // at start: the arch as calibrated
+  EXPECT_EQ(cycle->check_drift(now), CycleEvent::None);  // at start: the arch as calibrated
   EXPECT_EQ(cycle->last_drift_check().reasons & kCalibrationDrift, 0u);
-  EXPECT_EQ(cycle->last_drift_check().drift_camera >= 0, true);
+  EXPECT_GE(cycle->last_drift_check().drift_camera, 0);
   source->use(*knocked);
   now += 500ms;
-  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);  // not due yet
+  EXPECT_EQ(cycle->check_drift(now), CycleEvent::None);  // not due yet
   EXPECT_EQ(cycle->last_drift_check().reasons & kCalibrationDrift, 0u);
+  cycle->trigger();
   now += 600ms;
-  EXPECT_EQ(cycle->monitor(now), CycleEvent::None);  // the first finding
+  EXPECT_EQ(cycle->check_drift(now), CycleEvent::None);  // a pallet waits: no check
+  EXPECT_EQ(cycle->last_drift_check().reasons & kCalibrationDrift, 0u);
+  run();  // that pallet: flagged, the first in a row
+  ASSERT_NE(cycle->published(), nullptr);
+  EXPECT_NE(cycle->published()->reasons & kCalibrationDrift, 0u);
+  EXPECT_EQ(cycle->ack(1), AckResult::Taken);
+  cycle->step(now);                                             // back to idle
+  EXPECT_EQ(cycle->check_drift(now), CycleEvent::FaultRaised);  // the check between pallets is the second
   EXPECT_NE(cycle->last_drift_check().reasons & kCalibrationDrift, 0u);
   EXPECT_EQ(cycle->last_drift_check().drift_camera, 0);
-  EXPECT_EQ(cycle->fault(), FaultCode::None);
-  now += 1100ms;
-  EXPECT_EQ(cycle->monitor(now), CycleEvent::FaultRaised);  // the second in a row
   EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
-  EXPECT_EQ(cycle->published(), nullptr);  // no pallet was measured
+  EXPECT_FALSE(cycle->fault_published_result());  // no pallet was measured with it
+
+  // Another fault meanwhile does not clear the drift when it goes.
+  source->check_result = FaultCode::CameraMissing;
+  now += 150ms;
+  cycle->step(now);
+  EXPECT_EQ(cycle->fault(), FaultCode::CameraMissing);
+  source->check_result = FaultCode::None;
+  now += 150ms;
+  EXPECT_EQ(cycle->step(now), CycleEvent::None);
+  EXPECT_EQ(cycle->fault(), FaultCode::CalibrationDrift);
 }
 
 TEST_F(CycleTest, AutomaticPassesFollowTheInterval) {
@@ -318,6 +334,10 @@ TEST_F(CycleTest, NoAllocationPerCycle) {
     for (int i = 0; i < 6; ++i) cycle->step(now);
     (void)cycle->status_word();
     if (cycle->ack(s) != AckResult::Taken) ADD_FAILURE() << "ack " << s;
+    cycle->step(now);
+    now += options.drift_check_interval;  // and the check between pallets, each time due
+    (void)cycle->monitor(now);
+    (void)cycle->check_drift(now);
   }
-  EXPECT_EQ(count.count(), 0) << "allocations in three trigger-measure-journal-ack cycles";
+  EXPECT_EQ(count.count(), 0) << "allocations in three trigger-measure-journal-ack cycles and checks between pallets";
 }

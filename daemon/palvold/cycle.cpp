@@ -87,16 +87,20 @@ CycleEvent Cycle::monitor(Clock::time_point now) {
   if (state_ != CycleState::Idle && state_ != CycleState::WaitingAck) return CycleEvent::None;
   const FaultCode f = source_.check();
   calibration_ok_ = f != FaultCode::CalibrationMissing;
-  if (f == FaultCode::None) return check_drift(now);
+  if (f == FaultCode::None) return CycleEvent::None;
   enter_fault(f, now);
   return CycleEvent::FaultRaised;
 }
 
-bool Cycle::count_drift(const Measurement& m, Clock::time_point now) {
-  drifted_ = (m.reasons & kCalibrationDrift) ? drifted_ + 1 : 0;
+bool Cycle::count_drift(const Measurement& m, bool is_result, Clock::time_point now) {
+  if (m.reasons & kCalibrationDrift)
+    ++drifted_;
+  else if (is_result)
+    drifted_ = 0;
   if (options_.drift_fault_after <= 0 || drifted_ < options_.drift_fault_after) return false;
   log(LogCategory::Cycle, LogLevel::Error, "%d in a row with calibration-drift (camera %d, %.1f mm): a camera has moved",
       drifted_, m.drift_camera, static_cast<double>(m.drift_mm));
+  drift_latched_ = true;
   drift_calibration_ = source_.calibration_id();
   drift_cleared_ = false;
   enter_fault(FaultCode::CalibrationDrift, now);
@@ -107,21 +111,24 @@ CycleEvent Cycle::check_drift(Clock::time_point now) {
   if (options_.drift_check_interval.count() <= 0 || state_ != CycleState::Idle || trigger_pending_ || now < next_drift_check_)
     return CycleEvent::None;
   next_drift_check_ = now + options_.drift_check_interval;
-  // A frame set of the arch as it is now; a capture that fails is the cameras' business (check()).
+  // A frame set of the arch as it is now. A capture that fails is the cameras' business (check());
+  // the pose check tries again in a few seconds (at start the cameras may not stream yet).
   if (source_.capture(frames_, std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count()) !=
-      FaultCode::None)
+      FaultCode::None) {
+    next_drift_check_ = now + std::min<std::chrono::nanoseconds>(options_.drift_check_interval, std::chrono::seconds(5));
     return CycleEvent::None;
+  }
   pipeline_.measure(frames_, 0, idle_);
   if (idle_.reasons & kCalibrationDrift)
     log(LogCategory::Cycle, LogLevel::Warning, "between pallets: camera %d is out of its calibrated pose (%.1f mm on the load)",
         idle_.drift_camera, static_cast<double>(idle_.drift_mm));
-  return count_drift(idle_, now) ? CycleEvent::FaultRaised : CycleEvent::None;
+  return count_drift(idle_, false, now) ? CycleEvent::FaultRaised : CycleEvent::None;
 }
 
 void Cycle::clear_fault(Clock::time_point now) {
   overrun_ = false;
   if (state_ == CycleState::Fault) next_retry_ = now;  // re-check the cause at the next step
-  drift_cleared_ = fault_ == FaultCode::CalibrationDrift;
+  drift_cleared_ = drift_latched_;
 }
 
 AckResult Cycle::ack(std::uint32_t sequence) {
@@ -146,6 +153,7 @@ AckResult Cycle::ack(std::uint32_t sequence) {
 void Cycle::after_result() { state_ = queue_.empty() ? CycleState::Idle : CycleState::WaitingAck; }
 
 CycleEvent Cycle::step(Clock::time_point now) {
+  fault_published_ = false;
   if (options_.pass_interval.count() > 0 && now >= next_pass_) {
     if (!trigger_pending_) trigger_ns_ = 0;  // a pending barrier edge keeps its own time
     trigger_pending_ = true;
@@ -221,13 +229,15 @@ CycleEvent Cycle::step(Clock::time_point now) {
         return CycleEvent::FaultRaised;
       }
       last_sequence_ = pending_.sequence;
-      if (count_drift(measurement_, now)) {
+      if (count_drift(measurement_, true, now)) {
         queue_.push_back(pending_);  // published all the same, flagged
+        fault_published_ = true;
         return CycleEvent::FaultRaised;
       }
       if (took > options_.compute_budget) {
         queue_.push_back(pending_);
         enter_fault(FaultCode::ComputeOverrun, now);
+        fault_published_ = true;
         return CycleEvent::FaultRaised;
       }
       state_ = CycleState::Published;
@@ -251,12 +261,14 @@ CycleEvent Cycle::step(Clock::time_point now) {
         next_retry_ = now + options_.fault_retry;
         return CycleEvent::None;
       }
-      // A drift stays until a new calibration is in force or a person clears it.
-      if (fault_ == FaultCode::CalibrationDrift && !drift_cleared_ && source_.calibration_id() == drift_calibration_) {
+      // A drift stays until a new calibration is in force or a person clears it, also when
+      // another fault came and went meanwhile.
+      if (drift_latched_ && !drift_cleared_ && source_.calibration_id() == drift_calibration_) {
+        fault_ = FaultCode::CalibrationDrift;
         next_retry_ = now + options_.fault_retry;
         return CycleEvent::None;
       }
-      if (fault_ == FaultCode::CalibrationDrift) drifted_ = 0;
+      if (drift_latched_) drift_latched_ = false, drifted_ = 0;
       // Journal and compute faults have no standing cause to check: the next cycle tries again.
       fault_ = FaultCode::None;
       after_result();

@@ -38,7 +38,7 @@ enum class FaultCode : std::uint16_t {
   CalibrationMissing = 3,  // the calibration file is gone or unreadable
   JournalFailed = 4,       // a record could not be written and fsync'ed: nothing is published unjournaled
   ComputeOverrun = 5,      // the pipeline took longer than cycle.compute_budget_s
-  CalibrationDrift = 6,    // cycle.drift_fault_after results in a row said calibration-drift
+  CalibrationDrift = 6,    // cycle.drift_fault_after results (or checks between pallets) in a row said calibration-drift
 };
 [[nodiscard]] const char* fault_name(FaultCode f);
 
@@ -78,8 +78,9 @@ struct CycleOptions {
   std::chrono::nanoseconds compute_budget = std::chrono::seconds(2);
   std::chrono::nanoseconds fault_retry = std::chrono::seconds(1);
   std::chrono::nanoseconds pass_interval{0};  // a measurement this often without a trigger; 0 = none
-  int drift_fault_after =
-      3;  // results (or checks between pallets) in a row with kCalibrationDrift that raise the fault; 0 = never
+  // Results with kCalibrationDrift in a row (checks between pallets count too) that raise the
+  // fault; 0 = never.
+  int drift_fault_after = 3;
   std::chrono::nanoseconds drift_check_interval = std::chrono::seconds(60);  // the pose check between pallets; 0 = none
 };
 
@@ -104,12 +105,17 @@ class Cycle {
 
   CycleEvent step(Clock::time_point now);
   // Between pallets (Idle, WaitingAck): checks the frame source, so a camera that went away or a
-  // calibration that vanished shows on Modbus at once, not only when the next pallet comes; and,
-  // every drift_check_interval while idle, the cameras' poses on a frame set of the arch as it
-  // stands (the pipeline's pose check without the volume), so a knocked camera is found before
-  // the next pallet: such checks count towards drift_fault_after like results. The daemon calls
-  // it once a second and at start. Never blocks longer than a capture, never allocates.
+  // calibration that vanished shows on Modbus at once, not only when the next pallet comes. The
+  // daemon calls it once a second and at start. Never blocks, never allocates.
   CycleEvent monitor(Clock::time_point now);
+  // Between pallets (Idle, no trigger waiting), every drift_check_interval and at start: the
+  // cameras' poses checked on a frame set of the arch as it stands (the pipeline's pose check,
+  // without the volume), so a knocked camera is found before the next pallet. A finding counts
+  // towards drift_fault_after like a flagged result; a check without one does not reset the count
+  // (an empty arch shows no load, so none of what only the overlap sees). The daemon calls it
+  // after monitor(), once a calibration that check() found new is applied, and not while a
+  // barrier's trigger waits for its delay. Blocks for a capture at most, never allocates.
+  CycleEvent check_drift(Clock::time_point now);
   // True while step() has work to do without waiting for anything.
   [[nodiscard]] bool busy() const;
 
@@ -123,6 +129,9 @@ class Cycle {
   [[nodiscard]] std::uint32_t last_acked() const { return last_acked_; }
   [[nodiscard]] const Measurement& last_measurement() const { return measurement_; }
   [[nodiscard]] const Measurement& last_drift_check() const { return idle_; }  // between pallets
+  // The fault the last step() raised came with a result, published all the same (a compute
+  // overrun, the result that made a calibration drift).
+  [[nodiscard]] bool fault_published_result() const { return fault_published_; }
   [[nodiscard]] const JournalRecord& last_result() const { return pending_; }  // the newest result
   [[nodiscard]] float last_compute_ms() const { return measurement_.times.total_ms; }
 
@@ -131,9 +140,9 @@ class Cycle {
  private:
   void enter_fault(FaultCode f, Clock::time_point now);
   void after_result();
-  // One more result or check with (or without) kCalibrationDrift; true when that makes the fault.
-  [[nodiscard]] bool count_drift(const Measurement& m, Clock::time_point now);
-  CycleEvent check_drift(Clock::time_point now);
+  // One more flagged result or check (`flagged`), or a result without (a reset); true when that
+  // makes the fault.
+  [[nodiscard]] bool count_drift(const Measurement& m, bool is_result, Clock::time_point now);
 
   Pipeline& pipeline_;
   FrameSource& source_;
@@ -148,8 +157,10 @@ class Cycle {
   bool overrun_ = false;
   std::uint32_t overruns_ = 0;
   int drifted_ = 0;                      // results in a row with kCalibrationDrift
-  std::uint32_t drift_calibration_ = 0;  // the calibration in force when the drift fault came
-  bool drift_cleared_ = false;           // clear_fault() during it
+  bool drift_latched_ = false;           // the drift fault came and has not been cleared
+  std::uint32_t drift_calibration_ = 0;  // ... the calibration in force when it came
+  bool drift_cleared_ = false;           // ... clear_fault() during it
+  bool fault_published_ = false;         // see fault_published_result()
   Clock::time_point next_drift_check_{};
   Measurement idle_;  // the last check between pallets
   std::uint32_t last_sequence_ = 0;

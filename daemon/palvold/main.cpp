@@ -305,9 +305,9 @@ void Daemon::after_step(CycleEvent event, FaultCode before) {
     else
       log(LogCategory::Calibration, LogLevel::Info, "%s applied", a_.config.calibration.file.c_str());
   }
-  if (event == CycleEvent::Published || (event == CycleEvent::FaultRaised && cycle_.fault() == FaultCode::ComputeOverrun)) {
-    // A result is on Modbus now (a compute overrun publishes it too); log and pictures come
-    // after, so they never delay it.
+  if (event == CycleEvent::Published || (event == CycleEvent::FaultRaised && cycle_.fault_published_result())) {
+    // A result is on Modbus now (a compute overrun or the result that makes a calibration drift
+    // publishes it too); log and pictures come after, so they never delay it.
     ++results_;
     max_compute_ms_ = std::max(max_compute_ms_, cycle_.last_compute_ms());
     log_result();
@@ -357,8 +357,14 @@ void Daemon::run() {
     if (!running_) break;  // a measurement is never half done here: step() runs to its end
     const FaultCode before = cycle_.fault();
     CycleEvent event = cycle_.step(t);
-    if (event == CycleEvent::None && second) event = cycle_.monitor(t);
+    const bool idle_second = event == CycleEvent::None && second;
+    if (idle_second) event = cycle_.monitor(t);
     after_step(event, before);
+    // The poses between pallets: after a new calibration is applied, never ahead of a trigger.
+    if (idle_second && event == CycleEvent::None && due_count_ == 0) {
+      const FaultCode b = cycle_.fault();
+      after_step(cycle_.check_drift(Clock::now()), b);
+    }
   }
 }
 

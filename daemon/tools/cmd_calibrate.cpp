@@ -68,18 +68,23 @@ void print_calibration(const calib::Calibration& c) {
   std::printf("  ground plane %.5f %.5f %.5f %.4f\n", g[0], g[1], g[2], g[3]);
 }
 
-int finish(const Args& a, calib::Calibration c, const std::string& source) {
-  c.sources = {source};
+// The calibration, stamped now with its sources, to --out when given.
+int write_out(const Args& a, calib::Calibration c, std::vector<std::string> sources, const char* note = "") {
+  c.sources = std::move(sources);
   c.created = utc_now_iso8601();
-  print_calibration(c);
   if (auto out = a.value("out")) {
     if (auto w = calib::write_calibration(*out, c); !w) {
       std::cerr << "palvol calibrate: " << w.error().message << "\n";
       return 1;
     }
-    std::printf("  written to %s\n", out->c_str());
+    std::printf("  written to %s%s\n", out->c_str(), note);
   }
   return 0;
+}
+
+int finish(const Args& a, const calib::Calibration& c, const std::string& source) {
+  print_calibration(c);
+  return write_out(a, c, {source});
 }
 
 Result<calib::ExtrinsicsOptions> options(const Args& a, const std::vector<calib::CameraView>& views) {
@@ -102,6 +107,31 @@ Result<> write_check_report(const std::filesystem::path& dir, const std::vector<
   std::vector<report::CameraCloud> clouds;
   for (std::size_t c = 0; c < views.size(); ++c) clouds.push_back({views[c].model.name, poses[c], calib::deproject(views[c], 1)});
   return report::write_fused_views(dir, clouds);
+}
+
+// palvol calibrate relevel: the calibration's cameras re-levelled from their floor in CAPTURE.
+int cmd_relevel(const Args& a, const std::string& dir, const std::vector<calib::CameraView>& views) {
+  auto file = a.value("calibration");
+  if (!file) return bad("relevel needs --calibration FILE, the calibration in force (docs/calibration.md)");
+  auto cal = calib::read_calibration(*file);
+  if (!cal) return bad(cal.error().message);
+  calib::RelevelOptions o;
+  if (auto arch_file = a.value("arch")) {
+    auto arch = load_arch(*arch_file);
+    if (!arch) return bad(arch.error().message);
+    o.pipeline = pipeline_config_for(&*arch);
+  }
+  auto r = calib::relevel(views, *cal, o);
+  if (!r) {
+    std::cerr << "palvol calibrate relevel: refused: " << r.error().message << "\n";
+    return 3;
+  }
+  std::printf("re-levelled from the floor, capture %s, calibration %s\n", dir.c_str(), file->c_str());
+  std::printf("  %-8s %8s %10s %10s %12s %11s\n", "camera", "floor", "tilt deg", "height mm", "before mm", "after mm");
+  for (const auto& c : r->cameras)
+    std::printf("  %-8s %8d %10.3f %10.1f %12.1f %11.1f\n", c.name.c_str(), c.floor_points, c.tilt_deg, c.height_mm, c.before_mm,
+                c.after_mm);
+  return write_out(a, r->calibration, {dir, *file}, " (a new calibration: palvold records its id with every result)");
 }
 
 int cmd_demo_calibration(const Args& a) {
@@ -156,40 +186,6 @@ int cmd_demo_calibration(const Args& a) {
 }
 
 }  // namespace
-
-// palvol calibrate relevel: the calibration's cameras re-levelled from their floor in CAPTURE.
-int cmd_relevel(const Args& a, const std::string& dir, const std::vector<calib::CameraView>& views) {
-  auto file = a.value("calibration");
-  if (!file) return bad("relevel needs --calibration FILE, the calibration in force (docs/calibration.md)");
-  auto cal = calib::read_calibration(*file);
-  if (!cal) return bad(cal.error().message);
-  calib::RelevelOptions o;
-  if (auto arch_file = a.value("arch")) {
-    auto arch = load_arch(*arch_file);
-    if (!arch) return bad(arch.error().message);
-    o.pipeline = pipeline_config_for(&*arch);
-  }
-  auto r = calib::relevel(views, *cal, o);
-  if (!r) {
-    std::cerr << "palvol calibrate relevel: refused: " << r.error().message << "\n";
-    return 3;
-  }
-  std::printf("re-levelled from the floor, capture %s, calibration %s\n", dir.c_str(), file->c_str());
-  std::printf("  %-8s %8s %10s %10s %12s %11s\n", "camera", "floor", "tilt deg", "height mm", "before mm", "after mm");
-  for (const auto& c : r->cameras)
-    std::printf("  %-8s %8d %10.3f %10.1f %12.1f %11.1f\n", c.name.c_str(), c.floor_points, c.tilt_deg, c.height_mm, c.before_mm,
-                c.after_mm);
-  r->calibration.sources = {dir, *file};
-  r->calibration.created = utc_now_iso8601();
-  if (auto out = a.value("out")) {
-    if (auto w = calib::write_calibration(*out, r->calibration); !w) {
-      std::cerr << "palvol calibrate: " << w.error().message << "\n";
-      return 1;
-    }
-    std::printf("  written to %s (a new calibration: palvold records its id with every result)\n", out->c_str());
-  }
-  return 0;
-}
 
 int cmd_calibrate(const std::vector<std::string>& argv) {
   if (argv.empty()) {
@@ -281,14 +277,8 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
         return bad(*gf + ": reference_camera: \"" + g->reference + "\", but this calibration's reference is \"" + cal->reference +
                    "\"");
       cal->ground = g->ground;
-      calib::Calibration c = *cal;
-      c.sources = {dir, *gf};
-      print_calibration(c);
-      if (auto out = a.value("out")) {
-        if (auto w = calib::write_calibration(*out, c); !w) return bad(w.error().message);
-        std::printf("  written to %s\n", out->c_str());
-      }
-      return 0;
+      print_calibration(*cal);
+      return write_out(a, *cal, {dir, *gf});
     }
     return finish(a, *cal, dir);
   }

@@ -65,14 +65,16 @@ int cmd_journal(const std::vector<std::string>& argv) {
     std::printf("journal %s: %zu records, last sequence %u, last acknowledged %u, %zu unacknowledged\n", pos[1].c_str(),
                 scan->records.size(), state.last_sequence, state.last_acked, state.unacked.size());
     for (const auto& r : scan->records) {
-      if (r.kind == daemon::RecordKind::Result)
-        std::printf(
-            "  %-10s seq %6u  %s  %9u cm3  %4u x %4u x %4u mm  %s%s%s  %s  %.1f ms  cal %08x  drift %.1f mm (camera %d)%s\n",
-            kind_name(r.kind), r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3, r.length_mm, r.width_mm, r.height_mm,
-            r.valid ? "valid" : "NOT VALID", r.reasons ? ": " : "", quality_text(r.reasons, reasons),
-            method_name(static_cast<VolumeMethod>(r.method)), r.compute_time_100us / 10.0, r.calibration_id, r.drift_100um / 10.0,
-            r.drift_camera - 1, acked(r.sequence) ? "" : "  (unacknowledged)");
-      else if (r.kind == daemon::RecordKind::Ack)
+      if (r.kind == daemon::RecordKind::Result) {
+        char drift[48] = "drift -";
+        if (r.drift_camera > 0)
+          std::snprintf(drift, sizeof drift, "drift %.1f mm (camera %d)", r.drift_100um / 10.0, r.drift_camera - 1);
+        std::printf("  %-10s seq %6u  %s  %9u cm3  %4u x %4u x %4u mm  %s%s%s  %s  %.1f ms  cal %08x  %s%s\n", kind_name(r.kind),
+                    r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3, r.length_mm, r.width_mm, r.height_mm,
+                    r.valid ? "valid" : "NOT VALID", r.reasons ? ": " : "", quality_text(r.reasons, reasons),
+                    method_name(static_cast<VolumeMethod>(r.method)), r.compute_time_100us / 10.0, r.calibration_id, drift,
+                    acked(r.sequence) ? "" : "  (unacknowledged)");
+      } else if (r.kind == daemon::RecordKind::Ack)
         std::printf("  %-10s seq %6u  %s\n", kind_name(r.kind), r.sequence, iso_time(r.time_ns).c_str());
       else
         std::printf("  %-10s last sequence %u, last acknowledged %u (rotation)\n", kind_name(r.kind), r.sequence, r.last_acked);

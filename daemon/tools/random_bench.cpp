@@ -77,7 +77,7 @@ struct SceneResult {
   sim::Knock knock;
   int drift_camera = -1;
   bool idle_flagged = false;  // the check between pallets (the empty arch) said calibration-drift
-  TruthError unknocked;
+  TruthError unknocked[kMethodCount];
   double render_ms = 0, measure_ms = 0;
   std::string error;  // the pipeline could not be made for this arch
 };
@@ -136,7 +136,7 @@ SceneResult run_one(std::uint64_t seed, bool effects_none, bool knock) {
   if (r.knock.camera >= 0) {
     Measurement clean;
     measure(*pipeline, render(rs, rs.arch, seed), clean);
-    r.unknocked = error_against(clean.result(m.best), t);
+    for (int k = 0; k < kMethodCount; ++k) r.unknocked[k] = error_against(clean.methods[static_cast<std::size_t>(k)], t);
   }
   if (knock) {
     // Between pallets: the empty arch (the floor; the random arches have no structure of their own).
@@ -268,8 +268,12 @@ struct KnockStats {
   int knocked = 0, significant = 0, detected = 0, named = 0, unknocked = 0, false_alarms = 0;
   int valid_and_wrong = 0, valid_and_wrong_by_knock = 0;
   int idle_detected = 0, idle_false_alarms = 0, either = 0;  // between pallets; by either check
+  // Knocks (any size) that move the result beyond tolerance against the unknocked scene's, and
+  // how many of them the result itself flags, or either check.
+  int harmful = 0, harmful_detected = 0, harmful_either = 0;
   double detected_pct = kNaN, false_alarm_pct = kNaN, named_pct = kNaN;
   double idle_detected_pct = kNaN, idle_false_alarm_pct = kNaN, either_pct = kNaN;
+  double harmful_detected_pct = kNaN, harmful_either_pct = kNaN;
 };
 bool beyond_tolerance(double volume_pct, double l_mm, double w_mm, double h_mm) {
   return std::abs(volume_pct) > 1.0 || std::abs(l_mm) > 10.0 || std::abs(w_mm) > 10.0 || std::abs(h_mm) > 10.0;
@@ -295,10 +299,13 @@ KnockStats knock_stats(std::span<const SceneResult* const> rs, int rk) {
     }
     const TruthError& e = r->err[rk];
     if (r->valid && beyond_tolerance(e.volume_pct, e.length_mm, e.width_mm, e.height_mm)) ++k.valid_and_wrong;
-    const TruthError& u = r->unknocked;
-    if (r->valid && beyond_tolerance(e.volume_pct - u.volume_pct, e.length_mm - u.length_mm, e.width_mm - u.width_mm,
-                                     e.height_mm - u.height_mm))
-      ++k.valid_and_wrong_by_knock;
+    const TruthError& u = r->unknocked[rk];
+    const bool harm = beyond_tolerance(e.volume_pct - u.volume_pct, e.length_mm - u.length_mm, e.width_mm - u.width_mm,
+                                       e.height_mm - u.height_mm);
+    k.valid_and_wrong_by_knock += harm && r->valid;
+    k.harmful += harm;
+    k.harmful_detected += harm && flagged;
+    k.harmful_either += harm && (flagged || r->idle_flagged);
   }
   auto pct = [](int a, int b) { return b > 0 ? 100.0 * a / b : kNaN; };
   k.detected_pct = pct(k.detected, k.significant);
@@ -307,6 +314,8 @@ KnockStats knock_stats(std::span<const SceneResult* const> rs, int rk) {
   k.idle_detected_pct = pct(k.idle_detected, k.significant);
   k.idle_false_alarm_pct = pct(k.idle_false_alarms, k.unknocked);
   k.either_pct = pct(k.either, k.significant);
+  k.harmful_detected_pct = pct(k.harmful_detected, k.harmful);
+  k.harmful_either_pct = pct(k.harmful_either, k.harmful);
   return k;
 }
 
@@ -319,6 +328,9 @@ nlohmann::ordered_json knock_json(const KnockStats& k) {
           {"named_right_pct", j(k.named_pct)},
           {"between_pallets", {{"detected_pct", j(k.idle_detected_pct)}, {"false_alarm_pct", j(k.idle_false_alarm_pct)}}},
           {"detected_by_either_pct", j(k.either_pct)},
+          {"harmful", k.harmful},
+          {"harmful_detected_pct", j(k.harmful_detected_pct)},
+          {"harmful_detected_by_either_pct", j(k.harmful_either_pct)},
           {"knocked", k.knocked},
           {"significant", k.significant},
           {"unknocked", k.unknocked}};
@@ -328,9 +340,11 @@ void print_knock(const char* title, const KnockStats& k) {
   std::printf(
       "  %-10s knocked %3d (significant %3d): detected %6.2f %%, named right %6.2f %%; false alarms %6.2f %% of %d;"
       " valid and wrong %d (by the knock itself %d)\n"
-      "  %-10s between pallets: detected %6.2f %%, false alarms %6.2f %%; detected by either %6.2f %%\n",
+      "  %-10s between pallets: detected %6.2f %%, false alarms %6.2f %%; detected by either %6.2f %%\n"
+      "  %-10s harmful (beyond 1 %% or 10 mm against the unknocked result): %d, flagged %6.2f %%, by either %6.2f %%\n",
       title, k.knocked, k.significant, k.detected_pct, k.named_pct, k.false_alarm_pct, k.unknocked, k.valid_and_wrong,
-      k.valid_and_wrong_by_knock, "", k.idle_detected_pct, k.idle_false_alarm_pct, k.either_pct);
+      k.valid_and_wrong_by_knock, "", k.idle_detected_pct, k.idle_false_alarm_pct, k.either_pct, "", k.harmful,
+      k.harmful_detected_pct, k.harmful_either_pct);
 }
 
 void print_table(const char* title, std::span<const SceneResult* const> rs) {

@@ -48,6 +48,7 @@ std::string config_error(const ArchGeometry& g, const PipelineConfig& c) {
     if (!(t.width_m >= 0.2f && t.length_m >= t.width_m && t.length_m <= 2.5f && t.height_m > 0 && t.height_m <= 0.3f))
       return "pipeline: pallet type \"" + t.name + "\": expected 0.2 m <= width <= length <= 2.5 m and 0 < height <= 0.3 m";
   }
+  if (!(c.drift_bound_mm > 0)) return "pipeline: drift_bound_mm must be positive";
   if (c.planes_min_points < 1 || c.min_cluster_points < 1 || c.heightmap_min_region_cells < 1)
     return "pipeline: planes_min_points, min_cluster_points and heightmap_min_region_cells must be at least 1";
   if (c.cluster_tolerance_m < 0.005f || c.voxel_cell_m < 0.002f || c.planes_pixel_m < 0.001f || c.heightmap_cell_m < 0.001f)

@@ -10,6 +10,8 @@
 // size_pose_check), no allocation.
 #include "steps.hpp"
 
+#include "palvol/base/numeric.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
@@ -34,10 +36,10 @@ constexpr float kPoseCell = 0.04f;
 constexpr std::size_t kMaxPoseSlots = std::size_t{1} << 15;
 constexpr int kAlignSteps = 4;
 constexpr int kOverlapMinPoints = 100;
-// The Gauss-Newton steps' prior: a drift of more than these is not expected (it only holds the
-// directions no shared surface constrains at zero).
-constexpr float kPriorRad = 0.01f, kPriorM = 0.01f;
+// The Gauss-Newton steps' damping, as the σ of a drift not expected (overlap_estimate()).
+constexpr float kDampRad = 0.01f, kDampM = 0.01f;
 constexpr float kFlat = 0.05f;  // a voxel's points are a plane: its smallest eigenvalue this share of the middle one, at most
+constexpr float kMinSpread = 0.005f;    // ... spread at least this in its second direction (not a line)
 constexpr float kSameDirection = 0.9f;  // cos of the most two cameras' planes in a voxel may differ
 constexpr float kRadToDeg = 180.0f / std::numbers::pi_v<float>;
 
@@ -63,6 +65,9 @@ void set_effect(const Eigen::Vector3f& w, const Eigen::Vector3f& t, const Mat6& 
   e.effect_sigma_mm = 1000.0f * (st + sw * reach);
 }
 
+// Every step-th of n items keeps a sample of them to at most `most`.
+std::size_t sample_step(std::size_t n, std::size_t most) { return std::max<std::size_t>(1, (n + most - 1) / most); }
+
 // Every s-th pixel of every s-th row keeps a camera's samples under kFloorSamples.
 int floor_stride(int width, int height) {
   return std::max(1,
@@ -83,8 +88,9 @@ bool at_depth_edge(const FrameView& f, int u, int v) {
 }
 
 // One camera's floor samples: every s-th pixel of every s-th row, in the floor frame, near
-// z = 0, inside the working volume and away from the pallet and from anything standing (a ToF
-// camera's mixed pixels lie between an object and the floor behind it). Returns how many.
+// z = 0, away from the pallet, from anything standing inside the working volume (its occupancy)
+// and from depth edges (a ToF camera's mixed pixels lie between an object and the floor behind
+// it). Returns how many.
 std::size_t floor_samples(const CameraWork& cw, const FrameView& f, Pipeline::Workspace& ws) {
   const int s = floor_stride(cw.width, cw.height);
   std::size_t n = 0;
@@ -122,10 +128,8 @@ struct FloorFit {
 };
 bool fit_floor(Pipeline::Workspace& ws, std::size_t n, float min_band, FloorFit& fit) {
   if (n < static_cast<std::size_t>(kFloorMinPoints)) return false;
-  for (std::size_t i = 0; i < n; ++i) ws.floor_r[i] = ws.floor_z[i];
-  auto mid = ws.floor_r.begin() + static_cast<std::ptrdiff_t>(n / 2);
-  std::nth_element(ws.floor_r.begin(), mid, ws.floor_r.begin() + static_cast<std::ptrdiff_t>(n));
-  fit.abc = {0.0f, 0.0f, *mid};
+  std::copy_n(ws.floor_z.begin(), n, ws.floor_r.begin());
+  fit.abc = {0.0f, 0.0f, median_inplace(std::span(ws.floor_r.data(), n))};
   Eigen::Vector2f c0 = Eigen::Vector2f::Zero();
   for (std::size_t i = 0; i < n; ++i) c0 += Eigen::Vector2f(ws.floor_x[i], ws.floor_y[i]);
   fit.centre = c0 / static_cast<float>(n);
@@ -156,9 +160,8 @@ bool fit_floor(Pipeline::Workspace& ws, std::size_t n, float min_band, FloorFit&
     fit.n = static_cast<int>(k);
     fit.rms = static_cast<float>(std::sqrt(ss / static_cast<double>(std::max<std::size_t>(k, 1))));
     fit.cov = A.inverse() * fit.rms * fit.rms;
-    auto med = ws.floor_r.begin() + static_cast<std::ptrdiff_t>(k / 2);
-    std::nth_element(ws.floor_r.begin(), med, ws.floor_r.begin() + static_cast<std::ptrdiff_t>(k));
-    band = std::clamp(3.5f * 1.4826f * *med, 3.0f * min_band, kFloorBand);
+    // (3 · min_band may exceed kFloorBand for a camera high above the floor: the band is then that.)
+    band = std::min(kFloorBand, std::max(3.0f * min_band, 3.5f * 1.4826f * median_inplace(std::span(ws.floor_r.data(), k))));
   }
   return fit.n >= kFloorMinPoints;
 }
@@ -200,8 +203,8 @@ void gather_moments(const ArchGeometry& g, Pipeline::Workspace& ws, Eigen::Align
   const auto cams = static_cast<std::size_t>(g.camera_count);
   for (int c = 0; c < g.camera_count; ++c) {
     const auto range = ws.load_of(c);
-    const std::size_t step = std::max<std::size_t>(1, range.size() / kMomentSamples);
-    for (std::size_t i = range.front(); !range.empty() && i <= range.back(); i += step) {
+    const std::size_t step = sample_step(range.size(), kMomentSamples);
+    for (std::size_t i = *range.begin(); i < *range.end(); i += step) {
       const Eigen::Vector3f p(cl.x[i], cl.y[i], cl.z[i]);
       box.extend(p);
       const int v = pose_voxel(ws, p);
@@ -233,7 +236,7 @@ Pipeline::Workspace::PosePlane moments_plane(const Pipeline::Workspace::PoseMome
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es;
   es.computeDirect(cov);
   const Eigen::Vector3f l = es.eigenvalues();  // ascending
-  if (!(l(0) >= 0 && l(0) <= kFlat * l(1))) return pl;
+  if (!(l(0) >= 0 && l(0) <= kFlat * l(1) && l(1) >= kMinSpread * kMinSpread)) return pl;
   pl.mean = mean + centre;
   pl.normal = es.eigenvectors().col(0);
   pl.var = l(0);
@@ -262,64 +265,78 @@ const Pipeline::Workspace::PosePlane& others_plane(const ArchGeometry& g, Pipeli
   return pl;
 }
 
-// Camera c's load points moved by the estimate (ω, t) about the pivot against the other cameras'
-// planes: a few Gauss-Newton steps of point-to-plane alignment, weighted by each residual's noise.
-void overlap_estimate(const ArchGeometry& g, Pipeline::Workspace& ws, int c, const Eigen::Vector3f& pivot, float reach,
-                      PoseDrift::Estimate& e) {
+// One Gauss-Newton step's sums: camera c's sampled load points moved by the estimate x = (ω, t)
+// about the pivot, p = p0 + ω × (p0 − pivot) + t (linear in x, so its Jacobian is exact), against
+// the other cameras' planes, each residual weighted by its noise and left out beyond `cutoff`.
+struct AlignSums {
+  Mat6 H = Mat6::Zero();
+  Vec6 b = Vec6::Zero();
+  double chi2 = 0, ss = 0;
+  int n = 0;
+};
+AlignSums align_step(const ArchGeometry& g, Pipeline::Workspace& ws, int c, const Eigen::Vector3f& pivot, const Vec6& x,
+                     float cutoff) {
   const Cloud& cl = ws.cloud;
   const CameraWork& cw = ws.cams[static_cast<std::size_t>(c)];
   const bool tof = g.cameras[static_cast<std::size_t>(c)].technology == Technology::TimeOfFlight;
   const auto range = ws.load_of(c);
-  if (range.size() < static_cast<std::size_t>(kOverlapMinPoints)) return;
-  const std::size_t step = std::max<std::size_t>(1, range.size() / kOverlapSamples);
-  Vec6 x = Vec6::Zero();
-  Mat6 H;
-  double chi2 = 0, ss = 0;
-  int n = 0;
-  for (int it = 0; it < kAlignSteps; ++it) {
-    H = Mat6::Zero();
-    Vec6 b = Vec6::Zero();
-    chi2 = 0, ss = 0;
-    n = 0;
-    const Eigen::Vector3f w = x.head<3>(), t = x.tail<3>();
-    const float cutoff = it == 0 ? 0.06f : 0.03f;
-    for (std::size_t i = range.front(); i <= range.back(); i += step) {
-      if (cl.flags[i] & kMixed) continue;
-      const Eigen::Vector3f p0(cl.x[i], cl.y[i], cl.z[i]);
-      const Eigen::Vector3f p = p0 + cross(w, p0 - pivot) + t;
-      const int v = pose_voxel(ws, p);
-      if (v < 0) continue;
-      const std::int32_t slot = ws.pose_slot[static_cast<std::size_t>(v)];
-      if (slot < 0) continue;
-      const auto& pl = others_plane(g, ws, static_cast<std::size_t>(slot), c);
-      if (pl.var < 0) continue;
-      const float r = pl.normal.dot(p - pl.mean);
-      if (std::abs(r) > cutoff) continue;
-      const float sp = tof ? std::max(cl.sigma[i], 0.005f) : structured_light_sigma((p0 - cw.t).norm());
-      const float wgt = 1.0f / (sp * sp + pl.var);
-      const Eigen::Vector3f a = cross(p - pivot, pl.normal);
-      Vec6 J;
-      J(0) = a.x(), J(1) = a.y(), J(2) = a.z(), J(3) = pl.normal.x(), J(4) = pl.normal.y(), J(5) = pl.normal.z();
-      H.noalias() += wgt * J * J.transpose();
-      b.noalias() += wgt * r * J;
-      chi2 += static_cast<double>(wgt) * r * r;
-      ss += static_cast<double>(r) * r;
-      ++n;
-    }
-    if (n < kOverlapMinPoints) return;
-    for (int k = 0; k < 3; ++k) H(k, k) += 1.0f / (kPriorRad * kPriorRad), H(k + 3, k + 3) += 1.0f / (kPriorM * kPriorM);
-    x -= H.ldlt().solve(b);
+  const std::size_t step = sample_step(range.size(), kOverlapSamples);
+  const Eigen::Vector3f w = x.head<3>(), t = x.tail<3>();
+  AlignSums s;
+  for (std::size_t i = *range.begin(); i < *range.end(); i += step) {
+    if (cl.flags[i] & kMixed) continue;
+    const Eigen::Vector3f p0(cl.x[i], cl.y[i], cl.z[i]);
+    const Eigen::Vector3f p = p0 + cross(w, p0 - pivot) + t;
+    const int v = pose_voxel(ws, p);
+    if (v < 0) continue;
+    const std::int32_t slot = ws.pose_slot[static_cast<std::size_t>(v)];
+    if (slot < 0) continue;
+    const auto& pl = others_plane(g, ws, static_cast<std::size_t>(slot), c);
+    if (pl.var < 0) continue;
+    const float r = pl.normal.dot(p - pl.mean);
+    if (std::abs(r) > cutoff) continue;
+    const float sp = tof ? std::max(cl.sigma[i], 0.005f) : structured_light_sigma((p0 - cw.t).norm());
+    const float wgt = 1.0f / (sp * sp + pl.var);
+    const Eigen::Vector3f a = cross(p0 - pivot, pl.normal);
+    Vec6 J;
+    J(0) = a.x(), J(1) = a.y(), J(2) = a.z(), J(3) = pl.normal.x(), J(4) = pl.normal.y(), J(5) = pl.normal.z();
+    s.H.noalias() += wgt * J * J.transpose();
+    s.b.noalias() += wgt * r * J;
+    s.chi2 += static_cast<double>(wgt) * r * r;
+    s.ss += static_cast<double>(r) * r;
+    ++s.n;
   }
-  const float scale = std::max(1.0f, static_cast<float>(chi2 / std::max(1, n - 6)));
-  e.points = n;
-  e.rms_mm = 1000.0f * static_cast<float>(std::sqrt(ss / n));
-  set_effect(x.head<3>(), x.tail<3>(), H.inverse() * scale, reach, e);
+  return s;
+}
+
+// Camera c against the other cameras' surfaces: kAlignSteps Gauss-Newton steps, damped
+// (Levenberg-Marquardt: 1/kDampRad², 1/kDampM² on the diagonal), which keeps the directions no
+// shared surface constrains at zero, their gradient being zero, without pulling the others; the
+// covariance the damped normal matrix's inverse, scaled up by the reduced χ² where that exceeds 1.
+void overlap_estimate(const ArchGeometry& g, Pipeline::Workspace& ws, int c, const Eigen::Vector3f& pivot, float reach,
+                      PoseDrift::Estimate& e) {
+  if (ws.load_of(c).size() < static_cast<std::size_t>(kOverlapMinPoints)) return;
+  Vec6 damping;
+  damping << Eigen::Vector3f::Constant(1.0f / (kDampRad * kDampRad)), Eigen::Vector3f::Constant(1.0f / (kDampM * kDampM));
+  Vec6 x = Vec6::Zero();
+  AlignSums s;
+  for (int it = 0; it < kAlignSteps; ++it) {
+    s = align_step(g, ws, c, pivot, x, it == 0 ? 0.06f : 0.03f);
+    if (s.n < kOverlapMinPoints) return;
+    s.H.diagonal() += damping;
+    x -= s.H.ldlt().solve(s.b);
+  }
+  const float scale = std::max(1.0f, static_cast<float>(s.chi2 / std::max(1, s.n - 6)));
+  e.points = s.n;
+  e.rms_mm = 1000.0f * static_cast<float>(std::sqrt(s.ss / s.n));
+  set_effect(x.head<3>(), x.tail<3>(), s.H.inverse() * scale, reach, e);
 }
 
 }  // namespace
 
 void size_pose_check(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws) {
   ws.floor_capacity = 0;
+  if (!cfg.pose_check) return;  // check_poses() does not run
   for (int c = 0; c < g.camera_count; ++c) {
     const auto& k = g.cameras[static_cast<std::size_t>(c)].intrinsics;
     const int s = floor_stride(k.width, k.height);
@@ -377,9 +394,12 @@ void check_poses(const PipelineConfig& cfg, const ArchGeometry& g, std::span<con
     if (fit_floor(ws, floor_samples(cw, frames[static_cast<std::size_t>(c)], ws), sigma, f))
       floor_estimate(f, pivot, reach, d.floor);
     if (g.camera_count > 1) overlap_estimate(g, ws, c, pivot, reach, d.overlap);
-    const float against = d.against(cfg.drift_bound_mm);
-    if (against > out.drift_against || out.drift_camera < 0)
-      out.drift_camera = c, out.drift_against = against, out.drift_mm = std::max(d.floor.effect_mm, d.overlap.effect_mm);
+    // The camera furthest against the bound; among those within it, the one whose drift moves
+    // the load most. None without an estimate.
+    if (d.floor.points == 0 && d.overlap.points == 0) continue;
+    const float against = d.against(cfg.drift_bound_mm), effect = std::max(d.floor.effect_mm, d.overlap.effect_mm);
+    if (out.drift_camera < 0 || against > out.drift_against || (against == out.drift_against && effect > out.drift_mm))
+      out.drift_camera = c, out.drift_against = against, out.drift_mm = effect;
   }
   if (out.drift_against > 1.0f) out.reasons |= kCalibrationDrift;
   // Leave the voxels empty for the next measurement.

@@ -186,7 +186,7 @@ struct Pipeline::Workspace {
     Eigen::Matrix3f outer = Eigen::Matrix3f::Zero();
   };
   struct PosePlane {
-    Eigen::Vector3f mean, normal;
+    Eigen::Vector3f mean = Eigen::Vector3f::Zero(), normal = Eigen::Vector3f::UnitZ();
     float var = -1;  // the thickness² (smallest eigenvalue); < 0: not a plane
   };
   std::vector<float> floor_x, floor_y, floor_z, floor_r;

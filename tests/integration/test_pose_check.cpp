@@ -8,6 +8,8 @@
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 
+#include "measure_support.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -34,16 +36,7 @@ Measurement measure_knocked(const char* name, int knocked, const sim::Knock& kno
   }
   auto scene = sim::load_scene(kScenes / name);
   EXPECT_TRUE(scene) << (scene ? "" : scene.error().message);
-  const Capture c = sim::simulate(physical, *scene, 3);
-  PipelineConfig cfg;
-  cfg.working_volume = arch.working_volume;
-  auto p = Pipeline::create(*g, cfg);
-  EXPECT_TRUE(p);
-  std::vector<FrameView> frames;
-  for (const auto& cam : c.cameras) frames.push_back(cam.view());
-  Measurement m;
-  p->measure(frames, kAllMethods, m);
-  return m;
+  return palvol::testing::measure_capture(*g, arch.working_volume, sim::simulate(physical, *scene, 3));
 }
 
 int camera_named(const char* name) {
@@ -102,7 +95,8 @@ TEST(PoseCheck, TheFloorRecoversAKnownTilt) {
     }
 }
 
-// The knocks of the table, with all sensor effects: each one flagged, naming its camera.
+// Three knocks a site sees (left 2° about its x axis, top 1.5° about its y axis, right 3 cm
+// lower), with all sensor effects: each one flagged, naming its camera.
 TEST(PoseCheck, AKnockedCameraIsFlaggedAndNamed) {
   struct Case {
     const char* camera;

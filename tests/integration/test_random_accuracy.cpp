@@ -7,6 +7,8 @@
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/pipeline/pipeline.hpp"
 
+#include "measure_support.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -29,15 +31,7 @@ Measurement measure(const sim::RandomScene& rs) {
   sim::ArchRenderer(rs.arch).render(rs.scene, rs.seed, capture);
   auto g = rs.arch.geometry();
   EXPECT_TRUE(g);
-  PipelineConfig cfg;
-  cfg.working_volume = rs.arch.working_volume;
-  auto p = Pipeline::create(*g, cfg);
-  EXPECT_TRUE(p);
-  std::vector<FrameView> frames;
-  for (const auto& c : capture.cameras) frames.push_back(c.view());
-  Measurement m;
-  p->measure(frames, kAllMethods, m);
-  return m;
+  return palvol::testing::measure_capture(*g, rs.arch.working_volume, capture);
 }
 
 Scored score(std::uint64_t seed) {

@@ -121,7 +121,8 @@ struct PairResidual {
 // others keep their poses. Refused, naming the camera: one that sees too little floor, a
 // correction beyond the maxima, and a camera the other cameras still find out of pose once its
 // floor is right (it moved along the floor or turned about the vertical, which the floor cannot
-// tell: calibrate again). Never writes a file; the caller stamps `created` and `sources`.
+// tell: calibrate again). A camera that needed no correction may see little floor. Never writes a
+// file; the caller stamps `created` and `sources`.
 struct RelevelOptions {
   PipelineConfig pipeline;  // its working volume, pose check and drift bound
   double max_tilt_deg = 3.0;
@@ -132,6 +133,7 @@ struct RelevelCamera {
   int floor_points = 0;
   double tilt_deg = 0, height_mm = 0;  // the correction applied: the turn, and the centre raised by (0: none)
   double before_mm = 0, after_mm = 0;  // the drift's effect on the load, before and after (PoseDrift)
+  bool corrected = false;
 };
 struct RelevelResult {
   Calibration calibration;  // method "relevel"
