@@ -131,6 +131,13 @@ TEST(DaemonConfig, EachMistakeNamesFileLineFieldAndExpectation) {
   const std::string t = example();
   const std::string f = R"(\.test-config-\d+\.toml:)";
   expect_error(replaced(t, "seed = 1", "seed = = 1"), f + R"(\d+:\d+: )");
+  // Paths the OS would read otherwise than the file says, or cannot take: refused, not thrown.
+  expect_error(replaced(t, "\nfile = \"arch/paper.toml\"", "\nfile = \"arch/paper.toml\\u0000.json\""),
+               f + R"(\d+: calibration\.file: expected a path, got one with a NUL character)");
+  expect_error(replaced(t, "scenes_dir = \"scenes\"", "scenes_dir = \"" + std::string(5000, 'a') + "\""),
+               f + R"(\d+: camera\.scenes_dir: expected a path of at most 4095 bytes, got \d+)");
+  expect_error(replaced(t, "path = \"/tmp/palvol-sim-journal.bin\"", "path = \"/tmp/" + std::string(300, 'j') + "\""),
+               f + R"(\d+: journal\.path: expected names of at most 255 bytes, got one of 300)");
   expect_error(replaced(t, "queue_depth = 4", "queue_depht = 4"),
                f + R"(\d+: cycle\.queue_depht: unknown field \(known fields: queue_depth)");
   expect_error(replaced(t, "queue_depth = 4", "queue_depth = 0"),

@@ -1,8 +1,10 @@
 // The journal: records round-trip with their CRC-32, a torn tail and a damaged record are found and
-// skipped, replay gives back the unacknowledged results, rotation keeps them in the new file.
+// skipped, replay gives back the unacknowledged results, rotation keeps them in the new file and
+// loses nothing when it fails, and a file that is not a journal is refused.
 #include "journal.hpp"
 
 #include "palvol/platform/crc32.hpp"
+#include "palvol/platform/files.hpp"
 
 #include <gtest/gtest.h>
 
@@ -176,6 +178,47 @@ TEST(Journal, RotationKeepsPendingResultsInTheNewFile) {
   EXPECT_EQ(s.last_acked, 18u);
   ASSERT_EQ(s.unacked.size(), 2u);
   EXPECT_EQ(s.unacked[0].sequence, 19u);
+}
+
+// A rotation that cannot complete (its new file cannot be made) leaves the old journal in use and
+// whole: the record is refused, and once the cause is gone the next append rotates.
+TEST(Journal, RotationThatFailsLosesNothing) {
+  const auto dir = temp_dir();
+  const auto p = dir / "j.bin";
+  Journal j = open_journal(p, 4 * kJournalRecordSize);
+  for (std::uint32_t s = 1; s <= 4; ++s) ASSERT_EQ(j.append(result(s), {}, s - 1, 0), JournalStatus::Ok);
+  std::filesystem::create_directory(dir / "j.bin.new");  // where the next file would be written
+  const std::vector<JournalRecord> pending{result(1), result(2), result(3), result(4)};
+  EXPECT_EQ(j.append(result(5), pending, 4, 0), JournalStatus::RotateFailed);
+  EXPECT_FALSE(std::filesystem::exists(dir / "j.bin.1"));
+  JournalState s = replay(*scan_journal(p));
+  EXPECT_EQ(s.last_sequence, 4u);
+  EXPECT_EQ(s.unacked.size(), 4u);
+  std::filesystem::remove(dir / "j.bin.new");
+  ASSERT_EQ(j.append(result(5), pending, 4, 0), JournalStatus::Ok);
+  EXPECT_TRUE(std::filesystem::exists(dir / "j.bin.1"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "j.bin.new"));
+  s = replay(*scan_journal(p));  // the new file alone: checkpoint, the four pending, the fifth
+  EXPECT_EQ(s.last_sequence, 5u);
+  EXPECT_EQ(s.unacked.size(), 5u);
+  EXPECT_EQ(replay(*scan_journal(dir / "j.bin.1")).last_sequence, 4u);  // the old one, whole
+}
+
+// Whatever else stands at journal.path is refused by name and left exactly as it was.
+TEST(Journal, AFileThatIsNotAJournalIsRefusedAndLeftAlone) {
+  const auto p = temp_dir() / "passwd";
+  const std::string text = "root:x:0:0:root:/root:/bin/bash\n";
+  std::ofstream(p) << text;
+  auto scan = scan_journal(p);
+  ASSERT_FALSE(scan);
+  EXPECT_NE(scan.error().message.find("passwd: is not a palvol journal"), std::string::npos) << scan.error().message;
+  EXPECT_EQ(*palvol::read_text_file(p), text);
+  // A journal torn in its first record (two bytes of the magic written) is still one.
+  const auto torn = temp_dir() / "torn.bin";
+  std::ofstream(torn) << "PV";
+  auto t = scan_journal(torn);
+  ASSERT_TRUE(t) << t.error().message;
+  EXPECT_EQ(t->issues.size(), 1u);
 }
 
 TEST(Journal, MissingFileIsAnEmptyJournal) {

@@ -6,6 +6,7 @@
 #include "palvol/platform/config_reader.hpp"
 
 #include <algorithm>
+#include <climits>
 #include <cstdio>
 #include <system_error>
 
@@ -27,10 +28,32 @@ const char* spelled(const std::array<Named<E>, N>& names, E v) {
   return "?";
 }
 
-std::filesystem::path resolve(const std::filesystem::path& base, const std::string& p) {
-  if (p.empty()) return {};
-  const std::filesystem::path path(p);
-  return path.is_absolute() ? path : base / path;
+// The path of field `key` of `t`: relative to the configuration file's directory `base`. Refused:
+// a NUL (the OS would read a shorter path than the file says), over PATH_MAX bytes, a name
+// over NAME_MAX.
+Result<std::filesystem::path> path_field(const ConfigNode& t, std::string_view key, const std::filesystem::path& base,
+                                         const std::string& p) {
+  if (p.empty()) return std::filesystem::path{};
+  if (p.find('\0') != std::string::npos) return fail(t.where(key) + "expected a path, got one with a NUL character");
+  const std::filesystem::path path = std::filesystem::path(p).is_absolute() ? std::filesystem::path(p) : base / p;
+  if (path.native().size() >= PATH_MAX)
+    return fail(t.where(key) + "expected a path of at most " + std::to_string(PATH_MAX - 1) + " bytes, got " +
+                std::to_string(path.native().size()));
+  for (const auto& part : path)
+    if (part.native().size() > NAME_MAX)
+      return fail(t.where(key) + "expected names of at most " + std::to_string(NAME_MAX) + " bytes, got one of " +
+                  std::to_string(part.native().size()));
+  return path;
+}
+
+// The file system's answers without exceptions: a path it cannot look at is neither.
+bool is_file(const std::filesystem::path& p) {
+  std::error_code ec;
+  return std::filesystem::is_regular_file(p, ec);
+}
+bool is_dir(const std::filesystem::path& p) {
+  std::error_code ec;
+  return std::filesystem::is_directory(p, ec);
 }
 
 // [[camera.device]]: each names its role, driver and where the device is.
@@ -106,8 +129,9 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   PALVOL_TRY(backend, t.choice("backend", kCameraBackends));
   c.backend = backend;
   PALVOL_TRY(arch, t.string_or("arch_file", ""));
-  c.arch_file = resolve(base, arch);
-  if (!c.arch_file.empty() && !std::filesystem::is_regular_file(c.arch_file))
+  PALVOL_TRY(arch_path, path_field(t, "arch_file", base, arch));
+  c.arch_file = arch_path;
+  if (!c.arch_file.empty() && !is_file(c.arch_file))
     return fail(t.where("arch_file") + "expected an existing arch file (docs/arch-format.md), got \"" + c.arch_file.string() +
                 "\"");
   auto only_for = [&](std::initializer_list<std::string_view> keys, CameraBackend which) -> Result<> {
@@ -126,8 +150,9 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, CameraBackend::Sim));
     PALVOL_CHECK(only_for({"device"}, CameraBackend::Devices));
     PALVOL_TRY(dir, t.string("replay_dir"));
-    c.replay_dir = resolve(base, dir);
-    if (!std::filesystem::is_directory(c.replay_dir))
+    PALVOL_TRY(dir_path, path_field(t, "replay_dir", base, dir));
+    c.replay_dir = dir_path;
+    if (!is_dir(c.replay_dir))
       return fail(t.where("replay_dir") + "expected a capture directory or a directory of captures, got \"" +
                   c.replay_dir.string() + "\"");
     PALVOL_TRY(fps, t.number_or("replay_fps", 30.0, 0.1, 120.0));
@@ -146,8 +171,9 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   PALVOL_CHECK(only_for({"device"}, CameraBackend::Devices));
   PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, CameraBackend::Replay));
   PALVOL_TRY(scenes_dir, t.string("scenes_dir"));
-  c.scenes_dir = resolve(base, scenes_dir);
-  if (!std::filesystem::is_directory(c.scenes_dir))
+  PALVOL_TRY(scenes_path, path_field(t, "scenes_dir", base, scenes_dir));
+  c.scenes_dir = scenes_path;
+  if (!is_dir(c.scenes_dir))
     return fail(t.where("scenes_dir") + "expected an existing directory of scene files, got \"" + c.scenes_dir.string() + "\"");
   c.scenes.clear();
   if (t.has("scenes")) {
@@ -160,7 +186,7 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
       std::string name = list.substr(start, comma - start);
       name.erase(0, name.find_first_not_of(' '));
       name.erase(name.find_last_not_of(' ') + 1);
-      if (name.empty() || !std::filesystem::is_regular_file(c.scenes_dir / name))
+      if (name.empty() || name.find('\0') != std::string::npos || name.size() > NAME_MAX || !is_file(c.scenes_dir / name))
         return fail(t.where("scenes") + "expected comma-separated scene files in " + c.scenes_dir.string() + ", \"" + name +
                     "\" is not one");
       c.scenes.push_back(name);
@@ -367,9 +393,10 @@ Result<> read_journal(const ConfigNode& root, const std::filesystem::path& base,
   PALVOL_TRY(t, root.table("journal"));
   PALVOL_CHECK(t.reject_unknown({"path", "max_bytes", "keep_files"}));
   PALVOL_TRY(path, t.string("path"));
-  j.path = resolve(base, path);
+  PALVOL_TRY(journal_path, path_field(t, "path", base, path));
+  j.path = journal_path;
   const auto dir = j.path.parent_path();
-  if (j.path.filename().empty() || !std::filesystem::is_directory(dir.empty() ? "." : dir))
+  if (j.path.filename().empty() || !is_dir(dir.empty() ? "." : dir))
     return fail(t.where("path") + "expected a file in an existing directory, got \"" + j.path.string() + "\"");
   PALVOL_TRY(max_bytes, t.integer_or("max_bytes", j.max_bytes, 1024, std::int64_t{1} << 34));
   j.max_bytes = max_bytes;
@@ -403,7 +430,8 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_TRY(clients, tcp->integer_or("max_clients", 8, 1, 64));
     m.tcp.max_clients = static_cast<int>(clients);
     PALVOL_TRY(port_file, tcp->string_or("port_file", ""));
-    m.tcp.port_file = resolve(base, port_file);
+    PALVOL_TRY(port_path, path_field(*tcp, "port_file", base, port_file));
+    m.tcp.port_file = port_path;
   }
   m.rtu.enabled = false;
   if (auto rtu = t.optional_table("rtu")) {
@@ -411,7 +439,8 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_TRY(enabled, rtu->boolean_or("enabled", true));
     m.rtu.enabled = enabled;
     PALVOL_TRY(device, rtu->string("device"));
-    m.rtu.device = device;
+    PALVOL_TRY(device_path, path_field(*rtu, "device", {}, device));  // as written: /dev/... or a name the OS resolves
+    m.rtu.device = device_path.string();
     PALVOL_TRY(baud, rtu->integer_or("baud", 19200, 1200, 921600));
     constexpr int kBauds[] = {1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
     if (std::find(std::begin(kBauds), std::end(kBauds), baud) == std::end(kBauds))
@@ -459,7 +488,8 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   PALVOL_CHECK(cal.reject_unknown({"file"}));
   PALVOL_TRY(cal_file, cal.string("file"));
   // Not required to exist now: a missing calibration is a fault the daemon reports and waits out.
-  c.calibration.file = resolve(base, cal_file);
+  PALVOL_TRY(cal_path, path_field(cal, "file", base, cal_file));
+  c.calibration.file = cal_path;
   PALVOL_CHECK(read_cycle(root, c.cycle));
   PALVOL_CHECK(read_pipeline(root, c.pipeline));
   PALVOL_CHECK(read_journal(root, base, c.journal));
@@ -475,9 +505,10 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   if (auto ev = root.optional_table("evidence")) {
     PALVOL_CHECK(ev->reject_unknown({"dir", "keep"}));
     PALVOL_TRY(dir, ev->string("dir"));
-    c.evidence.dir = resolve(base, dir);
+    PALVOL_TRY(ev_path, path_field(*ev, "dir", base, dir));
+    c.evidence.dir = ev_path;
     const auto parent = c.evidence.dir.parent_path();
-    if (!std::filesystem::is_directory(c.evidence.dir) && !std::filesystem::is_directory(parent.empty() ? "." : parent))
+    if (!is_dir(c.evidence.dir) && !is_dir(parent.empty() ? "." : parent))
       return fail(ev->where("dir") + "expected a directory, or a new one inside an existing directory, got \"" +
                   c.evidence.dir.string() + "\"");
     PALVOL_TRY(keep, ev->integer_or("keep", 20, 1, 1000));

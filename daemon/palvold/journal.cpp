@@ -96,6 +96,25 @@ bool decode(const RecordBytes& b, JournalRecord& r) {
   return true;
 }
 
+namespace {
+// A file that is there must be a palvol journal (empty, or starting with the record magic, of
+// which a torn first record holds at least a part): anything else at journal.path is refused,
+// read and left as it is, never truncated or appended to.
+Result<> is_journal(int fd, const std::filesystem::path& path) {
+  std::array<std::byte, 4> head{};
+  ssize_t n;
+  do n = ::pread(fd, head.data(), head.size(), 0);
+  while (n < 0 && errno == EINTR);
+  if (n < 0) return fail(path.string() + ": cannot read journal: " + std::strerror(errno));
+  static constexpr char kMagic[4] = {'P', 'V', 'J', '1'};  // kJournalMagic's bytes, little-endian as written
+  if (std::memcmp(head.data(), kMagic, static_cast<std::size_t>(n)) != 0)
+    return fail(path.string() +
+                ": is not a palvol journal (it does not start with the record magic \"PVJ1\"); it is left untouched: move it "
+                "away or set journal.path to another file");
+  return {};
+}
+}  // namespace
+
 Result<JournalScan> scan_journal(const std::filesystem::path& path) {
   JournalScan scan;
   const UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
@@ -105,6 +124,7 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
   }
   RecordBytes b;
   std::uint64_t offset = 0;
+  PALVOL_CHECK(is_journal(fd.get(), path));
   for (;;) {
     std::size_t got = 0;
     while (got < b.size()) {
@@ -159,6 +179,7 @@ Result<Journal> Journal::open(const std::filesystem::path& path, std::int64_t ma
   j.path_ = path.string();
   j.max_bytes_ = static_cast<std::uint64_t>(max_bytes);
   for (int k = 1; k <= keep_files; ++k) j.rotated_.push_back(j.path_ + "." + std::to_string(k));
+  j.fresh_path_ = j.path_ + ".new";
   j.fd_.reset(::open(j.path_.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0640));
   if (!j.fd_) return fail(j.path_ + ": cannot open journal for writing: " + std::strerror(errno));
   const auto dir = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
@@ -205,28 +226,43 @@ JournalStatus Journal::write_one(const JournalRecord& r) {
   return JournalStatus::Ok;
 }
 
+// Crash-safe: the new file is written and synced whole under a temporary name; the current one
+// then gets its rotated name as a second link and is replaced by the new one in one rename. A
+// restart at any point finds either the old journal or the new one, never none (numbering would
+// start again at 1). Until that rename the old file stays in use, so a failure loses nothing.
 JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence, std::uint32_t last_acked) {
+  UniqueFd fresh(::open(fresh_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640));
+  if (!fresh) return failure(JournalStatus::RotateFailed, errno, "rotation: cannot create %s", fresh_path_.c_str());
+  JournalRecord cp;
+  cp.kind = RecordKind::Checkpoint;
+  cp.sequence = last_sequence;
+  cp.last_acked = last_acked;
+  RecordBytes b;
+  encode(cp, b);
+  bool written = write_all(fresh.get(), b.data(), b.size());
+  for (const auto& r : pending) {
+    encode(r, b);
+    written = written && write_all(fresh.get(), b.data(), b.size());
+  }
+  if (!written) return failure(JournalStatus::RotateFailed, errno, "rotation: cannot write %s", fresh_path_.c_str());
+  if (::fsync(fresh.get()) != 0)
+    return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of %s failed", fresh_path_.c_str());
   for (std::size_t k = rotated_.size(); k-- > 1;) {
     if (::rename(rotated_[k - 1].c_str(), rotated_[k].c_str()) != 0 && errno != ENOENT)
       return failure(JournalStatus::RotateFailed, errno, "rotation: renaming %s to %s failed", rotated_[k - 1].c_str(),
                      rotated_[k].c_str());
   }
-  if (::rename(path_.c_str(), rotated_[0].c_str()) != 0)
-    return failure(JournalStatus::RotateFailed, errno, "rotation: renaming it to %s failed", rotated_[0].c_str());
-  UniqueFd fresh(::open(path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640));
-  if (!fresh) return failure(JournalStatus::RotateFailed, errno, "rotation: cannot create it again");
+  if (::unlink(rotated_[0].c_str()) != 0 && errno != ENOENT)
+    return failure(JournalStatus::RotateFailed, errno, "rotation: cannot remove %s", rotated_[0].c_str());
+  if (::link(path_.c_str(), rotated_[0].c_str()) != 0)
+    return failure(JournalStatus::RotateFailed, errno, "rotation: cannot link it as %s", rotated_[0].c_str());
+  if (::rename(fresh_path_.c_str(), path_.c_str()) != 0)
+    return failure(JournalStatus::RotateFailed, errno, "rotation: renaming %s to it failed", fresh_path_.c_str());
   fd_ = std::move(fresh);
-  size_ = 0;
+  size_ = kJournalRecordSize * (1 + pending.size());
   if (::fsync(dir_fd_.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of the directory failed");
   log(LogCategory::Journal, LogLevel::Info, "%s: rotated, %zu unacknowledged results carried over", path_.c_str(),
       pending.size());
-  JournalRecord cp;
-  cp.kind = RecordKind::Checkpoint;
-  cp.sequence = last_sequence;
-  cp.last_acked = last_acked;
-  if (auto s = write_one(cp); s != JournalStatus::Ok) return s;
-  for (const auto& r : pending)
-    if (auto s = write_one(r); s != JournalStatus::Ok) return s;
   return JournalStatus::Ok;
 }
 

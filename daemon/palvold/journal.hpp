@@ -104,6 +104,7 @@ class Journal {
   std::uint64_t max_bytes_ = 0;
   std::string path_;
   std::vector<std::string> rotated_;  // path.1 ... path.keep, built once so rotation allocates nothing
+  std::string fresh_path_;            // path.new: the next file while rotation writes it
   bool failing_ = false;              // the last append failed (and was logged)
 };
 

@@ -424,6 +424,11 @@ int check_config(const std::filesystem::path& path) {
     log(LogCategory::Daemon, LogLevel::Error, "%s", pipeline.error().message.c_str());
     return 2;
   }
+  // The journal read as the start would (read only): a file there that is not one is refused now.
+  if (auto scan = scan_journal(a->config.journal.path); !scan) {
+    log(LogCategory::Daemon, LogLevel::Error, "%s", scan.error().message.c_str());
+    return 2;
+  }
   std::printf("palvold: %s: configuration OK (arch \"%s\", %d cameras, journal %s)\n", path.c_str(), a->arch_name.c_str(),
               pipeline->geometry().camera_count, a->config.journal.path.c_str());
   return 0;

@@ -458,6 +458,16 @@ def scenario_config():
     broken("missing2.toml", lambda t: re.sub(r'path = ".*journal.bin"\n', "", t),
            [r"missing2.toml:\d+: journal: missing field 'path'"])
     broken("notable.toml", lambda t: t.replace("[calibration]", "[calibrations]"), [r"unknown field"])
+    # A file at journal.path that is not a journal: refused, and left exactly as it was.
+    stranger = os.path.join(WORK, "not-a-journal.txt")
+    open(stranger, "w").write("someone else's data\n")
+    broken("stranger.toml", lambda t: re.sub(r'path = ".*journal.bin"', 'path = "%s"' % stranger, t),
+           [re.escape(stranger) + r": is not a palvol journal .* it is left untouched"])
+    o = subprocess.run([PALVOLD, "--config", os.path.join(WORK, "stranger.toml")], capture_output=True, text=True, timeout=20)
+    check(o.returncode == 1 and "is not a palvol journal" in o.stderr and open(stranger).read() == "someone else's data\n",
+          "palvold does not start on it, and the file at journal.path is left untouched")
+    broken("longpath.toml", lambda t: t.replace(SRC + "/etc/scenes", "/" + "a" * 5000),
+           [r"longpath.toml:\d+: camera.scenes_dir: expected a path of at most 4095 bytes"], both)
     broken("dir.toml", lambda t: t.replace(SRC + "/etc/scenes", "/nonexistent/scenes"),
            [r"dir.toml:\d+: camera.scenes_dir: expected an existing directory"], both)
     broken("scene.toml", lambda t: t.replace('scenes = "case09.json"', 'scenes = "case99.json"'),
