@@ -127,7 +127,7 @@ struct ModbusRtuSettings {
 };
 
 struct ModbusSettings {
-  int unit_id = 1;              // RTU default; TCP answers every unit id (the connection names the device)
+  int unit_id = 1;              // the unit TCP answers (and 255, "no sub-unit"); RTU's default
   double byte_timeout_s = 0.2;  // a request whose bytes stop coming is dropped after this
   ModbusTcpSettings tcp;
   ModbusRtuSettings rtu;

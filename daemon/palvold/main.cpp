@@ -374,11 +374,12 @@ void Daemon::stop() {
   getrusage(RUSAGE_SELF, &ru);
   const auto& st = server_->stats();
   log(LogCategory::Daemon, LogLevel::Info,
-      "stopped: %llu results this run, max compute %.1f ms, %llu requests (%llu exceptions, %llu dropped), "
-      "%llu clients, peak RSS %ld KiB",
+      "stopped: %llu results this run, max compute %.1f ms, %llu requests (%llu exceptions, %llu dropped, %llu for another "
+      "unit), %llu clients, peak RSS %ld KiB",
       static_cast<unsigned long long>(results_), static_cast<double>(max_compute_ms_),
       static_cast<unsigned long long>(st.requests), static_cast<unsigned long long>(st.exceptions),
-      static_cast<unsigned long long>(st.dropped_requests), static_cast<unsigned long long>(st.clients_accepted), ru.ru_maxrss);
+      static_cast<unsigned long long>(st.dropped_requests), static_cast<unsigned long long>(st.other_unit),
+      static_cast<unsigned long long>(st.clients_accepted), ru.ru_maxrss);
   a_.source->stop();
   if (a_.barrier) a_.barrier->stop();
   a_.software->stop();

@@ -22,6 +22,14 @@ namespace palvol::daemon {
 namespace {
 std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p[0] << 8) | p[1]); }
 
+// A Modbus TCP request as the specification frames it: protocol id 0 and the MBAP length field
+// counting the unit id and the PDU that came (libmodbus reads the PDU by its function code and
+// leaves both unchecked). Anything else is not Modbus: an HTTP line, noise.
+bool mbap_ok(const std::uint8_t* q, int len) { return len >= 8 && q[2] == 0 && q[3] == 0 && be16(q + 4) == len - 6; }
+// The unit ids a TCP request may name: the configured one, or 255 ("no sub-unit", what the
+// Modbus TCP guide has a client put when the connection itself names the device).
+constexpr std::uint8_t kNoSubUnit = 0xFF;
+
 // "10.0.0.5:50122" (modbus_new_tcp listens on IPv4 only).
 void peer_name(const sockaddr_in& sa, char (&out)[48]) {
   char ip[INET_ADDRSTRLEN] = "?";
@@ -57,6 +65,7 @@ Result<ModbusServer> ModbusServer::open(const ModbusSettings& settings, Register
     socklen_t len = sizeof sa;
     if (::getsockname(s.listen_fd_.get(), reinterpret_cast<sockaddr*>(&sa), &len) == 0) s.tcp_port_ = ntohs(sa.sin_port);
     s.max_clients_ = t.max_clients;
+    s.unit_id_ = static_cast<std::uint8_t>(settings.unit_id);
     s.clients_.reserve(static_cast<std::size_t>(t.max_clients));
   }
   if (settings.rtu.enabled) {
@@ -177,7 +186,16 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
     }
     modbus_set_socket(tcp_, fd);
     const int len = modbus_receive(tcp_, query_.data());
-    if (len > 0) {
+    if (len > 0 && !mbap_ok(query_.data(), len)) {
+      ++stats_.dropped_requests;
+      log(LogCategory::Modbus, LogLevel::Warning,
+          "client %s dropped: not a Modbus TCP request (protocol id %u, length %u for %d bytes)", clients_[i].peer,
+          be16(query_.data() + 2), be16(query_.data() + 4), len - 6);
+      clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));  // closes it
+    } else if (len > 0 && query_[6] != unit_id_ && query_[6] != kNoSubUnit) {
+      ++stats_.other_unit;  // another device's: no answer, as on a serial line
+      ++i;
+    } else if (len > 0) {
       handle(tcp_, query_.data(), len);
       ++i;
     } else if (len == 0) {

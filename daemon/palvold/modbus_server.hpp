@@ -49,6 +49,7 @@ class RegisterHandler {
 
 struct ServerStats {
   std::uint64_t requests = 0, exceptions = 0, dropped_requests = 0, clients_accepted = 0, clients_refused = 0;
+  std::uint64_t other_unit = 0;  // TCP requests for another unit id, left unanswered
 };
 
 class ModbusServer {
@@ -83,6 +84,7 @@ class ModbusServer {
   int rtu_fd_ = -1;     // libmodbus's: modbus_close() closes it
   int tcp_port_ = 0;
   int max_clients_ = 0;
+  std::uint8_t unit_id_ = 1;  // the one TCP answers (and 255)
   struct Client {
     UniqueFd fd;    // accepted by us
     char peer[48];  // "10.0.0.5:50122", for the log

@@ -273,6 +273,34 @@ def scenario_tcp():
         t = time.monotonic()
         read(c)
         check(time.monotonic() - t < 1.0, "a stalled half request delays others by at most the byte timeout")
+        # Not Modbus TCP: an HTTP line, a wrong protocol id, a length field that does not match;
+        # each such client is dropped (its socket closed), the others served.
+        for what, frame in (("an HTTP request", b"GET / HTTP/1.1\r\nHost: x\r\n\r\n"),
+                            ("protocol id 1", bytes([0, 9, 0, 1, 0, 6, 1, 4, 0, 0, 0, 1])),
+                            ("a length field of 9 for 6 bytes", bytes([0, 9, 0, 0, 0, 9, 1, 4, 0, 0, 0, 1]))):
+            h = socket.create_connection(("127.0.0.1", d.port), timeout=2)
+            h.sendall(frame)
+            h.settimeout(2)
+            try:
+                dropped = h.recv(64) == b""  # closed
+            except ConnectionResetError:
+                dropped = True  # closed with the rest of its bytes unread
+            except socket.timeout:
+                dropped = False
+            h.close()
+            check(dropped, "%s: no answer, the client dropped" % what)
+        # Another unit id gets no answer; 255 and the configured 1 do.
+        for unit, answered in ((99, False), (0, False), (255, True), (1, True)):
+            u = socket.create_connection(("127.0.0.1", d.port), timeout=2)
+            u.sendall(bytes([0, 7, 0, 0, 0, 6, unit, 4, 0, 0, 0, 1]))
+            u.settimeout(0.5)
+            try:
+                answer = u.recv(64)
+            except socket.timeout:
+                answer = None
+            u.close()
+            check((answer is not None and len(answer) == 11) == answered,
+                  "unit id %d: %s" % (unit, "answered" if answered else "no answer"))
         g = socket.create_connection(("127.0.0.1", d.port), timeout=2)
         g.sendall(os.urandom(700) + b"\xff" * 300)
         time.sleep(0.3)
