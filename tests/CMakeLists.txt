@@ -91,7 +91,7 @@ if(NOT CMAKE_CROSSCOMPILING)
 
   # palvold: the real daemon on 127.0.0.1 with the simulated arch, driven by Debian's pymodbus,
   # mbpoll and socat (tests/integration/palvold_test.py).
-  foreach(scenario tcp restart config sighup rtu replay)
+  foreach(scenario tcp restart config sighup rtu replay access)
     add_test(NAME palvold_${scenario}
       COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/palvold_test.py ${scenario} ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
     set_tests_properties(palvold_${scenario} PROPERTIES TIMEOUT 90 LABELS integration)

@@ -405,6 +405,34 @@ Result<> read_journal(const ConfigNode& root, const std::filesystem::path& base,
   return {};
 }
 
+// "10.1.2.3" or "10.1.2.0/24" (the address's host bits must be 0).
+bool parse_ipv4_net(const std::string& text, Ipv4Net& out) {
+  unsigned a = 0, b = 0, c = 0, d = 0, bits = 32;
+  char tail = 0;
+  const int n = std::sscanf(text.c_str(), "%u.%u.%u.%u/%u%c", &a, &b, &c, &d, &bits, &tail);
+  const bool plain = n == 4 && text.find('/') == std::string::npos;
+  if (!(plain || n == 5) || a > 255 || b > 255 || c > 255 || d > 255 || bits > 32) return false;
+  out.addr = (a << 24) | (b << 16) | (c << 8) | d;
+  out.mask = bits == 0 ? 0 : ~std::uint32_t{0} << (32 - bits);
+  return (out.addr & ~out.mask) == 0;
+}
+
+// [modbus.tcp] write_allow: absent, everyone may write; a list (empty: nobody, a read-only
+// server), only those addresses and networks.
+Result<> read_write_allow(const ConfigNode& tcp, ModbusTcpSettings& s) {
+  s.writes_restricted = tcp.has("write_allow");
+  PALVOL_TRY(list, tcp.strings_or_none("write_allow", 64));
+  s.write_allow.clear();
+  for (const std::string& e : list) {
+    Ipv4Net net;
+    if (!parse_ipv4_net(e, net))
+      return fail(tcp.where("write_allow") +
+                  "expected IPv4 addresses or networks such as \"10.1.2.3\" or \"10.1.2.0/24\", got \"" + e + "\"");
+    s.write_allow.push_back(net);
+  }
+  return {};
+}
+
 Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, ModbusSettings& m) {
   PALVOL_TRY(t, root.table("modbus"));
   PALVOL_CHECK(t.reject_unknown({"unit_id", "byte_timeout_s", "tcp", "rtu"}));
@@ -414,7 +442,7 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
   m.byte_timeout_s = byte_timeout;
   m.tcp.enabled = false;
   if (auto tcp = t.optional_table("tcp")) {
-    PALVOL_CHECK(tcp->reject_unknown({"enabled", "bind", "port", "max_clients", "port_file"}));
+    PALVOL_CHECK(tcp->reject_unknown({"enabled", "bind", "port", "max_clients", "port_file", "idle_timeout_s", "write_allow"}));
     PALVOL_TRY(enabled, tcp->boolean_or("enabled", true));
     m.tcp.enabled = enabled;
     PALVOL_TRY(bind, tcp->string_or("bind", "127.0.0.1"));
@@ -429,6 +457,9 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
     m.tcp.port = static_cast<int>(port);
     PALVOL_TRY(clients, tcp->integer_or("max_clients", 8, 1, 64));
     m.tcp.max_clients = static_cast<int>(clients);
+    PALVOL_TRY(idle, tcp->number_or("idle_timeout_s", 60.0, 1.0, 86400.0));
+    m.tcp.idle_timeout_s = idle;
+    PALVOL_CHECK(read_write_allow(*tcp, m.tcp));
     PALVOL_TRY(port_file, tcp->string_or("port_file", ""));
     PALVOL_TRY(port_path, path_field(*tcp, "port_file", base, port_file));
     m.tcp.port_file = port_path;

@@ -109,11 +109,21 @@ struct JournalSettings {
   int keep_files = 3;                        // rotated files kept besides the current one
 };
 
+// An IPv4 address or network, host byte order: `addr` masked by `mask`.
+struct Ipv4Net {
+  std::uint32_t addr = 0, mask = 0xFFFFFFFFu;
+  [[nodiscard]] bool contains(std::uint32_t ip) const { return (ip & mask) == addr; }
+};
+
 struct ModbusTcpSettings {
   bool enabled = true;
   std::string bind = "127.0.0.1";
   int port = 502;
   int max_clients = 8;
+  double idle_timeout_s = 60.0;  // a client silent this long is disconnected
+  // Who may write (command, acknowledgement): with writes_restricted, only these; reads stay open.
+  bool writes_restricted = false;
+  std::vector<Ipv4Net> write_allow;
   std::filesystem::path port_file;  // optional: the bound port is written here (for tests)
 };
 

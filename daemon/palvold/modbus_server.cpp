@@ -65,6 +65,10 @@ Result<ModbusServer> ModbusServer::open(const ModbusSettings& settings, Register
     socklen_t len = sizeof sa;
     if (::getsockname(s.listen_fd_.get(), reinterpret_cast<sockaddr*>(&sa), &len) == 0) s.tcp_port_ = ntohs(sa.sin_port);
     s.max_clients_ = t.max_clients;
+    s.idle_timeout_ =
+        std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t.idle_timeout_s));
+    s.writes_restricted_ = t.writes_restricted;
+    s.write_allow_ = t.write_allow;
     s.unit_id_ = static_cast<std::uint8_t>(settings.unit_id);
     s.clients_.reserve(static_cast<std::size_t>(t.max_clients));
   }
@@ -119,8 +123,22 @@ std::uint8_t ModbusServer::precheck(_modbus* ctx, const std::uint8_t* req, int l
   }
 }
 
-void ModbusServer::handle(_modbus* ctx, const std::uint8_t* req, int len) {
+void ModbusServer::handle(_modbus* ctx, const std::uint8_t* req, int len, bool may_write, bool* warned, const char* peer) {
   ++stats_.requests;
+  const int h = modbus_get_header_length(ctx);
+  const std::uint8_t function = len > h ? req[h] : 0;
+  const bool writes = function == MODBUS_FC_WRITE_SINGLE_COIL || function == MODBUS_FC_WRITE_SINGLE_REGISTER ||
+                      function == MODBUS_FC_WRITE_MULTIPLE_COILS || function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS;
+  if (writes && !may_write) {
+    ++stats_.exceptions;
+    ++stats_.writes_refused;
+    if (!*warned)
+      log(LogCategory::Modbus, LogLevel::Warning, "client %s: a write refused (exception 1): not in modbus.tcp.write_allow",
+          peer);
+    *warned = true;
+    modbus_reply_exception(ctx, req, kExIllegalFunction);
+    return;
+  }
   const auto input = std::span<std::uint16_t, reg::kInputCount>(mapping_->tab_input_registers, reg::kInputCount);
   handler_->fill_input(input);
   mapping_->tab_registers[reg::kAckHi] = input[reg::kLastAckedHi];
@@ -152,32 +170,12 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
   tv.tv_sec = static_cast<time_t>(timeout.count() / 1000);
   tv.tv_usec = static_cast<suseconds_t>((timeout.count() % 1000) * 1000);
   const int n = ::select(maxfd + 1, &rd, nullptr, nullptr, &tv);
-  if (n <= 0) return false;  // timeout, or EINTR: the caller loops
-
-  if (listen_fd_ && FD_ISSET(listen_fd_.get(), &rd)) {
-    sockaddr_in peer{};
-    socklen_t peer_len = sizeof peer;
-    UniqueFd fd(::accept4(listen_fd_.get(), reinterpret_cast<sockaddr*>(&peer), &peer_len, SOCK_CLOEXEC));
-    if (fd) {
-      Client c{};
-      peer_name(peer, c.peer);
-      if (static_cast<int>(clients_.size()) >= max_clients_) {
-        // Full: refusing is better than serving everyone late. The descriptor closes here.
-        ++stats_.clients_refused;
-        log(LogCategory::Modbus, LogLevel::Warning, "client %s refused: %d clients are connected (modbus.tcp.max_clients)",
-            c.peer, max_clients_);
-      } else {
-        // A client that stops reading must not block the loop on a full send buffer.
-        timeval snd{1, 0};
-        ::setsockopt(fd.get(), SOL_SOCKET, SO_SNDTIMEO, &snd, sizeof snd);
-        c.fd = std::move(fd);
-        clients_.push_back(std::move(c));
-        ++stats_.clients_accepted;
-        log(LogCategory::Modbus, LogLevel::Info, "client %s connected (%zu of %d)", clients_.back().peer, clients_.size(),
-            max_clients_);
-      }
-    }
+  if (n <= 0) {  // timeout, or EINTR: the caller loops
+    drop_idle(std::chrono::steady_clock::now());
+    return false;
   }
+
+  if (listen_fd_ && FD_ISSET(listen_fd_.get(), &rd)) accept_client();
   for (std::size_t i = 0; i < clients_.size();) {
     const int fd = clients_[i].fd.get();
     if (!FD_ISSET(fd, &rd)) {
@@ -196,7 +194,8 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
       ++stats_.other_unit;  // another device's: no answer, as on a serial line
       ++i;
     } else if (len > 0) {
-      handle(tcp_, query_.data(), len);
+      clients_[i].last = std::chrono::steady_clock::now();
+      handle(tcp_, query_.data(), len, clients_[i].may_write, &clients_[i].warned, clients_[i].peer);
       ++i;
     } else if (len == 0) {
       ++i;
@@ -215,8 +214,9 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
   }
   if (rtu_fd_ >= 0 && FD_ISSET(rtu_fd_, &rd)) {
     const int len = modbus_receive(rtu_, query_.data());
+    bool warned = false;
     if (len > 0) {
-      handle(rtu_, query_.data(), len);
+      handle(rtu_, query_.data(), len, true, &warned, "rtu");  // the serial line is wired to the PLC
     } else if (len < 0) {
       ++stats_.dropped_requests;
       // Line noise or a torn frame: counted; a line for each only when debugging.
@@ -224,7 +224,59 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
       modbus_flush(rtu_);  // resynchronise on the next silent interval
     }
   }
+  drop_idle(std::chrono::steady_clock::now());
   return extra_fd >= 0 && FD_ISSET(extra_fd, &rd);
+}
+
+// A new client; when the table is full, the longest-silent client makes room if it has been
+// silent for a second or more (a port full of dead or hostile connections never locks the PLC
+// out), else the newcomer is refused (everyone is busy: refusing beats serving all late).
+void ModbusServer::accept_client() {
+  sockaddr_in peer{};
+  socklen_t peer_len = sizeof peer;
+  UniqueFd fd(::accept4(listen_fd_.get(), reinterpret_cast<sockaddr*>(&peer), &peer_len, SOCK_CLOEXEC));
+  if (!fd) return;
+  Client c{};
+  peer_name(peer, c.peer);
+  c.ip = ntohl(peer.sin_addr.s_addr);
+  c.last = std::chrono::steady_clock::now();
+  c.may_write = !writes_restricted_;
+  for (const Ipv4Net& n : write_allow_) c.may_write = c.may_write || n.contains(c.ip);
+  if (static_cast<int>(clients_.size()) >= max_clients_) {
+    const auto oldest =
+        std::min_element(clients_.begin(), clients_.end(), [](const Client& a, const Client& b) { return a.last < b.last; });
+    if (c.last - oldest->last < std::chrono::seconds(1)) {
+      ++stats_.clients_refused;
+      log(LogCategory::Modbus, LogLevel::Warning,
+          "client %s refused: %d clients are connected and active (modbus.tcp.max_clients)", c.peer, max_clients_);
+      return;  // the descriptor closes here
+    }
+    ++stats_.clients_evicted;
+    log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped after %.1f s of silence, for %s (modbus.tcp.max_clients)",
+        oldest->peer, std::chrono::duration<double>(c.last - oldest->last).count(), c.peer);
+    clients_.erase(oldest);
+  }
+  // A client that stops reading must not block the loop on a full send buffer.
+  timeval snd{1, 0};
+  ::setsockopt(fd.get(), SOL_SOCKET, SO_SNDTIMEO, &snd, sizeof snd);
+  c.fd = std::move(fd);
+  clients_.push_back(std::move(c));
+  ++stats_.clients_accepted;
+  log(LogCategory::Modbus, LogLevel::Info, "client %s connected (%zu of %d)%s", clients_.back().peer, clients_.size(),
+      max_clients_, clients_.back().may_write ? "" : ", reads only");
+}
+
+// Clients silent for longer than modbus.tcp.idle_timeout_s are disconnected.
+void ModbusServer::drop_idle(std::chrono::steady_clock::time_point now) {
+  for (std::size_t i = 0; i < clients_.size();) {
+    if (now - clients_[i].last < idle_timeout_) {
+      ++i;
+      continue;
+    }
+    ++stats_.clients_idle;
+    log(LogCategory::Modbus, LogLevel::Info, "client %s disconnected: silent for modbus.tcp.idle_timeout_s", clients_[i].peer);
+    clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));
+  }
 }
 
 void ModbusServer::close_all() {
@@ -258,6 +310,10 @@ ModbusServer& ModbusServer::operator=(ModbusServer&& o) noexcept {
     rtu_fd_ = std::exchange(o.rtu_fd_, -1);
     tcp_port_ = o.tcp_port_;
     max_clients_ = o.max_clients_;
+    unit_id_ = o.unit_id_;
+    idle_timeout_ = o.idle_timeout_;
+    writes_restricted_ = o.writes_restricted_;
+    write_allow_ = std::move(o.write_allow_);
     clients_ = std::move(o.clients_);
     query_ = std::move(o.query_);
     stats_ = o.stats_;

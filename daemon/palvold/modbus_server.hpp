@@ -50,6 +50,7 @@ class RegisterHandler {
 struct ServerStats {
   std::uint64_t requests = 0, exceptions = 0, dropped_requests = 0, clients_accepted = 0, clients_refused = 0;
   std::uint64_t other_unit = 0;  // TCP requests for another unit id, left unanswered
+  std::uint64_t writes_refused = 0, clients_evicted = 0, clients_idle = 0;
 };
 
 class ModbusServer {
@@ -73,7 +74,11 @@ class ModbusServer {
  private:
   ModbusServer() = default;
   void close_all();
-  void handle(_modbus* ctx, const std::uint8_t* req, int len);
+  // `may_write`: the client is one whose writes are taken (write_allow); otherwise a write gets
+  // exception 1 and is named in the log once per connection (`warned`).
+  void handle(_modbus* ctx, const std::uint8_t* req, int len, bool may_write, bool* warned, const char* peer);
+  void accept_client();
+  void drop_idle(std::chrono::steady_clock::time_point now);
   [[nodiscard]] std::uint8_t precheck(_modbus* ctx, const std::uint8_t* req, int len);
 
   RegisterHandler* handler_ = nullptr;
@@ -85,9 +90,15 @@ class ModbusServer {
   int tcp_port_ = 0;
   int max_clients_ = 0;
   std::uint8_t unit_id_ = 1;  // the one TCP answers (and 255)
+  std::chrono::steady_clock::duration idle_timeout_{};
+  bool writes_restricted_ = false;
+  std::vector<Ipv4Net> write_allow_;
   struct Client {
-    UniqueFd fd;    // accepted by us
-    char peer[48];  // "10.0.0.5:50122", for the log
+    UniqueFd fd;                                   // accepted by us
+    char peer[48];                                 // "10.0.0.5:50122", for the log
+    std::uint32_t ip = 0;                          // host order
+    std::chrono::steady_clock::time_point last{};  // connected, or its last request
+    bool may_write = true, warned = false;
   };
   std::vector<Client> clients_;      // capacity max_clients, reserved at open
   std::vector<std::uint8_t> query_;  // one request buffer (MODBUS_MAX_ADU_LENGTH)

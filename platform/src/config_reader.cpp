@@ -216,6 +216,21 @@ Result<std::vector<double>> ConfigNode::numbers(std::string_view key, std::size_
   return out;
 }
 
+Result<std::vector<std::string>> ConfigNode::strings_or_none(std::string_view key, std::size_t most) const {
+  const toml::node* node = as_table(table_).get(key);
+  if (!node) return std::vector<std::string>{};
+  const std::string expect = "expected an array of at most " + std::to_string(most) + " strings";
+  auto arr = node->as_array();
+  if (!arr || arr->size() > most) return fail(where(key) + expect + ", got " + describe(*node));
+  std::vector<std::string> out;
+  for (const auto& e : *arr) {
+    auto str = e.as_string();
+    if (!str) return fail(where(key) + expect + ", got element " + describe(e));
+    out.push_back(str->get());
+  }
+  return out;
+}
+
 Result<ConfigNode> ConfigNode::table(std::string_view key) const {
   const toml::node* n = as_table(table_).get(key);
   if (!n) return fail(where("") + "missing table [" + key_path(key) + "]");

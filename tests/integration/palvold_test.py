@@ -310,7 +310,8 @@ def scenario_tcp():
         regs = wait_regs(c, lambda r: r[STATUS] & AVAILABLE, 10, "result after abuse")
         check(u32(regs, SEQ) == 3 and d.proc.poll() is None, "after disconnects and garbage the service measures on")
 
-        # max_clients = 4: c and c2 are connected; two more fit, the fifth is closed at once.
+        # max_clients = 4: c and c2 are connected and active; two more fit, the fifth is closed at once.
+        read(c2)
         extra = [socket.create_connection(("127.0.0.1", d.port), timeout=2) for _ in range(3)]
         read(c)  # the loop has accepted them by the time it answers this
         closed = []
@@ -321,7 +322,23 @@ def scenario_tcp():
             except socket.timeout:
                 closed.append(False)
         check(closed == [False, False, True] and not read(c2)[STATUS] & FAULT_BIT,
-              "a client beyond max_clients is closed at once; the others are served")
+              "a client beyond max_clients, all of them active, is closed at once; the others are served")
+        # Once the silent ones have been silent for a second, a newcomer takes the place of the
+        # longest silent: a port full of dead connections does not lock the PLC out.
+        time.sleep(1.2)
+        read(c)
+        read(c2)
+        newcomer = ModbusTcpClient("127.0.0.1", port=d.port)
+        newcomer.connect()
+        check(not newcomer.read_input_registers(0, N_INPUT, slave=1).isError(), "a newcomer is served when the table is full of silent clients")
+        extra[0].settimeout(1)
+        try:
+            evicted = extra[0].recv(1) == b""
+        except (socket.timeout, ConnectionResetError):
+            evicted = False
+        check(evicted and not read(c)[STATUS] & FAULT_BIT and not read(c2)[STATUS] & FAULT_BIT,
+              "the longest silent client made room; the active ones are still served")
+        newcomer.close()
         for s in extra:
             s.close()
 
@@ -536,6 +553,40 @@ def scenario_sighup():
     check(d.stop(signal.SIGINT) == 0 and "SIGINT: stopping" in d.text(), "SIGINT after SIGHUPs: clean stop")
 
 
+def scenario_access():
+    # Writes only from modbus.tcp.write_allow (127.0.0.1 is not in it): reads stay open; a client
+    # silent for idle_timeout_s is disconnected.
+    tcp = ("[modbus.tcp]\nbind = \"127.0.0.1\"\nport = 0\nmax_clients = 4\nidle_timeout_s = 1\n"
+           "write_allow = [\"10.9.9.9\", \"192.168.0.0/16\"]\nport_file = \"%s\"\n") % os.path.join(WORK, "port")
+    d = Daemon(write_config("access.toml", tcp=tcp))
+    try:
+        c = client(d.port)
+        regs = read(c)
+        check(regs[STATUS] & READY, "reads are open to anyone")
+        check(exception_code(c.write_register(0, 1, slave=1)) == 1, "a trigger from outside write_allow: exception 1")
+        check(exception_code(c.write_registers(1, [0, 1], slave=1)) == 1, "an acknowledgement from outside write_allow: exception 1")
+        d.wait_log(re.escape("a write refused (exception 1): not in modbus.tcp.write_allow"), 5)
+        check(d.text().count("a write refused") == 1, "the refusal is logged once per connection")
+        time.sleep(0.5)
+        check(not read(c)[STATUS] & AVAILABLE, "nothing was triggered")
+        s = socket.create_connection(("127.0.0.1", d.port), timeout=3)
+        t = time.monotonic()
+        try:
+            closed = s.recv(1) == b""
+        except socket.timeout:
+            closed = False
+        check(closed and 0.9 < time.monotonic() - t < 2.9, "a silent client is disconnected after idle_timeout_s (%.1f s)" %
+              (time.monotonic() - t))
+        s.close()
+    finally:
+        d.stop()
+    # A list that cannot be read is refused with its field.
+    bad = write_config("bad_allow.toml", tcp=tcp.replace("192.168.0.0/16", "192.168.0.1/16"))
+    o = subprocess.run([PALVOLD, "--check-config", bad], capture_output=True, text=True, timeout=20)
+    check(o.returncode == 2 and re.search(r"bad_allow.toml:\d+: modbus.tcp.write_allow: expected IPv4 addresses or networks", o.stderr),
+          "write_allow with host bits in a network: refused, naming the field")
+
+
 def scenario_rtu():
     socat = subprocess.Popen(["socat", "-d", "-d", "pty,raw,echo=0", "pty,raw,echo=0"], stderr=subprocess.PIPE, text=True)
     try:
@@ -672,7 +723,7 @@ port_file = "{os.path.join(WORK, 'port')}"
 try:
     t0 = time.monotonic()
     {"tcp": scenario_tcp, "restart": scenario_restart, "config": scenario_config, "sighup": scenario_sighup,
-     "rtu": scenario_rtu, "replay": scenario_replay}[SCENARIO]()
+     "rtu": scenario_rtu, "replay": scenario_replay, "access": scenario_access}[SCENARIO]()
     print("palvold %s: ok (%.1f s)" % (SCENARIO, time.monotonic() - t0))
 finally:
     if os.path.exists(os.path.join(WORK, "palvold.log")) and os.environ.get("PALVOLD_TEST_LOG"):

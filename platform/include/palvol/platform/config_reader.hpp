@@ -63,6 +63,8 @@ class ConfigNode {
   }
   // An array of exactly n numbers, each in [lo, hi].
   [[nodiscard]] Result<std::vector<double>> numbers(std::string_view key, std::size_t n, double lo, double hi) const;
+  // An array of at most `most` strings; absent: empty.
+  [[nodiscard]] Result<std::vector<std::string>> strings_or_none(std::string_view key, std::size_t most) const;
 
   [[nodiscard]] Result<ConfigNode> table(std::string_view key) const;
   [[nodiscard]] std::optional<ConfigNode> optional_table(std::string_view key) const;
