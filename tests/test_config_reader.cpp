@@ -55,6 +55,24 @@ TEST(ConfigReader, GettersReturnTheValuesWritten) {
   EXPECT_FALSE(root.has("height"));
 }
 
+TEST(ConfigReader, StringArraysAreReadOrRefusedByElement) {
+  const ConfigNode root =
+      parse("allow = [\"10.0.0.1\", \"10.0.0.0/8\"]\nnone = []\nmixed = [\"a\", 5]\nmany = [\"a\", \"b\", \"c\"]\n");
+  const auto allow = root.strings_or_none("allow", 4);
+  ASSERT_TRUE(allow) << allow.error().message;
+  EXPECT_EQ(*allow, (std::vector<std::string>{"10.0.0.1", "10.0.0.0/8"}));
+  EXPECT_TRUE(root.strings_or_none("none", 4)->empty());
+  EXPECT_TRUE(root.strings_or_none("absent", 4)->empty());
+  const auto mixed = root.strings_or_none("mixed", 4);
+  ASSERT_FALSE(mixed);
+  EXPECT_NE(mixed.error().message.find("test.toml:3: mixed: expected an array of at most 4 strings, got element"),
+            std::string::npos)
+      << mixed.error().message;
+  const auto many = root.strings_or_none("many", 2);
+  ASSERT_FALSE(many);
+  EXPECT_NE(many.error().message.find("many: expected an array of at most 2 strings"), std::string::npos) << many.error().message;
+}
+
 TEST(ConfigReader, NumberAcceptsAnIntegerLiteral) {
   const ConfigNode root = parse(kFlat);
   const auto v = root.number("width", 0, 1000);  // `width = 640` is an integer in TOML
