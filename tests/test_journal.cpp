@@ -221,6 +221,31 @@ TEST(Journal, AFileThatIsNotAJournalIsRefusedAndLeftAlone) {
   EXPECT_EQ(t->issues.size(), 1u);
 }
 
+// Numbers are reserved in the mark, a block at a time, before they are issued; a damaged mark is
+// refused, since numbering could not be proven.
+TEST(Journal, SequenceMarkIsWrittenBeforeNumbersPassIt) {
+  const auto dir = temp_dir();
+  const auto p = dir / "j.bin";
+  EXPECT_EQ(*read_sequence_mark(p), 0u);  // none yet
+  Journal j = open_journal(p);
+  ASSERT_EQ(j.append(result(1), {}, 0, 0), JournalStatus::Ok);
+  EXPECT_EQ(*read_sequence_mark(p), kSequenceBlock);
+  ASSERT_EQ(j.append(ack(1), {}, 1, 1), JournalStatus::Ok);
+  ASSERT_EQ(j.append(result(kSequenceBlock), {}, 1, 1), JournalStatus::Ok);
+  EXPECT_EQ(*read_sequence_mark(p), kSequenceBlock);  // still inside the block
+  ASSERT_EQ(j.append(result(kSequenceBlock + 1), {}, kSequenceBlock, 1), JournalStatus::Ok);
+  EXPECT_EQ(*read_sequence_mark(p), 2 * kSequenceBlock);
+  {
+    std::fstream f(dir / "j.bin.seq", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(5);
+    f.put('\x55');
+  }
+  auto damaged = read_sequence_mark(p);
+  ASSERT_FALSE(damaged);
+  EXPECT_NE(damaged.error().message.find("j.bin.seq: the sequence mark is damaged"), std::string::npos)
+      << damaged.error().message;
+}
+
 TEST(Journal, MissingFileIsAnEmptyJournal) {
   auto scan = scan_journal(temp_dir() / "none.bin");
   ASSERT_TRUE(scan);

@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <array>
 #include <cerrno>
 #include <cstdarg>
 #include <cstdio>
@@ -136,7 +137,7 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
     if (got == 0) break;
     if (got < b.size()) {
       scan.issues.push_back(
-          {offset, "torn record (" + std::to_string(got) + " of " + std::to_string(b.size()) + " bytes), skipped"});
+          {offset, "torn record (" + std::to_string(got) + " of " + std::to_string(b.size()) + " bytes), skipped", true});
       break;
     }
     JournalRecord r;
@@ -149,6 +150,33 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
     scan.good_bytes = offset;
   }
   return scan;
+}
+
+namespace {
+constexpr char kMarkMagic[4] = {'P', 'V', 'S', '1'};
+constexpr std::size_t kMarkSize = 12;
+}  // namespace
+
+Result<std::uint32_t> read_sequence_mark(const std::filesystem::path& journal) {
+  const std::string path = journal.string() + ".seq";
+  const UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd) {
+    if (errno == ENOENT) return 0u;
+    return fail(path + ": cannot open the sequence mark: " + std::strerror(errno));
+  }
+  std::array<std::byte, kMarkSize + 1> b{};
+  ssize_t n;
+  do n = ::pread(fd.get(), b.data(), b.size(), 0);
+  while (n < 0 && errno == EINTR);
+  std::uint32_t reserved = 0, crc = 0;
+  std::memcpy(&reserved, b.data() + 4, 4);
+  std::memcpy(&crc, b.data() + 8, 4);
+  if (n != static_cast<ssize_t>(kMarkSize) || std::memcmp(b.data(), kMarkMagic, 4) != 0 || crc != crc32(std::span(b.data(), 8)))
+    return fail(
+        path +
+        ": the sequence mark is damaged, so where numbering stands cannot be proven; palvold will not issue "
+        "numbers it may have issued before: restore it, or remove it knowingly (numbering then goes on from the journal)");
+  return reserved;
 }
 
 JournalState replay(const JournalScan& scan) {
@@ -173,13 +201,16 @@ JournalState replay(const JournalScan& scan) {
   return s;
 }
 
-Result<Journal> Journal::open(const std::filesystem::path& path, std::int64_t max_bytes, int keep_files,
-                              const JournalScan& scan) {
+Result<Journal> Journal::open(const std::filesystem::path& path, std::int64_t max_bytes, int keep_files, const JournalScan& scan,
+                              std::uint32_t reserved) {
   Journal j;
   j.path_ = path.string();
   j.max_bytes_ = static_cast<std::uint64_t>(max_bytes);
   for (int k = 1; k <= keep_files; ++k) j.rotated_.push_back(j.path_ + "." + std::to_string(k));
   j.fresh_path_ = j.path_ + ".new";
+  j.mark_path_ = j.path_ + ".seq";
+  j.mark_tmp_ = j.path_ + ".seq.new";
+  j.reserved_ = reserved;
   j.fd_.reset(::open(j.path_.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0640));
   if (!j.fd_) return fail(j.path_ + ": cannot open journal for writing: " + std::strerror(errno));
   const auto dir = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
@@ -266,8 +297,31 @@ JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint3
   return JournalStatus::Ok;
 }
 
+// The mark replaced atomically (temporary file, fsync, rename, fsync of the directory), without
+// allocating: its paths were built at open.
+JournalStatus Journal::reserve(std::uint32_t through) {
+  std::array<std::byte, kMarkSize> b{};
+  std::memcpy(b.data(), kMarkMagic, 4);
+  std::memcpy(b.data() + 4, &through, 4);
+  const std::uint32_t crc = crc32(std::span(b.data(), 8));
+  std::memcpy(b.data() + 8, &crc, 4);
+  UniqueFd fd(::open(mark_tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640));
+  if (!fd) return failure(JournalStatus::WriteFailed, errno, "cannot create %s", mark_tmp_.c_str());
+  if (!write_all(fd.get(), b.data(), b.size()))
+    return failure(JournalStatus::WriteFailed, errno, "cannot write %s", mark_tmp_.c_str());
+  if (::fsync(fd.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "fsync of %s failed", mark_tmp_.c_str());
+  if (::rename(mark_tmp_.c_str(), mark_path_.c_str()) != 0)
+    return failure(JournalStatus::WriteFailed, errno, "renaming %s failed", mark_tmp_.c_str());
+  if (::fsync(dir_fd_.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "fsync of the directory failed");
+  reserved_ = through;
+  return JournalStatus::Ok;
+}
+
 JournalStatus Journal::append(const JournalRecord& r, std::span<const JournalRecord> pending, std::uint32_t last_sequence,
                               std::uint32_t last_acked) {
+  // A number is reserved in the mark before it is issued.
+  if (r.kind == RecordKind::Result && r.sequence > reserved_)
+    if (auto s = reserve(r.sequence + kSequenceBlock - 1); s != JournalStatus::Ok) return s;
   const std::uint64_t needed = size_ + kJournalRecordSize;
   if (needed > max_bytes_ && size_ > 0) {
     if (auto s = rotate(pending, last_sequence, last_acked); s != JournalStatus::Ok) return s;

@@ -48,7 +48,8 @@ void encode(const JournalRecord& r, RecordBytes& out);
 
 struct JournalIssue {
   std::uint64_t offset = 0;
-  std::string what;  // "torn record (37 of 64 bytes)", "bad checksum"
+  std::string what;   // "torn record (37 of 64 bytes)", "bad checksum"
+  bool torn = false;  // the tail's last write, cut short: never fsync'ed, so never published
 };
 
 struct JournalScan {
@@ -68,14 +69,25 @@ struct JournalState {
 // Sequence numbers and unacknowledged results from a scan.
 [[nodiscard]] JournalState replay(const JournalScan& scan);
 
+// The sequence numbers' high-water mark (docs/modbus.md, "Journal"): FILE.seq, 12 bytes (magic
+// "PVS1", the highest number reserved, CRC-32 of the 8 before), replaced atomically. Numbers are
+// reserved kSequenceBlock at a time before they are issued, so a restart after damage to the
+// journal (a torn or corrupt record, a lost file) can start above every number it may have
+// issued (palvold's open_journal).
+// Absent: 0 (a new journal, or one older than the mark). Damaged: an error, since numbering can
+// then not be proven.
+inline constexpr std::uint32_t kSequenceBlock = 1000;
+[[nodiscard]] Result<std::uint32_t> read_sequence_mark(const std::filesystem::path& journal);
+
 enum class JournalStatus : std::uint8_t { Ok = 0, WriteFailed, SyncFailed, RotateFailed };
 
 class Journal {
  public:
   // Opens (creates) `path` for appending. A torn tail found by `scan` is cut off so that new
-  // records stay aligned; the scan's issues say what was skipped.
+  // records stay aligned; the scan's issues say what was skipped. `reserved`: the sequence mark
+  // read at start (read_sequence_mark).
   [[nodiscard]] static Result<Journal> open(const std::filesystem::path& path, std::int64_t max_bytes, int keep_files,
-                                            const JournalScan& scan);
+                                            const JournalScan& scan, std::uint32_t reserved = 0);
 
   // Appends and fsyncs one record. When the file would pass max_bytes it is rotated first and the
   // new file starts with a checkpoint and `pending` (the unacknowledged results), so the current
@@ -94,6 +106,7 @@ class Journal {
  private:
   Journal() = default;
   [[nodiscard]] JournalStatus write_one(const JournalRecord& r);
+  [[nodiscard]] JournalStatus reserve(std::uint32_t through);  // writes the sequence mark
   [[nodiscard]] JournalStatus rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence,
                                      std::uint32_t last_acked);
   // Logs the first failure of a run of them, with errno `err`'s text, and returns `status`.
@@ -105,6 +118,8 @@ class Journal {
   std::string path_;
   std::vector<std::string> rotated_;  // path.1 ... path.keep, built once so rotation allocates nothing
   std::string fresh_path_;            // path.new: the next file while rotation writes it
+  std::string mark_path_, mark_tmp_;  // path.seq and its temporary
+  std::uint32_t reserved_ = 0;        // the highest sequence number the mark covers
   bool failing_ = false;              // the last append failed (and was logged)
 };
 

@@ -85,7 +85,19 @@ Result<OpenedJournal> open_journal(const JournalSettings& j) {
     log(LogCategory::Journal, LogLevel::Warning, "%s: offset %llu: %s", j.path.c_str(),
         static_cast<unsigned long long>(issue.offset), issue.what.c_str());
   JournalState restored = replay(scan);
-  PALVOL_TRY(journal, Journal::open(j.path, j.max_bytes, j.keep_files, scan));
+  // A journal read whole goes on from its last number, and so does one whose last write was torn
+  // (that record was never fsync'ed, so never published). One with a corrupt whole record, or
+  // gone, while the mark says numbers were issued, may have lost published ones: numbering then
+  // goes on above every number the mark reserved, never below.
+  PALVOL_TRY(mark, read_sequence_mark(j.path));
+  const bool corrupt = std::any_of(scan.issues.begin(), scan.issues.end(), [](const JournalIssue& i) { return !i.torn; });
+  if ((corrupt || scan.records.empty()) && mark > restored.last_sequence) {
+    log(LogCategory::Journal, LogLevel::Warning,
+        "%s: damaged or missing; numbering goes on above the sequence mark %u (the journal's last readable number is %u)",
+        j.path.c_str(), mark, restored.last_sequence);
+    restored.last_sequence = mark;
+  }
+  PALVOL_TRY(journal, Journal::open(j.path, j.max_bytes, j.keep_files, scan, mark));
   log(LogCategory::Journal, LogLevel::Info, "%s: %zu records, last sequence %u, last acknowledged %u, %zu to publish again",
       j.path.c_str(), scan.records.size(), restored.last_sequence, restored.last_acked, restored.unacked.size());
   return OpenedJournal{std::move(journal), std::move(restored)};
@@ -428,6 +440,10 @@ int check_config(const std::filesystem::path& path) {
   // The journal read as the start would (read only): a file there that is not one is refused now.
   if (auto scan = scan_journal(a->config.journal.path); !scan) {
     log(LogCategory::Daemon, LogLevel::Error, "%s", scan.error().message.c_str());
+    return 2;
+  }
+  if (auto mark = read_sequence_mark(a->config.journal.path); !mark) {
+    log(LogCategory::Daemon, LogLevel::Error, "%s", mark.error().message.c_str());
     return 2;
   }
   std::printf("palvold: %s: configuration OK (arch \"%s\", %d cameras, journal %s)\n", path.c_str(), a->arch_name.c_str(),

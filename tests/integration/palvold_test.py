@@ -431,6 +431,20 @@ def scenario_restart():
     d.stop()
     check(os.path.getsize(journal) % 64 == 0, "the journal is whole records again")
 
+    # A whole record corrupted after it was published (its number 3 is on the PLC's side): the
+    # restart must not issue 3 again; numbering goes on above the sequence mark.
+    with open(journal, "r+b") as f:
+        f.seek(os.path.getsize(journal) - 64 + 30)
+        f.write(b"\x07")
+    d = Daemon(cfg)
+    d.wait_log(r"numbering goes on above the sequence mark 1000", 5)
+    c = client(d.port)
+    trigger(c)
+    regs = wait_regs(c, lambda r: r[STATUS] & AVAILABLE and u32(r, SEQ) != 3, 10, "result after a corrupt record")
+    check(u32(regs, SEQ) == 1001, "after a corrupt published record numbering goes on above the mark: %d" % u32(regs, SEQ))
+    c.close()
+    d.stop()
+
     # Rotation by size: 1 KiB journals hold 16 records (a result and its ack per pass).
     cfg = write_config("rotate.toml", journal=os.path.join(WORK, "rot.bin"), max_bytes="1024", depth="4",
                        extra="compute_budget_s = 10\n", scenes="case10.json")
