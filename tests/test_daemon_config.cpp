@@ -131,6 +131,23 @@ TEST(DaemonConfig, EachMistakeNamesFileLineFieldAndExpectation) {
   const std::string t = example();
   const std::string f = R"(\.test-config-\d+\.toml:)";
   expect_error(replaced(t, "seed = 1", "seed = = 1"), f + R"(\d+:\d+: )");
+  // write_allow: dotted quads and prefixes only, nothing around them.
+  for (const char* bad : {"1.2.3.4x", "1.2.3.4.5", " 10.0.0.1", "10.0.0.0/ 8", "10.0.0.0/+8", "4294967306.0.0.1", "10.0.0.1/",
+                          "1.2.3.4/33", "256.0.0.0", "10.0.0.1/8"})
+    expect_error(replaced(t, "port = 1502", std::string("port = 1502\nwrite_allow = [\"") + bad + "\"]"),
+                 f + R"(\d+: modbus\.tcp\.write_allow: expected IPv4 addresses or networks)");
+  {
+    auto ok =
+        load_text(replaced(t, "port = 1502", "port = 1502\nwrite_allow = [\"10.0.0.0/8\", \"192.168.1.7\", \"0.0.0.0/0\"]"));
+    ASSERT_TRUE(ok) << ok.error().message;
+    ASSERT_EQ(ok->modbus.tcp.write_allow.size(), 3u);
+    EXPECT_TRUE(ok->modbus.tcp.writes_restricted);
+    EXPECT_TRUE(ok->modbus.tcp.write_allow[0].contains(0x0A010203u));   // 10.1.2.3
+    EXPECT_FALSE(ok->modbus.tcp.write_allow[0].contains(0x0B000001u));  // 11.0.0.1
+    EXPECT_TRUE(ok->modbus.tcp.write_allow[1].contains(0xC0A80107u));
+    EXPECT_FALSE(ok->modbus.tcp.write_allow[1].contains(0xC0A80108u));
+    EXPECT_TRUE(ok->modbus.tcp.write_allow[2].contains(0x01020304u));  // everyone
+  }
   // Paths the OS would read otherwise than the file says, or cannot take: refused, not thrown.
   expect_error(replaced(t, "\nfile = \"arch/paper.toml\"", "\nfile = \"arch/paper.toml\\u0000.json\""),
                f + R"(\d+: calibration\.file: expected a path, got one with a NUL character)");

@@ -204,6 +204,32 @@ TEST(Journal, RotationThatFailsLosesNothing) {
   EXPECT_EQ(replay(*scan_journal(dir / "j.bin.1")).last_sequence, 4u);  // the old one, whole
 }
 
+// What a rotation cut short by a crash leaves is put right at the next open: before its rename
+// (FILE.prev another name of FILE, FILE.new half written) both go; after it (FILE.prev the old
+// journal) the shift is finished.
+TEST(Journal, ARotationCutShortIsFinishedOrUndoneAtOpen) {
+  const auto dir = temp_dir();
+  const auto p = dir / "j.bin";
+  {
+    Journal j = open_journal(p);
+    ASSERT_EQ(j.append(result(1), {}, 0, 0), JournalStatus::Ok);
+  }
+  std::ofstream(dir / "j.bin.1") << "older";
+  std::filesystem::create_hard_link(p, dir / "j.bin.prev");
+  std::ofstream(dir / "j.bin.new") << "half";
+  { Journal j = open_journal(p); }
+  EXPECT_FALSE(std::filesystem::exists(dir / "j.bin.prev"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "j.bin.new"));
+  EXPECT_EQ(*palvol::read_text_file(dir / "j.bin.1"), "older");  // history untouched
+  EXPECT_EQ(replay(*scan_journal(p)).last_sequence, 1u);
+
+  std::filesystem::copy_file(p, dir / "j.bin.prev");  // the old journal, the new one in place
+  { Journal j = open_journal(p); }
+  EXPECT_FALSE(std::filesystem::exists(dir / "j.bin.prev"));
+  EXPECT_EQ(replay(*scan_journal(dir / "j.bin.1")).last_sequence, 1u);  // it became .1
+  EXPECT_EQ(*palvol::read_text_file(dir / "j.bin.2"), "older");         // and the older moved up
+}
+
 // Whatever else stands at journal.path is refused by name and left exactly as it was.
 TEST(Journal, AFileThatIsNotAJournalIsRefusedAndLeftAlone) {
   const auto p = temp_dir() / "passwd";

@@ -5,6 +5,8 @@
 #include "palvol/base/numeric.hpp"
 #include "palvol/platform/config_reader.hpp"
 
+#include <arpa/inet.h>
+
 #include <algorithm>
 #include <climits>
 #include <cstdio>
@@ -405,14 +407,21 @@ Result<> read_journal(const ConfigNode& root, const std::filesystem::path& base,
   return {};
 }
 
-// "10.1.2.3" or "10.1.2.0/24" (the address's host bits must be 0).
+// "10.1.2.3" or "10.1.2.0/24", nothing else (inet_pton's dotted quad; a prefix of 0-32 digits
+// only; the address's host bits must be 0).
 bool parse_ipv4_net(const std::string& text, Ipv4Net& out) {
-  unsigned a = 0, b = 0, c = 0, d = 0, bits = 32;
-  char tail = 0;
-  const int n = std::sscanf(text.c_str(), "%u.%u.%u.%u/%u%c", &a, &b, &c, &d, &bits, &tail);
-  const bool plain = n == 4 && text.find('/') == std::string::npos;
-  if (!(plain || n == 5) || a > 255 || b > 255 || c > 255 || d > 255 || bits > 32) return false;
-  out.addr = (a << 24) | (b << 16) | (c << 8) | d;
+  const std::size_t slash = text.find('/');
+  const std::string addr = text.substr(0, slash);
+  in_addr a{};
+  if (::inet_pton(AF_INET, addr.c_str(), &a) != 1) return false;
+  unsigned bits = 32;
+  if (slash != std::string::npos) {
+    const std::string prefix = text.substr(slash + 1);
+    if (prefix.empty() || prefix.size() > 2 || prefix.find_first_not_of("0123456789") != std::string::npos) return false;
+    bits = static_cast<unsigned>(std::stoul(prefix));
+    if (bits > 32) return false;
+  }
+  out.addr = ntohl(a.s_addr);
   out.mask = bits == 0 ? 0 : ~std::uint32_t{0} << (32 - bits);
   return (out.addr & ~out.mask) == 0;
 }

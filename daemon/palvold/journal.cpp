@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <bit>
 #include <cerrno>
 #include <cstdarg>
 #include <cstdio>
@@ -168,6 +169,9 @@ Result<std::uint32_t> read_sequence_mark(const std::filesystem::path& journal) {
   ssize_t n;
   do n = ::pread(fd.get(), b.data(), b.size(), 0);
   while (n < 0 && errno == EINTR);
+  if (n < 0) return fail(path + ": cannot read the sequence mark: " + std::strerror(errno));
+  // Little-endian, as the records (the targets are): the u32 at byte 4, the CRC-32 of bytes 0-7 at 8.
+  static_assert(std::endian::native == std::endian::little);
   std::uint32_t reserved = 0, crc = 0;
   std::memcpy(&reserved, b.data() + 4, 4);
   std::memcpy(&crc, b.data() + 8, 4);
@@ -208,6 +212,7 @@ Result<Journal> Journal::open(const std::filesystem::path& path, std::int64_t ma
   j.max_bytes_ = static_cast<std::uint64_t>(max_bytes);
   for (int k = 1; k <= keep_files; ++k) j.rotated_.push_back(j.path_ + "." + std::to_string(k));
   j.fresh_path_ = j.path_ + ".new";
+  j.prev_path_ = j.path_ + ".prev";
   j.mark_path_ = j.path_ + ".seq";
   j.mark_tmp_ = j.path_ + ".seq.new";
   j.reserved_ = reserved;
@@ -222,6 +227,7 @@ Result<Journal> Journal::open(const std::filesystem::path& path, std::int64_t ma
   if (::lseek(j.fd_.get(), static_cast<off_t>(scan.good_bytes), SEEK_SET) < 0)
     return fail(j.path_ + ": seek: " + std::strerror(errno));
   j.size_ = scan.good_bytes;
+  j.finish_rotation();
   return j;
 }
 
@@ -257,10 +263,11 @@ JournalStatus Journal::write_one(const JournalRecord& r) {
   return JournalStatus::Ok;
 }
 
-// Crash-safe: the new file is written and synced whole under a temporary name; the current one
-// then gets its rotated name as a second link and is replaced by the new one in one rename. A
-// restart at any point finds either the old journal or the new one, never none (numbering would
-// start again at 1). Until that rename the old file stays in use, so a failure loses nothing.
+// Crash-safe: the new file is written and synced whole as FILE.new; the current one gets a
+// second name, FILE.prev, and one rename puts the new one in its place; only then do the rotated
+// files shift and FILE.prev become FILE.1. A restart at any point finds the old journal or the
+// new one at FILE, never none (open() finishes or undoes the rest); a failure before the rename
+// leaves the old file in use and the rotated ones as they were, and loses nothing.
 JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence, std::uint32_t last_acked) {
   UniqueFd fresh(::open(fresh_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640));
   if (!fresh) return failure(JournalStatus::RotateFailed, errno, "rotation: cannot create %s", fresh_path_.c_str());
@@ -275,26 +282,57 @@ JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint3
     encode(r, b);
     written = written && write_all(fresh.get(), b.data(), b.size());
   }
-  if (!written) return failure(JournalStatus::RotateFailed, errno, "rotation: cannot write %s", fresh_path_.c_str());
-  if (::fsync(fresh.get()) != 0)
-    return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of %s failed", fresh_path_.c_str());
-  for (std::size_t k = rotated_.size(); k-- > 1;) {
-    if (::rename(rotated_[k - 1].c_str(), rotated_[k].c_str()) != 0 && errno != ENOENT)
-      return failure(JournalStatus::RotateFailed, errno, "rotation: renaming %s to %s failed", rotated_[k - 1].c_str(),
-                     rotated_[k].c_str());
-  }
-  if (::unlink(rotated_[0].c_str()) != 0 && errno != ENOENT)
-    return failure(JournalStatus::RotateFailed, errno, "rotation: cannot remove %s", rotated_[0].c_str());
-  if (::link(path_.c_str(), rotated_[0].c_str()) != 0)
-    return failure(JournalStatus::RotateFailed, errno, "rotation: cannot link it as %s", rotated_[0].c_str());
+  const auto undo = [&](JournalStatus st, int err, const char* what) {
+    (void)::unlink(fresh_path_.c_str());
+    (void)::unlink(prev_path_.c_str());
+    return failure(st, err, "rotation: %s", what);
+  };
+  if (!written) return undo(JournalStatus::RotateFailed, errno, "cannot write the new file");
+  if (::fsync(fresh.get()) != 0) return undo(JournalStatus::SyncFailed, errno, "fsync of the new file failed");
+  if (::unlink(prev_path_.c_str()) != 0 && errno != ENOENT) return undo(JournalStatus::RotateFailed, errno, "cannot clear .prev");
+  if (::link(path_.c_str(), prev_path_.c_str()) != 0)
+    return undo(JournalStatus::RotateFailed, errno, "cannot link the journal as .prev (the directory needs hard links)");
   if (::rename(fresh_path_.c_str(), path_.c_str()) != 0)
-    return failure(JournalStatus::RotateFailed, errno, "rotation: renaming %s to it failed", fresh_path_.c_str());
+    return undo(JournalStatus::RotateFailed, errno, "cannot put the new file in place");
   fd_ = std::move(fresh);
   size_ = kJournalRecordSize * (1 + pending.size());
   if (::fsync(dir_fd_.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of the directory failed");
   log(LogCategory::Journal, LogLevel::Info, "%s: rotated, %zu unacknowledged results carried over", path_.c_str(),
       pending.size());
+  shift_rotated();
   return JournalStatus::Ok;
+}
+
+// FILE.1 ... FILE.keep move up one and FILE.prev becomes FILE.1. Failures here cost history, never
+// the journal: they are logged, and the next rotation or start tries again.
+void Journal::shift_rotated() {
+  for (std::size_t k = rotated_.size(); k-- > 1;)
+    if (::rename(rotated_[k - 1].c_str(), rotated_[k].c_str()) != 0 && errno != ENOENT)
+      log(LogCategory::Journal, LogLevel::Warning, "%s: renaming %s to %s failed: %s", path_.c_str(), rotated_[k - 1].c_str(),
+          rotated_[k].c_str(), errno_text(errno));
+  if (::rename(prev_path_.c_str(), rotated_[0].c_str()) != 0 && errno != ENOENT)
+    log(LogCategory::Journal, LogLevel::Warning, "%s: renaming %s to %s failed: %s", path_.c_str(), prev_path_.c_str(),
+        rotated_[0].c_str(), errno_text(errno));
+  (void)::fsync(dir_fd_.get());
+}
+
+// What a rotation cut short leaves: FILE.new (never in use: removed); FILE.prev the same file as
+// FILE (the crash came before the rename: removed), or the old journal (after it: the shift is
+// finished).
+void Journal::finish_rotation() {
+  (void)::unlink(fresh_path_.c_str());
+  struct stat cur {
+  }, prev{};
+  if (::stat(prev_path_.c_str(), &prev) != 0) return;
+  if (::fstat(fd_.get(), &cur) == 0 && cur.st_ino == prev.st_ino && cur.st_dev == prev.st_dev) {
+    (void)::unlink(prev_path_.c_str());
+    return;
+  }
+  shift_rotated();
+}
+
+JournalStatus Journal::rewrite(std::span<const JournalRecord> pending, std::uint32_t last_sequence, std::uint32_t last_acked) {
+  return rotate(pending, last_sequence, last_acked);
 }
 
 // The mark replaced atomically (temporary file, fsync, rename, fsync of the directory), without

@@ -95,6 +95,12 @@ class Journal {
   [[nodiscard]] JournalStatus append(const JournalRecord& r, std::span<const JournalRecord> pending, std::uint32_t last_sequence,
                                      std::uint32_t last_acked);
 
+  // The journal started over as a rotation starts it: a checkpoint and `pending`, the current
+  // file becoming FILE.1. After a restart that found a corrupt record, so the next one reads a
+  // whole journal.
+  [[nodiscard]] JournalStatus rewrite(std::span<const JournalRecord> pending, std::uint32_t last_sequence,
+                                      std::uint32_t last_acked);
+
   [[nodiscard]] std::uint64_t size() const { return size_; }
 
   Journal(Journal&&) noexcept;
@@ -107,6 +113,8 @@ class Journal {
   Journal() = default;
   [[nodiscard]] JournalStatus write_one(const JournalRecord& r);
   [[nodiscard]] JournalStatus reserve(std::uint32_t through);  // writes the sequence mark
+  void shift_rotated();
+  void finish_rotation();
   [[nodiscard]] JournalStatus rotate(std::span<const JournalRecord> pending, std::uint32_t last_sequence,
                                      std::uint32_t last_acked);
   // Logs the first failure of a run of them, with errno `err`'s text, and returns `status`.
@@ -118,6 +126,7 @@ class Journal {
   std::string path_;
   std::vector<std::string> rotated_;  // path.1 ... path.keep, built once so rotation allocates nothing
   std::string fresh_path_;            // path.new: the next file while rotation writes it
+  std::string prev_path_;             // path.prev: the old one's second name until the shift
   std::string mark_path_, mark_tmp_;  // path.seq and its temporary
   std::uint32_t reserved_ = 0;        // the highest sequence number the mark covers
   bool failing_ = false;              // the last append failed (and was logged)

@@ -91,13 +91,18 @@ Result<OpenedJournal> open_journal(const JournalSettings& j) {
   // goes on above every number the mark reserved, never below.
   PALVOL_TRY(mark, read_sequence_mark(j.path));
   const bool corrupt = std::any_of(scan.issues.begin(), scan.issues.end(), [](const JournalIssue& i) { return !i.torn; });
-  if ((corrupt || scan.records.empty()) && mark > restored.last_sequence) {
+  const bool jump = (corrupt || scan.records.empty()) && mark > restored.last_sequence;
+  if (jump) {
     log(LogCategory::Journal, LogLevel::Warning,
         "%s: damaged or missing; numbering goes on above the sequence mark %u (the journal's last readable number is %u)",
         j.path.c_str(), mark, restored.last_sequence);
     restored.last_sequence = mark;
   }
   PALVOL_TRY(journal, Journal::open(j.path, j.max_bytes, j.keep_files, scan, mark));
+  // Started over whole (the damaged file kept as FILE.1), so the next start does not jump again.
+  if (jump && !scan.records.empty() &&
+      journal.rewrite(restored.unacked, restored.last_sequence, restored.last_acked) != JournalStatus::Ok)
+    return fail(j.path.string() + ": cannot start the damaged journal over (see the log)");
   log(LogCategory::Journal, LogLevel::Info, "%s: %zu records, last sequence %u, last acknowledged %u, %zu to publish again",
       j.path.c_str(), scan.records.size(), restored.last_sequence, restored.last_acked, restored.unacked.size());
   return OpenedJournal{std::move(journal), std::move(restored)};

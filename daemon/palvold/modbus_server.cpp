@@ -7,6 +7,7 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -26,6 +27,26 @@ std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p
 // counting the unit id and the PDU that came (libmodbus reads the PDU by its function code and
 // leaves both unchecked). Anything else is not Modbus: an HTTP line, noise.
 bool mbap_ok(const std::uint8_t* q, int len) { return len >= 8 && q[2] == 0 && q[3] == 0 && be16(q + 4) == len - 6; }
+
+// A request of a function libmodbus does not size (diagnostics 0x08, device identification 0x2B,
+// file records...): it reads the header and the function code only, and the MBAP length says
+// how many bytes of the PDU are still to come (at most the 253 a PDU may have). Those are read
+// (within the byte timeout) so that the function can be refused, not the client dropped.
+bool rest_of_unsized(int fd, const std::uint8_t* q, int len, std::chrono::milliseconds wait) {
+  if (len != 8 || q[2] != 0 || q[3] != 0) return false;
+  const int total = be16(q + 4);  // unit id + PDU
+  if (total <= 2 || total > 254) return false;
+  std::uint8_t rest[256];
+  int missing = total - 2, got = 0;
+  while (got < missing) {
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(wait.count())) <= 0) return false;
+    const ssize_t n = ::recv(fd, rest + got, static_cast<std::size_t>(missing - got), 0);
+    if (n <= 0) return false;
+    got += static_cast<int>(n);
+  }
+  return true;
+}
 // The unit ids a TCP request may name: the configured one, or 255 ("no sub-unit", what the
 // Modbus TCP guide has a client put when the connection itself names the device).
 constexpr std::uint8_t kNoSubUnit = 0xFF;
@@ -70,6 +91,7 @@ Result<ModbusServer> ModbusServer::open(const ModbusSettings& settings, Register
     s.writes_restricted_ = t.writes_restricted;
     s.write_allow_ = t.write_allow;
     s.unit_id_ = static_cast<std::uint8_t>(settings.unit_id);
+    s.byte_timeout_ = std::chrono::milliseconds(std::max<long>(1, std::lround(settings.byte_timeout_s * 1000)));
     s.clients_.reserve(static_cast<std::size_t>(t.max_clients));
   }
   if (settings.rtu.enabled) {
@@ -123,19 +145,19 @@ std::uint8_t ModbusServer::precheck(_modbus* ctx, const std::uint8_t* req, int l
   }
 }
 
-void ModbusServer::handle(_modbus* ctx, const std::uint8_t* req, int len, bool may_write, bool* warned, const char* peer) {
+void ModbusServer::handle(_modbus* ctx, const std::uint8_t* req, int len, Client* client) {
   ++stats_.requests;
   const int h = modbus_get_header_length(ctx);
   const std::uint8_t function = len > h ? req[h] : 0;
   const bool writes = function == MODBUS_FC_WRITE_SINGLE_COIL || function == MODBUS_FC_WRITE_SINGLE_REGISTER ||
                       function == MODBUS_FC_WRITE_MULTIPLE_COILS || function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS;
-  if (writes && !may_write) {
+  if (writes && client && !client->may_write) {
     ++stats_.exceptions;
     ++stats_.writes_refused;
-    if (!*warned)
+    if (!client->warned)
       log(LogCategory::Modbus, LogLevel::Warning, "client %s: a write refused (exception 1): not in modbus.tcp.write_allow",
-          peer);
-    *warned = true;
+          client->peer);
+    client->warned = true;
     modbus_reply_exception(ctx, req, kExIllegalFunction);
     return;
   }
@@ -175,7 +197,6 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
     return false;
   }
 
-  if (listen_fd_ && FD_ISSET(listen_fd_.get(), &rd)) accept_client();
   for (std::size_t i = 0; i < clients_.size();) {
     const int fd = clients_[i].fd.get();
     if (!FD_ISSET(fd, &rd)) {
@@ -184,18 +205,29 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
     }
     modbus_set_socket(tcp_, fd);
     const int len = modbus_receive(tcp_, query_.data());
-    if (len > 0 && !mbap_ok(query_.data(), len)) {
+    const bool ours = len >= 7 && (query_[6] == unit_id_ || query_[6] == kNoSubUnit);
+    if (len > 0 && !mbap_ok(query_.data(), len) && rest_of_unsized(fd, query_.data(), len, byte_timeout_)) {
+      if (ours) {
+        clients_[i].last = std::chrono::steady_clock::now();
+        ++stats_.requests;
+        ++stats_.exceptions;
+        modbus_reply_exception(tcp_, query_.data(), kExIllegalFunction);  // not part of the map
+      } else {
+        ++stats_.other_unit;
+      }
+      ++i;
+    } else if (len > 0 && !mbap_ok(query_.data(), len)) {
       ++stats_.dropped_requests;
       log(LogCategory::Modbus, LogLevel::Warning,
           "client %s dropped: not a Modbus TCP request (protocol id %u, length %u for %d bytes)", clients_[i].peer,
           be16(query_.data() + 2), be16(query_.data() + 4), len - 6);
       clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));  // closes it
-    } else if (len > 0 && query_[6] != unit_id_ && query_[6] != kNoSubUnit) {
+    } else if (len > 0 && !ours) {
       ++stats_.other_unit;  // another device's: no answer, as on a serial line
       ++i;
     } else if (len > 0) {
       clients_[i].last = std::chrono::steady_clock::now();
-      handle(tcp_, query_.data(), len, clients_[i].may_write, &clients_[i].warned, clients_[i].peer);
+      handle(tcp_, query_.data(), len, &clients_[i]);
       ++i;
     } else if (len == 0) {
       ++i;
@@ -214,9 +246,8 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
   }
   if (rtu_fd_ >= 0 && FD_ISSET(rtu_fd_, &rd)) {
     const int len = modbus_receive(rtu_, query_.data());
-    bool warned = false;
     if (len > 0) {
-      handle(rtu_, query_.data(), len, true, &warned, "rtu");  // the serial line is wired to the PLC
+      handle(rtu_, query_.data(), len, nullptr);  // the serial line is wired to the PLC: its writes are taken
     } else if (len < 0) {
       ++stats_.dropped_requests;
       // Line noise or a torn frame: counted; a line for each only when debugging.
@@ -224,6 +255,8 @@ bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
       modbus_flush(rtu_);  // resynchronise on the next silent interval
     }
   }
+  // After the requests that came: a client whose request waited in this pass is not the silent one.
+  if (listen_fd_ && FD_ISSET(listen_fd_.get(), &rd)) accept_client();
   drop_idle(std::chrono::steady_clock::now());
   return extra_fd >= 0 && FD_ISSET(extra_fd, &rd);
 }
@@ -243,17 +276,26 @@ void ModbusServer::accept_client() {
   c.may_write = !writes_restricted_;
   for (const Ipv4Net& n : write_allow_) c.may_write = c.may_write || n.contains(c.ip);
   if (static_cast<int>(clients_.size()) >= max_clients_) {
-    const auto oldest =
-        std::min_element(clients_.begin(), clients_.end(), [](const Client& a, const Client& b) { return a.last < b.last; });
-    if (c.last - oldest->last < std::chrono::seconds(1)) {
+    // The one to go: the longest silent; for a newcomer in write_allow (the PLC), the longest
+    // silent of those who may not write, however active, if there is one.
+    const auto silent_first = [](const Client& a, const Client& b) { return a.last < b.last; };
+    auto oldest = std::min_element(clients_.begin(), clients_.end(), silent_first);
+    bool outrank = false;
+    if (writes_restricted_ && c.may_write) {
+      auto reader = clients_.end();
+      for (auto it = clients_.begin(); it != clients_.end(); ++it)
+        if (!it->may_write && (reader == clients_.end() || it->last < reader->last)) reader = it;
+      if (reader != clients_.end()) oldest = reader, outrank = true;
+    }
+    if (!outrank && c.last - oldest->last < std::chrono::seconds(1)) {
       ++stats_.clients_refused;
       log(LogCategory::Modbus, LogLevel::Warning,
           "client %s refused: %d clients are connected and active (modbus.tcp.max_clients)", c.peer, max_clients_);
       return;  // the descriptor closes here
     }
     ++stats_.clients_evicted;
-    log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped after %.1f s of silence, for %s (modbus.tcp.max_clients)",
-        oldest->peer, std::chrono::duration<double>(c.last - oldest->last).count(), c.peer);
+    log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped after %.1f s of silence, for %s%s (modbus.tcp.max_clients)",
+        oldest->peer, std::chrono::duration<double>(c.last - oldest->last).count(), c.peer, outrank ? ", which may write" : "");
     clients_.erase(oldest);
   }
   // A client that stops reading must not block the loop on a full send buffer.
@@ -311,6 +353,7 @@ ModbusServer& ModbusServer::operator=(ModbusServer&& o) noexcept {
     tcp_port_ = o.tcp_port_;
     max_clients_ = o.max_clients_;
     unit_id_ = o.unit_id_;
+    byte_timeout_ = o.byte_timeout_;
     idle_timeout_ = o.idle_timeout_;
     writes_restricted_ = o.writes_restricted_;
     write_allow_ = std::move(o.write_allow_);

@@ -74,9 +74,10 @@ class ModbusServer {
  private:
   ModbusServer() = default;
   void close_all();
-  // `may_write`: the client is one whose writes are taken (write_allow); otherwise a write gets
-  // exception 1 and is named in the log once per connection (`warned`).
-  void handle(_modbus* ctx, const std::uint8_t* req, int len, bool may_write, bool* warned, const char* peer);
+  struct Client;
+  // A request of `client` (nullptr: the serial line). A write from a client outside write_allow
+  // gets exception 1 and is named in the log once per connection.
+  void handle(_modbus* ctx, const std::uint8_t* req, int len, Client* client);
   void accept_client();
   void drop_idle(std::chrono::steady_clock::time_point now);
   [[nodiscard]] std::uint8_t precheck(_modbus* ctx, const std::uint8_t* req, int len);
@@ -91,6 +92,7 @@ class ModbusServer {
   int max_clients_ = 0;
   std::uint8_t unit_id_ = 1;  // the one TCP answers (and 255)
   std::chrono::steady_clock::duration idle_timeout_{};
+  std::chrono::milliseconds byte_timeout_{200};
   bool writes_restricted_ = false;
   std::vector<Ipv4Net> write_allow_;
   struct Client {

@@ -289,6 +289,16 @@ def scenario_tcp():
                 dropped = False
             h.close()
             check(dropped, "%s: no answer, the client dropped" % what)
+        # A function libmodbus does not size (0x2B, read device identification, as SCADA tools
+        # probe): exception 1, and the client stays.
+        p = socket.create_connection(("127.0.0.1", d.port), timeout=2)
+        p.sendall(bytes([0, 5, 0, 0, 0, 5, 1, 0x2B, 0x0E, 0x01, 0x00]))
+        answer = p.recv(64)
+        p.sendall(bytes([0, 6, 0, 0, 0, 6, 1, 4, 0, 0, 0, 1]))
+        again = p.recv(64)
+        p.close()
+        check(answer == bytes([0, 5, 0, 0, 0, 3, 1, 0xAB, 1]) and len(again) == 11,
+              "function 0x2B: exception 1 (illegal function), and the client is served on")
         # Another unit id gets no answer; 255 and the configured 1 do.
         for unit, answered in ((99, False), (0, False), (255, True), (1, True)):
             u = socket.create_connection(("127.0.0.1", d.port), timeout=2)
@@ -444,6 +454,16 @@ def scenario_restart():
     check(u32(regs, SEQ) == 1001, "after a corrupt published record numbering goes on above the mark: %d" % u32(regs, SEQ))
     c.close()
     d.stop()
+    check(os.path.exists(journal + ".1"), "the damaged journal is kept as .1, the journal started over whole")
+    d = Daemon(cfg)  # the next start reads a whole journal: no second jump
+    c = client(d.port)
+    regs = read(c)
+    check(u32(regs, SEQ) == 1001 and not ack(c, 1001).isError(), "1001, unacknowledged, is published again and taken")
+    trigger(c)
+    regs = wait_regs(c, lambda r: r[STATUS] & AVAILABLE and u32(r, SEQ) > 1001, 10, "result after the restart")
+    check(u32(regs, SEQ) == 1002 and "damaged or missing" not in d.text(), "the start after that goes on at 1002, no second jump")
+    c.close()
+    d.stop()
 
     # Rotation by size: 1 KiB journals hold 16 records (a result and its ack per pass).
     cfg = write_config("rotate.toml", journal=os.path.join(WORK, "rot.bin"), max_bytes="1024", depth="4",
@@ -570,8 +590,8 @@ def scenario_sighup():
 def scenario_access():
     # Writes only from modbus.tcp.write_allow (127.0.0.1 is not in it): reads stay open; a client
     # silent for idle_timeout_s is disconnected.
-    tcp = ("[modbus.tcp]\nbind = \"127.0.0.1\"\nport = 0\nmax_clients = 4\nidle_timeout_s = 1\n"
-           "write_allow = [\"10.9.9.9\", \"192.168.0.0/16\"]\nport_file = \"%s\"\n") % os.path.join(WORK, "port")
+    tcp = ("[modbus.tcp]\nbind = \"0.0.0.0\"\nport = 0\nmax_clients = 4\nidle_timeout_s = 1\n"
+           "write_allow = [\"127.0.0.2\", \"192.168.0.0/16\"]\nport_file = \"%s\"\n") % os.path.join(WORK, "port")
     d = Daemon(write_config("access.toml", tcp=tcp))
     try:
         c = client(d.port)
@@ -592,6 +612,21 @@ def scenario_access():
         check(closed and 0.9 < time.monotonic() - t < 2.9, "a silent client is disconnected after idle_timeout_s (%.1f s)" %
               (time.monotonic() - t))
         s.close()
+        # A table full of active readers: a newcomer that may write (127.0.0.2, the "PLC") takes
+        # the place of a reader, and its writes are taken.
+        readers = [client(d.port) for _ in range(4)]
+        for r in readers:
+            read(r)
+        plc = ModbusTcpClient("127.0.0.1", port=d.port, timeout=2, source_address=("127.0.0.2", 0))
+        connected = plc.connect()
+        w = plc.write_register(0, 1, slave=1) if connected else None
+        check(connected and not w.isError(), "the writer outranks an active reader; its trigger is taken (%s, %s)" % (connected, w))
+        d.wait_log(r"dropped after .* for 127\.0\.0\.2", 5)
+        regs = wait_regs(plc, lambda r: r[STATUS] & AVAILABLE, 10, "the writer's result")
+        check(u32(regs, SEQ) == 1, "the writer's trigger measured a pallet")
+        plc.close()
+        for r in readers:
+            r.close()
     finally:
         d.stop()
     # A list that cannot be read is refused with its field.
