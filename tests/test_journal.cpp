@@ -272,6 +272,24 @@ TEST(Journal, SequenceMarkIsWrittenBeforeNumbersPassIt) {
       << damaged.error().message;
 }
 
+// Where numbering goes on after a restart, given the mark: from the journal's last number when it
+// was read whole or only torn at its tail; above the mark when a whole record was corrupt or the
+// journal is gone.
+TEST(Journal, ReplayGoesOnAboveTheMarkOnlyWhenPublishedNumbersMayBeLost) {
+  JournalScan scan;
+  scan.records = {result(4), result(5)};
+  EXPECT_EQ(replay(scan, 1000).last_sequence, 5u);  // whole
+  scan.issues = {{320, "torn record (20 of 64 bytes), skipped", true}};
+  EXPECT_EQ(replay(scan, 1000).last_sequence, 5u);  // torn: that one was never published
+  scan.issues.push_back({128, "bad checksum, record skipped", false});
+  const JournalState s = replay(scan, 1000);
+  EXPECT_TRUE(s.above_mark);
+  EXPECT_EQ(s.last_sequence, 1000u);
+  EXPECT_EQ(s.last_readable, 5u);
+  EXPECT_EQ(replay(JournalScan{}, 1000).last_sequence, 1000u);  // gone
+  EXPECT_EQ(replay(JournalScan{}, 0).last_sequence, 0u);        // new
+}
+
 TEST(Journal, MissingFileIsAnEmptyJournal) {
   auto scan = scan_journal(temp_dir() / "none.bin");
   ASSERT_TRUE(scan);

@@ -30,11 +30,15 @@ const char* spelled(const std::array<Named<E>, N>& names, E v) {
   return "?";
 }
 
-// The path of field `key` of `t`: relative to the configuration file's directory `base`. Refused:
-// a NUL (the OS would read a shorter path than the file says), over PATH_MAX bytes, a name
-// over NAME_MAX.
+// The path in field `key` of `t` (Required, or Optional: absent, empty), relative to the
+// configuration file's directory `base` (an empty base: as written). Refused: a NUL (the OS would
+// read a shorter path than the file says), over PATH_MAX bytes, a name over NAME_MAX.
+enum class Need : std::uint8_t { Required, Optional };
 Result<std::filesystem::path> path_field(const ConfigNode& t, std::string_view key, const std::filesystem::path& base,
-                                         const std::string& p) {
+                                         Need need) {
+  Result<std::string> text = need == Need::Required ? t.string(key) : t.string_or(key, "");
+  if (!text) return std::unexpected(text.error());
+  const std::string& p = *text;
   if (p.empty()) return std::filesystem::path{};
   if (p.find('\0') != std::string::npos) return fail(t.where(key) + "expected a path, got one with a NUL character");
   const std::filesystem::path path = std::filesystem::path(p).is_absolute() ? std::filesystem::path(p) : base / p;
@@ -130,8 +134,7 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
                                  "device", "replay_dir", "replay_fps", "replay_loop"}));
   PALVOL_TRY(backend, t.choice("backend", kCameraBackends));
   c.backend = backend;
-  PALVOL_TRY(arch, t.string_or("arch_file", ""));
-  PALVOL_TRY(arch_path, path_field(t, "arch_file", base, arch));
+  PALVOL_TRY(arch_path, path_field(t, "arch_file", base, Need::Optional));
   c.arch_file = arch_path;
   if (!c.arch_file.empty() && !is_file(c.arch_file))
     return fail(t.where("arch_file") + "expected an existing arch file (docs/arch-format.md), got \"" + c.arch_file.string() +
@@ -151,8 +154,7 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   if (backend == CameraBackend::Replay) {
     PALVOL_CHECK(only_for({"scenes_dir", "scenes", "seed", "sensor_effects"}, CameraBackend::Sim));
     PALVOL_CHECK(only_for({"device"}, CameraBackend::Devices));
-    PALVOL_TRY(dir, t.string("replay_dir"));
-    PALVOL_TRY(dir_path, path_field(t, "replay_dir", base, dir));
+    PALVOL_TRY(dir_path, path_field(t, "replay_dir", base, Need::Required));
     c.replay_dir = dir_path;
     if (!is_dir(c.replay_dir))
       return fail(t.where("replay_dir") + "expected a capture directory or a directory of captures, got \"" +
@@ -172,8 +174,7 @@ Result<> read_camera(const ConfigNode& root, const std::filesystem::path& base, 
   }
   PALVOL_CHECK(only_for({"device"}, CameraBackend::Devices));
   PALVOL_CHECK(only_for({"replay_dir", "replay_fps", "replay_loop"}, CameraBackend::Replay));
-  PALVOL_TRY(scenes_dir, t.string("scenes_dir"));
-  PALVOL_TRY(scenes_path, path_field(t, "scenes_dir", base, scenes_dir));
+  PALVOL_TRY(scenes_path, path_field(t, "scenes_dir", base, Need::Required));
   c.scenes_dir = scenes_path;
   if (!is_dir(c.scenes_dir))
     return fail(t.where("scenes_dir") + "expected an existing directory of scene files, got \"" + c.scenes_dir.string() + "\"");
@@ -394,8 +395,7 @@ Result<> read_pipeline(const ConfigNode& root, PipelineConfig& p) {
 Result<> read_journal(const ConfigNode& root, const std::filesystem::path& base, JournalSettings& j) {
   PALVOL_TRY(t, root.table("journal"));
   PALVOL_CHECK(t.reject_unknown({"path", "max_bytes", "keep_files"}));
-  PALVOL_TRY(path, t.string("path"));
-  PALVOL_TRY(journal_path, path_field(t, "path", base, path));
+  PALVOL_TRY(journal_path, path_field(t, "path", base, Need::Required));
   j.path = journal_path;
   const auto dir = j.path.parent_path();
   if (j.path.filename().empty() || !is_dir(dir.empty() ? "." : dir))
@@ -469,8 +469,7 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_TRY(idle, tcp->number_or("idle_timeout_s", 60.0, 1.0, 86400.0));
     m.tcp.idle_timeout_s = idle;
     PALVOL_CHECK(read_write_allow(*tcp, m.tcp));
-    PALVOL_TRY(port_file, tcp->string_or("port_file", ""));
-    PALVOL_TRY(port_path, path_field(*tcp, "port_file", base, port_file));
+    PALVOL_TRY(port_path, path_field(*tcp, "port_file", base, Need::Optional));
     m.tcp.port_file = port_path;
   }
   m.rtu.enabled = false;
@@ -478,8 +477,8 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
     PALVOL_CHECK(rtu->reject_unknown({"enabled", "device", "baud", "parity", "stop_bits", "unit_id"}));
     PALVOL_TRY(enabled, rtu->boolean_or("enabled", true));
     m.rtu.enabled = enabled;
-    PALVOL_TRY(device, rtu->string("device"));
-    PALVOL_TRY(device_path, path_field(*rtu, "device", {}, device));  // as written: /dev/... or a name the OS resolves
+    // As written: /dev/... or a name the OS resolves.
+    PALVOL_TRY(device_path, path_field(*rtu, "device", {}, Need::Required));
     m.rtu.device = device_path.string();
     PALVOL_TRY(baud, rtu->integer_or("baud", 19200, 1200, 921600));
     constexpr int kBauds[] = {1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
@@ -526,9 +525,8 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   PALVOL_CHECK(read_realtime(root, c.realtime));
   PALVOL_TRY(cal, root.table("calibration"));
   PALVOL_CHECK(cal.reject_unknown({"file"}));
-  PALVOL_TRY(cal_file, cal.string("file"));
   // Not required to exist now: a missing calibration is a fault the daemon reports and waits out.
-  PALVOL_TRY(cal_path, path_field(cal, "file", base, cal_file));
+  PALVOL_TRY(cal_path, path_field(cal, "file", base, Need::Required));
   c.calibration.file = cal_path;
   PALVOL_CHECK(read_cycle(root, c.cycle));
   PALVOL_CHECK(read_pipeline(root, c.pipeline));
@@ -544,8 +542,7 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   }
   if (auto ev = root.optional_table("evidence")) {
     PALVOL_CHECK(ev->reject_unknown({"dir", "keep"}));
-    PALVOL_TRY(dir, ev->string("dir"));
-    PALVOL_TRY(ev_path, path_field(*ev, "dir", base, dir));
+    PALVOL_TRY(ev_path, path_field(*ev, "dir", base, Need::Required));
     c.evidence.dir = ev_path;
     const auto parent = c.evidence.dir.parent_path();
     if (!is_dir(c.evidence.dir) && !is_dir(parent.empty() ? "." : parent))

@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cerrno>
@@ -108,8 +109,9 @@ Result<> is_journal(int fd, const std::filesystem::path& path) {
   do n = ::pread(fd, head.data(), head.size(), 0);
   while (n < 0 && errno == EINTR);
   if (n < 0) return fail(path.string() + ": cannot read journal: " + std::strerror(errno));
-  static constexpr char kMagic[4] = {'P', 'V', 'J', '1'};  // kJournalMagic's bytes, little-endian as written
-  if (std::memcmp(head.data(), kMagic, static_cast<std::size_t>(n)) != 0)
+  static_assert(std::endian::native == std::endian::little);  // the records are written little-endian
+  const auto magic = std::bit_cast<std::array<std::byte, 4>>(kJournalMagic);
+  if (std::memcmp(head.data(), magic.data(), static_cast<std::size_t>(n)) != 0)
     return fail(path.string() +
                 ": is not a palvol journal (it does not start with the record magic \"PVJ1\"); it is left untouched: move it "
                 "away or set journal.path to another file");
@@ -183,7 +185,7 @@ Result<std::uint32_t> read_sequence_mark(const std::filesystem::path& journal) {
   return reserved;
 }
 
-JournalState replay(const JournalScan& scan) {
+JournalState replay(const JournalScan& scan, std::uint32_t mark) {
   JournalState s;
   for (const auto& r : scan.records) {
     switch (r.kind) {
@@ -201,6 +203,16 @@ JournalState replay(const JournalScan& scan) {
     bool seen = false;
     for (const auto& u : s.unacked) seen = seen || u.sequence == r.sequence;
     if (!seen) s.unacked.push_back(r);
+  }
+  // A journal read whole goes on from its last number, and so does one whose last write was torn
+  // (that record was never fsync'ed, so never published). One with a corrupt whole record, or
+  // gone, while the mark says numbers were issued, may have lost published ones: numbering then
+  // goes on above every number the mark reserved, never below.
+  const bool corrupt = std::any_of(scan.issues.begin(), scan.issues.end(), [](const JournalIssue& i) { return !i.torn; });
+  if ((corrupt || scan.records.empty()) && mark > s.last_sequence) {
+    s.last_readable = s.last_sequence;
+    s.last_sequence = mark;
+    s.above_mark = true;
   }
   return s;
 }

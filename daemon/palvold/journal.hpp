@@ -65,9 +65,14 @@ struct JournalState {
   std::uint32_t last_sequence = 0;
   std::uint32_t last_acked = 0;
   std::vector<JournalRecord> unacked;  // results after last_acked, oldest first
+  // Numbering goes on above the sequence mark (a corrupt or missing journal); last_readable is
+  // the journal's own last number then.
+  bool above_mark = false;
+  std::uint32_t last_readable = 0;
 };
-// Sequence numbers and unacknowledged results from a scan.
-[[nodiscard]] JournalState replay(const JournalScan& scan);
+// Sequence numbers and unacknowledged results from a scan, and where numbering goes on given the
+// sequence mark `mark` (read_sequence_mark; 0: none).
+[[nodiscard]] JournalState replay(const JournalScan& scan, std::uint32_t mark = 0);
 
 // The sequence numbers' high-water mark (docs/modbus.md, "Journal"): FILE.seq, 12 bytes (magic
 // "PVS1", the highest number reserved, CRC-32 of the 8 before), replaced atomically. Numbers are

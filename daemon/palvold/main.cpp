@@ -84,23 +84,15 @@ Result<OpenedJournal> open_journal(const JournalSettings& j) {
   for (const auto& issue : scan.issues)
     log(LogCategory::Journal, LogLevel::Warning, "%s: offset %llu: %s", j.path.c_str(),
         static_cast<unsigned long long>(issue.offset), issue.what.c_str());
-  JournalState restored = replay(scan);
-  // A journal read whole goes on from its last number, and so does one whose last write was torn
-  // (that record was never fsync'ed, so never published). One with a corrupt whole record, or
-  // gone, while the mark says numbers were issued, may have lost published ones: numbering then
-  // goes on above every number the mark reserved, never below.
   PALVOL_TRY(mark, read_sequence_mark(j.path));
-  const bool corrupt = std::any_of(scan.issues.begin(), scan.issues.end(), [](const JournalIssue& i) { return !i.torn; });
-  const bool jump = (corrupt || scan.records.empty()) && mark > restored.last_sequence;
-  if (jump) {
+  JournalState restored = replay(scan, mark);
+  if (restored.above_mark)
     log(LogCategory::Journal, LogLevel::Warning,
         "%s: damaged or missing; numbering goes on above the sequence mark %u (the journal's last readable number is %u)",
-        j.path.c_str(), mark, restored.last_sequence);
-    restored.last_sequence = mark;
-  }
+        j.path.c_str(), mark, restored.last_readable);
   PALVOL_TRY(journal, Journal::open(j.path, j.max_bytes, j.keep_files, scan, mark));
   // Started over whole (the damaged file kept as FILE.1), so the next start does not jump again.
-  if (jump && !scan.records.empty() &&
+  if (restored.above_mark && !scan.records.empty() &&
       journal.rewrite(restored.unacked, restored.last_sequence, restored.last_acked) != JournalStatus::Ok)
     return fail(j.path.string() + ": cannot start the damaged journal over (see the log)");
   log(LogCategory::Journal, LogLevel::Info, "%s: %zu records, last sequence %u, last acknowledged %u, %zu to publish again",

@@ -83,10 +83,10 @@ struct SceneResult {
 };
 
 // The scene's capture, rendered by `arch` (the knocked one, for a knock).
-Capture render(const sim::RandomScene& rs, const Arch& arch, std::uint64_t seed) {
+Capture render(const sim::Scene& scene, const Arch& arch, std::uint64_t seed) {
   sim::ArchRenderer renderer(arch);
   Capture capture;
-  renderer.render(rs.scene, seed, capture);
+  renderer.render(scene, seed, capture);
   return capture;
 }
 
@@ -116,7 +116,7 @@ SceneResult run_one(std::uint64_t seed, bool effects_none, bool knock) {
     auto& pose = physical.cameras[static_cast<std::size_t>(r.knock.camera)].model.camera_to_world;
     pose = sim::knocked_pose(pose, r.knock);
   }
-  const Capture capture = render(rs, physical, seed);
+  const Capture capture = render(rs.scene, physical, seed);
   const auto t1 = std::chrono::steady_clock::now();
   auto geometry = rs.arch.geometry();
   if (!geometry) {
@@ -135,14 +135,12 @@ SceneResult run_one(std::uint64_t seed, bool effects_none, bool knock) {
   r.drift_camera = m.drift_camera;
   if (r.knock.camera >= 0) {
     Measurement clean;
-    measure(*pipeline, render(rs, rs.arch, seed), clean);
+    measure(*pipeline, render(rs.scene, rs.arch, seed), clean);
     for (int k = 0; k < kMethodCount; ++k) r.unknocked[k] = error_against(clean.methods[static_cast<std::size_t>(k)], t);
   }
   if (knock) {
     // Between pallets: the empty arch (the floor; the random arches have no structure of their own).
-    sim::RandomScene empty = rs;
-    empty.scene.solids.clear();
-    const Capture idle = render(empty, physical, seed + 1);
+    const Capture idle = render(sim::Scene{}, physical, seed + 1);
     std::vector<FrameView> frames;
     for (const auto& c : idle.cameras) frames.push_back(c.view());
     Measurement im;

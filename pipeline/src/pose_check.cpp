@@ -6,8 +6,8 @@
 //   - its floor: the pixels around the pallet fitted to a plane against z = 0 (tilt and height);
 //   - its overlap: a few Gauss-Newton steps of point-to-plane alignment of its load points
 //     against the planes of the other cameras' load points in coarse voxels (all six).
-// A drift beyond its noise and the bound (PoseDrift::against) makes the result kCalibrationDrift. Fixed memory (sized in
-// size_pose_check), no allocation.
+// A drift beyond its noise and the bound (PoseDrift::against) makes the result
+// kCalibrationDrift. Fixed memory (sized in size_pose_check), no allocation.
 #include "steps.hpp"
 
 #include "palvol/base/numeric.hpp"
@@ -97,7 +97,7 @@ std::size_t floor_samples(const CameraWork& cw, const FrameView& f, Pipeline::Wo
   for (int v = s / 2; v < cw.height; v += s) {
     const std::uint16_t* row = f.depth.row(v);
     const float yn = cw.yn[static_cast<std::size_t>(v)];
-    for (int u = s / 2; u < cw.width && n < ws.floor_capacity; u += s) {
+    for (int u = s / 2; u < cw.width && n < ws.floor_x.size(); u += s) {
       if (row[u] == 0) continue;
       const float d = 0.001f * static_cast<float>(row[u]);
       const Eigen::Vector3f p = cw.R * Eigen::Vector3f(cw.xn[static_cast<std::size_t>(u)] * d, yn * d, d) + cw.t;
@@ -117,8 +117,8 @@ std::size_t floor_samples(const CameraWork& cw, const FrameView& f, Pipeline::Wo
 }
 
 // z = a (x − x0) + b (y − y0) + c by least squares over the samples within `band` of the last
-// fit; three fits, the band shrinking to 3.5 robust σ of the residuals (never below `floor_sigma`
-// · 3). Returns false with too few samples in the band.
+// fit; three fits, the band shrinking to 3.5 robust σ of the residuals (never below three of the
+// sensor's σ, `min_band`). Returns false with too few samples in the band.
 struct FloorFit {
   Eigen::Vector3f abc = Eigen::Vector3f::Zero();
   Eigen::Vector2f centre = Eigen::Vector2f::Zero();
@@ -335,17 +335,17 @@ void overlap_estimate(const ArchGeometry& g, Pipeline::Workspace& ws, int c, con
 }  // namespace
 
 void size_pose_check(const PipelineConfig& cfg, const ArchGeometry& g, Pipeline::Workspace& ws) {
-  ws.floor_capacity = 0;
   if (!cfg.pose_check) return;  // check_poses() does not run
+  std::size_t samples = 0;
   for (int c = 0; c < g.camera_count; ++c) {
     const auto& k = g.cameras[static_cast<std::size_t>(c)].intrinsics;
     const int s = floor_stride(k.width, k.height);
-    ws.floor_capacity = std::max(ws.floor_capacity, static_cast<std::size_t>((k.width / s + 1) * (k.height / s + 1)));
+    samples = std::max(samples, static_cast<std::size_t>((k.width / s + 1) * (k.height / s + 1)));
   }
-  ws.floor_x.resize(ws.floor_capacity);
-  ws.floor_y.resize(ws.floor_capacity);
-  ws.floor_z.resize(ws.floor_capacity);
-  ws.floor_r.resize(ws.floor_capacity);
+  ws.floor_x.resize(samples);
+  ws.floor_y.resize(samples);
+  ws.floor_z.resize(samples);
+  ws.floor_r.resize(samples);
   const Box3& wv = cfg.working_volume;
   ws.pose_busy.resize(ws.occ_grid.size());
   ws.pose_scratch.resize(ws.occ_grid.size());

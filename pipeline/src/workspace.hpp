@@ -189,9 +189,8 @@ struct Pipeline::Workspace {
     Eigen::Vector3f mean = Eigen::Vector3f::Zero(), normal = Eigen::Vector3f::UnitZ();
     float var = -1;  // the thickness² (smallest eigenvalue); < 0: not a plane
   };
-  std::vector<float> floor_x, floor_y, floor_z, floor_r;
-  std::vector<std::uint8_t> pose_busy, pose_scratch;  // the occupancy grid's cells near what stands
-  std::size_t floor_capacity = 0;
+  std::vector<float> floor_x, floor_y, floor_z, floor_r;  // as many as the largest camera's samples
+  std::vector<std::uint8_t> pose_busy, pose_scratch;      // the occupancy grid's cells near what stands
   int pose_nx = 0, pose_ny = 0, pose_nz = 0;
   float pose_cell = 0;
   Eigen::Vector3f pose_origin = Eigen::Vector3f::Zero();
