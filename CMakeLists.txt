@@ -12,6 +12,15 @@ endif()
 
 option(PALVOL_BUILD_TESTS "Build unit and integration tests" ON)
 option(PALVOL_BUILD_BENCH "Build benchmarks" ON)
+# libFuzzer harnesses for the readers of outside data (tests/fuzz, docs/reliability.md); clang only.
+# Every target gets libFuzzer's coverage instrumentation, so the harnesses see the readers' edges.
+option(PALVOL_FUZZ "Build the libFuzzer harnesses (clang)" OFF)
+if(PALVOL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "PALVOL_FUZZ=ON needs clang (libFuzzer); use the asan preset")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 # PCL is used only off the measuring path (commissioning, and the PCL baseline benchmark), on the
 # host: Debian's libpcl-dev:arm64 cannot be installed beside the host's (docs/building.md).
 if(CMAKE_CROSSCOMPILING)
@@ -32,6 +41,12 @@ endif()
 add_library(palvol_warnings INTERFACE)
 target_compile_options(palvol_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
   -Wno-sign-conversion -Werror)
+# GCC 12 at -O3 (Release) reports -Wrestrict and -Warray-bounds inside libstdc++'s inlined
+# std::string and std::vector copies that cannot happen (GCC bugs 105329 and 107852, fixed in 13):
+# there they stay warnings, so a Release build shows them and still builds.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(palvol_warnings INTERFACE $<$<CONFIG:Release>:-Wno-error=restrict -Wno-error=array-bounds>)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)

@@ -34,6 +34,12 @@ endforeach()
 if(EXISTS ${PROJECT_SOURCE_DIR}/etc/palvold.service)
   install(FILES ${PROJECT_SOURCE_DIR}/etc/palvold.service DESTINATION ${PALVOL_UNIT_DIR})
 endif()
+# The unit's optional drop-ins (SCHED_FIFO, the PLC network): examples a site copies to
+# /etc/systemd/system/palvold.service.d/, so not installed where systemd would read them.
+file(GLOB _palvol_dropins CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/etc/palvold.service.d/*.conf)
+if(_palvol_dropins)
+  install(FILES ${_palvol_dropins} DESTINATION share/doc/palvol/palvold.service.d)
+endif()
 file(GLOB _palvol_udev CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/etc/*.rules ${PROJECT_SOURCE_DIR}/etc/udev/*.rules)
 if(_palvol_udev)
   install(FILES ${_palvol_udev} DESTINATION ${PALVOL_UDEV_DIR})

@@ -4,7 +4,9 @@ add_library(palvold_core STATIC
   palvold/config.cpp
   palvold/cycle.cpp
   palvold/journal.cpp
+  palvold/modbus_frame.cpp
   palvold/modbus_server.cpp
+  palvold/modbus_rtu.cpp
   palvold/registers.cpp
   palvold/arch_source.cpp
   palvold/assembly.cpp

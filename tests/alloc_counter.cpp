@@ -4,6 +4,12 @@
 #include <execinfo.h>
 #include <unistd.h>
 
+#if defined(__has_include)
+#if __has_include(<sanitizer/allocator_interface.h>)
+#include <sanitizer/allocator_interface.h>
+#endif
+#endif
+
 #include <array>
 #include <atomic>
 #include <cerrno>
@@ -79,6 +85,24 @@ std::string where(void* pc, bool first) {
 
 }  // namespace
 
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define PALVOL_ALLOC_COUNTER_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define PALVOL_ALLOC_COUNTER_ASAN 1
+#endif
+
+#ifdef PALVOL_ALLOC_COUNTER_ASAN
+// Under AddressSanitizer its allocator serves every allocation (malloc and operator new alike) and
+// must free what it served, so the counter listens to its hooks instead of replacing malloc.
+namespace {
+void on_malloc(const volatile void* /*p*/, std::size_t n) { note(n); }
+void on_free(const volatile void* /*p*/) {}
+[[maybe_unused]] const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(on_malloc, on_free);
+}  // namespace
+#else
 // The C allocation functions, interposed for the whole process (the executable's definitions win
 // over libc's); free() stays libc's, which owns all the memory.
 extern "C" {
@@ -119,6 +143,7 @@ void* pvalloc(std::size_t n) noexcept {
   return __libc_pvalloc(n);
 }
 }
+#endif
 
 namespace palvol::testing {
 

@@ -3,6 +3,7 @@
 // calls malloc, aligned new calls aligned_alloc), which tests/alloc_counter.cpp replaces: malloc,
 // calloc, realloc, memalign, aligned_alloc, posix_memalign, valloc, pvalloc, each forwarding to
 // glibc's own (glibc 2.36 has no __malloc_hook), so the replacement changes nothing but the count.
+// Under AddressSanitizer (the asan preset) its allocator's hooks count instead.
 // Link the `palvol_alloc_counter` library to use it.
 #pragma once
 

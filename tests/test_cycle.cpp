@@ -1,6 +1,7 @@
 // The measuring cycle's state machine with a scripted frame source: every transition, the ack
 // handshake and the queue, faults with codes that clear by themselves, and no allocation per cycle.
 #include "cycle.hpp"
+#include "registers.hpp"
 
 #include "palvol/hal/sim/random_scene.hpp"
 #include "palvol/hal/sim/renderer.hpp"
@@ -340,4 +341,36 @@ TEST_F(CycleTest, NoAllocationPerCycle) {
     (void)cycle->check_drift(now);
   }
   EXPECT_EQ(count.count(), 0) << "allocations in three trigger-measure-journal-ack cycles and checks between pallets";
+}
+
+// The loop's side of the register map: the image published after each step, the PLC's
+// acknowledgements taken from the mailbox (as the Modbus thread leaves them) and applied.
+TEST_F(CycleTest, RegistersPublishAndApplyWithoutAllocating) {
+  make_cycle();
+  SoftwareTrigger software;
+  RegisterBoard board;
+  ASSERT_TRUE(board.open());
+  CycleRegisters registers(*cycle, software, board);
+  cycle->trigger();
+  run();
+  registers.publish();
+  ASSERT_EQ(board.acknowledge(1), 0);
+  registers.apply_writes();
+  ASSERT_EQ(cycle->last_acked(), 1u);
+  InputImage seen{};
+  const palvol::testing::AllocationCounter count(palvol::testing::AllocationCounter::Threads::All);
+  for (std::uint32_t s = 2; s <= 4; ++s) {
+    cycle->trigger();
+    for (int i = 0; i < 6; ++i) {
+      cycle->step(now);
+      registers.publish();
+    }
+    board.fill_input(seen);
+    if ((static_cast<std::uint32_t>(seen[reg::kSequenceHi]) << 16 | seen[reg::kSequenceLo]) != s)
+      ADD_FAILURE() << "image of " << s;
+    if (board.acknowledge(s) != 0) ADD_FAILURE() << "ack " << s << " refused";
+    registers.apply_writes();
+    if (cycle->last_acked() != s) ADD_FAILURE() << "ack " << s << " not applied";
+  }
+  EXPECT_EQ(count.count(), 0) << "allocations in three cycles published and acknowledged through the register board";
 }

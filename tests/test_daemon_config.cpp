@@ -163,6 +163,8 @@ TEST(DaemonConfig, EachMistakeNamesFileLineFieldAndExpectation) {
                f + R"(\d+: modbus\.tcp\.port: expected an integer in \[0, 65535\], got "1502")");
   expect_error(replaced(t, "pass_interval_s = 5.0", "pass_interval_s = 0.1"),
                f + R"(\d+: camera\.pass_interval_s: expected 0 \(trigger only\) or a number in \[0\.5, 3600\])");
+  expect_error(replaced(t, "byte_timeout_s = 0.2", "byte_timeout_s = 0.2\nrequest_timeout_s = 0.01"),
+               f + R"(\d+: modbus\.request_timeout_s: expected a number in \[0\.05, 10\], got 0\.01)");
   expect_error(replaced(t, "[journal]\npath = ", "[journal]\nfile = "), f + R"(\d+: journal\.file: unknown field)");
   expect_error(replaced(t, "path = \"/tmp/palvol-sim-journal.bin\"", "path = \"/nonexistent/dir/j.bin\""),
                f + R"(\d+: journal\.path: expected a file in an existing directory)");

@@ -7,6 +7,7 @@
 #include "palvol/platform/clock.hpp"
 
 #include "fake_gpiod.h"
+#include "gpiod_support.hpp"
 
 #include <dlfcn.h>
 #include <poll.h>
@@ -27,44 +28,12 @@
 namespace palvol {
 namespace {
 
-using namespace std::chrono_literals;
-using Kind = TriggerEvent::Kind;
-
-constexpr std::int64_t kMs = 1'000'000;
-constexpr unsigned kBarrier = 17, kSecond = 27, kCamera = 22;
-
-std::int64_t now_ns() { return monotonic_ns(); }
+using namespace gpiod_test;
 
 bool readable(int fd, int timeout_ms) {
   pollfd p{fd, POLLIN, 0};
   return ::poll(&p, 1, timeout_ms) == 1 && (p.revents & POLLIN) != 0;
 }
-
-class GpiodTriggerTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    fake_gpiod_reset();
-    ASSERT_EQ(fake_gpiod_add_chip("pinctrl-bcm2711", 58), 0);
-  }
-  void TearDown() override { fake_gpiod_reset(); }
-
-  static GpiodTriggerSettings barrier_only(bool active_low = false) {
-    GpiodTriggerSettings s;
-    s.barrier = {"gpiochip0", kBarrier, active_low};
-    s.debounce = 5ms;
-    return s;
-  }
-  static void edge(unsigned offset, int level, std::int64_t t) {
-    ASSERT_EQ(fake_gpiod_set_line(0, offset, level, t), 1) << "offset " << offset << " level " << level;
-  }
-  // Every event until a wait of `quiet` finds nothing.
-  static std::vector<TriggerEvent> drain(Trigger& trig, std::chrono::milliseconds quiet = 30ms) {
-    std::vector<TriggerEvent> got;
-    TriggerEvent e;
-    while (trig.wait(e, quiet) == TriggerWait::Event) got.push_back(e);
-    return got;
-  }
-};
 
 TEST_F(GpiodTriggerTest, TheBackendsGpiodCallsBindToTheEmulation) {
   for (const char* name :

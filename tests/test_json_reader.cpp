@@ -35,6 +35,17 @@ TEST(JsonParse, RefusesDuplicateKeysOverflowAndDeepNesting) {
   EXPECT_NE(parse_error(std::string(100, '[') + std::string(100, ']')).find("nested deeper than 64 levels"), std::string::npos);
 }
 
+// 100 000 values in all (the array is one of them), checked before the document is built.
+TEST(JsonParse, RefusesMoreThanAHundredThousandValues) {
+  auto zeros = [](int n) {
+    std::string s = "[0";
+    for (int i = 1; i < n; ++i) s += ",0";
+    return s + "]";
+  };
+  EXPECT_TRUE(parse_json(zeros(99'999), "f.json").has_value());
+  EXPECT_EQ(parse_error(zeros(100'000)), "f.json: [99999]: more than 100000 values (no palvol file holds so many)");
+}
+
 TEST(JsonParse, AcceptsAValidDocument) {
   const auto r = parse_json(R"({"a": [1, 2.5], "b": "x"})", "f.json");
   ASSERT_TRUE(r.has_value()) << r.error().message;

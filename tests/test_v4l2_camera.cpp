@@ -402,6 +402,55 @@ TEST_F(V4l2Camera, ADamagedFrameIsSkippedAndCounted) {
   EXPECT_EQ(stats("/dev/video2").queued, 4);  // both buffers given back
 }
 
+// A frame of the wrong size (the driver filled less than the format's image) is never measured.
+TEST_F(V4l2Camera, AFrameShorterThanTheFormatIsSkippedAndCounted) {
+  add_device("/dev/video2", {kZ16}, 8, 4);
+  TestLocator locator("/dev/video2");
+  V4l2DepthCamera cam(settings(8, 4), locator);
+  ASSERT_TRUE(cam.start());
+  FrameBuffer out = make_frame_buffer(cam.model());
+  const std::vector<std::uint16_t> cut = pattern(8, 4, 6), good = pattern(8, 4, 7);
+  ASSERT_EQ(fake_v4l2_short_next("/dev/video2", 8 * 2 * 3), 0);  // three rows of four
+  ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", cut.data(), 1'000), 1);
+  ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", good.data(), 2'000), 1);
+  ASSERT_EQ(cam.grab(out, 100ms), CameraStatus::Ok);
+  EXPECT_EQ(out.depth, good);
+  EXPECT_EQ(out.timestamp_ns, 2'000);
+  EXPECT_EQ(cam.health().errors, 1u);
+  EXPECT_EQ(stats("/dev/video2").queued, 4);  // both buffers given back
+}
+
+// A camera that comes back from an unplug with another image size (another device on its USB
+// identity, a firmware reset to its default mode) is not streamed into buffers of the old size.
+TEST_F(V4l2Camera, ACameraBackWithAnotherSizeStaysAwayUntilItHasTheRightOne) {
+  constexpr int kW = 12, kH = 6;
+  add_device("/dev/video2", {kZ16}, kW, kH);
+  TestLocator locator("/dev/video2");
+  V4l2CameraSettings s = settings(kW, kH);
+  s.reopen_interval = 50ms;
+  V4l2DepthCamera cam(s, locator);
+  ASSERT_TRUE(cam.start());
+  FrameBuffer out = make_frame_buffer(cam.model());
+  ASSERT_EQ(fake_v4l2_unplug("/dev/video2"), 0);
+  EXPECT_EQ(cam.grab(out, 100ms), CameraStatus::Disconnected);
+  add_device("/dev/video7", {kZ16}, 2 * kW, 2 * kH);
+  locator.set("/dev/video7");
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < 300ms) ASSERT_EQ(cam.grab(out, 30ms), CameraStatus::Disconnected);
+  EXPECT_EQ(stats("/dev/video7").streaming, 0);
+  EXPECT_EQ(stats("/dev/video7").open_handles, 0);
+  // The right camera back: streaming again.
+  add_device("/dev/video8", {kZ16}, kW, kH);
+  locator.set("/dev/video8");
+  CameraStatus status = CameraStatus::Disconnected;
+  for (int i = 0; i < 40 && status == CameraStatus::Disconnected; ++i) status = cam.grab(out, 50ms);
+  EXPECT_EQ(status, CameraStatus::Timeout);
+  const std::vector<std::uint16_t> px = pattern(kW, kH, 3);
+  ASSERT_EQ(fake_v4l2_push_frame("/dev/video8", px.data(), 3'000), 1);
+  ASSERT_EQ(cam.grab(out, 200ms), CameraStatus::Ok);
+  EXPECT_EQ(out.depth, px);
+}
+
 TEST_F(V4l2Camera, GrabAndReopenAfterStartDoNotAllocate) {
   // The counter itself counts.
   {

@@ -86,8 +86,10 @@ FaultCode ArchFrameSource::check() {
       auto cal = calib::parse_calibration(calibration_.text(), calibration_.file().string());
       ArchGeometry g = base_geometry_;
       if (!cal || !apply_calibration(*cal, g)) {
-        log(LogCategory::Calibration, LogLevel::Error, "%s: %s; measuring waits for a valid calibration",
-            calibration_.file().c_str(), cal ? "does not fit the arch's cameras" : cal.error().message.c_str());
+        // The reader's message names the file already.
+        if (calibration_.reject())
+          log(LogCategory::Calibration, LogLevel::Error, "%s%s; measuring waits for a valid calibration",
+              cal ? calibration_.file().c_str() : cal.error().message.c_str(), cal ? ": does not fit the arch's cameras" : "");
         return FaultCode::CalibrationMissing;
       }
       geometry_ = g;

@@ -43,6 +43,12 @@ CalibrationWatch::State CalibrationWatch::found(State s) {
   return s;
 }
 
+bool CalibrationWatch::reject() {
+  const bool first = rejected_mtime_ns_ != pending_mtime_ns_;
+  rejected_mtime_ns_ = pending_mtime_ns_;
+  return first;
+}
+
 void CalibrationWatch::accept() {
   id_ = pending_id_;
   mtime_ns_ = pending_mtime_ns_;

@@ -20,6 +20,9 @@ class CalibrationWatch {
   [[nodiscard]] State poll();
   [[nodiscard]] const std::string& text() const { return text_; }
   void accept();
+  // The caller refused the file poll() found Changed; true the first time for this version of
+  // it, so that the reason is logged once, not at every check until the file is fixed.
+  [[nodiscard]] bool reject();
 
   [[nodiscard]] std::uint32_t id() const { return id_; }
   [[nodiscard]] bool accepted_before() const { return mtime_ns_ >= 0; }
@@ -32,7 +35,7 @@ class CalibrationWatch {
   std::filesystem::path file_;
   std::string text_;
   std::uint32_t id_ = 0, pending_id_ = 0;
-  long mtime_ns_ = -1, pending_mtime_ns_ = -1;
+  long mtime_ns_ = -1, pending_mtime_ns_ = -1, rejected_mtime_ns_ = -1;
   bool missing_ = false;  // the last poll() found no readable file (and logged why)
 };
 

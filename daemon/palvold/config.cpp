@@ -444,11 +444,13 @@ Result<> read_write_allow(const ConfigNode& tcp, ModbusTcpSettings& s) {
 
 Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, ModbusSettings& m) {
   PALVOL_TRY(t, root.table("modbus"));
-  PALVOL_CHECK(t.reject_unknown({"unit_id", "byte_timeout_s", "tcp", "rtu"}));
+  PALVOL_CHECK(t.reject_unknown({"unit_id", "byte_timeout_s", "request_timeout_s", "tcp", "rtu"}));
   PALVOL_TRY(unit, t.integer_or("unit_id", 1, 1, 247));
   m.unit_id = static_cast<int>(unit);
   PALVOL_TRY(byte_timeout, t.number_or("byte_timeout_s", 0.2, 0.01, 5.0));
   m.byte_timeout_s = byte_timeout;
+  PALVOL_TRY(request_timeout, t.number_or("request_timeout_s", 0.5, 0.05, 10.0));
+  m.request_timeout_s = request_timeout;
   m.tcp.enabled = false;
   if (auto tcp = t.optional_table("tcp")) {
     PALVOL_CHECK(tcp->reject_unknown({"enabled", "bind", "port", "max_clients", "port_file", "idle_timeout_s", "write_allow"}));

@@ -137,8 +137,9 @@ struct ModbusRtuSettings {
 };
 
 struct ModbusSettings {
-  int unit_id = 1;              // the unit TCP answers (and 255, "no sub-unit"); RTU's default
-  double byte_timeout_s = 0.2;  // a request whose bytes stop coming is dropped after this
+  int unit_id = 1;                 // the unit TCP answers (and 255, "no sub-unit"); RTU's default
+  double byte_timeout_s = 0.2;     // RTU: a silence this long ends a request
+  double request_timeout_s = 0.5;  // a request must be whole this long after its first byte (RTU: plus its time on the wire)
   ModbusTcpSettings tcp;
   ModbusRtuSettings rtu;
 };

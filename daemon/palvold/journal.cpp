@@ -197,13 +197,16 @@ JournalState replay(const JournalScan& scan, std::uint32_t mark) {
         break;
     }
   }
-  for (const auto& r : scan.records) {
-    if (r.kind != RecordKind::Result || r.sequence <= s.last_acked) continue;
-    // A rotation copies pending results into the new file; keep one of each.
-    bool seen = false;
-    for (const auto& u : s.unacked) seen = seen || u.sequence == r.sequence;
-    if (!seen) s.unacked.push_back(r);
-  }
+  for (const auto& r : scan.records)
+    if (r.kind == RecordKind::Result && r.sequence > s.last_acked) s.unacked.push_back(r);
+  // In the order they were issued, one of each: a rotation copies pending results into the new
+  // file. Sorted, not searched, so that a damaged journal of 10^5 unacknowledged results starts
+  // in milliseconds.
+  const auto by_sequence = [](const JournalRecord& a, const JournalRecord& b) { return a.sequence < b.sequence; };
+  std::stable_sort(s.unacked.begin(), s.unacked.end(), by_sequence);
+  s.unacked.erase(std::unique(s.unacked.begin(), s.unacked.end(),
+                              [](const JournalRecord& a, const JournalRecord& b) { return a.sequence == b.sequence; }),
+                  s.unacked.end());
   // A journal read whole goes on from its last number, and so does one whose last write was torn
   // (that record was never fsync'ed, so never published). One with a corrupt whole record, or
   // gone, while the mark says numbers were issued, may have lost published ones: numbering then
@@ -260,15 +263,24 @@ JournalStatus Journal::failure(JournalStatus status, int err, const char* fmt, .
 JournalStatus Journal::write_one(const JournalRecord& r) {
   RecordBytes b;
   encode(r, b);
+  // A record that failed is cut off, so that the journal stays whole records, the next attempt
+  // starts on a boundary and size_ stays the file's size: a partial one (disk full, file-size
+  // limit) would misalign every record after it, and a whole one whose fsync failed was never
+  // published, so its number goes to the next result, which must be the only record with it.
+  const auto cut = [this] {
+    if (::ftruncate(fd_.get(), static_cast<off_t>(size_)) == 0) (void)::lseek(fd_.get(), static_cast<off_t>(size_), SEEK_SET);
+  };
   if (!write_all(fd_.get(), b.data(), b.size())) {
     const int e = errno;
-    // A partial record (disk full, file-size limit) would misalign every record after it: cut it
-    // off so that the journal stays whole records and the next attempt starts on a boundary.
-    if (::ftruncate(fd_.get(), static_cast<off_t>(size_)) == 0) (void)::lseek(fd_.get(), static_cast<off_t>(size_), SEEK_SET);
+    cut();
     return failure(JournalStatus::WriteFailed, e, "write failed");
   }
   // fdatasync would do for the data, but the size changes too: fsync covers both.
-  if (::fsync(fd_.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "fsync failed");
+  if (::fsync(fd_.get()) != 0) {
+    const int e = errno;
+    cut();
+    return failure(JournalStatus::SyncFailed, e, "fsync failed");
+  }
   size_ += b.size();
   if (failing_) log(LogCategory::Journal, LogLevel::Notice, "%s: records are written again", path_.c_str());
   failing_ = false;

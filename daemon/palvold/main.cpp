@@ -1,8 +1,9 @@
 // palvold: the appliance. Measures every pallet that passes the arch and hands the result to the
 // PLC over Modbus TCP/RTU; every result is journaled before it is published (docs/config.md,
 // docs/modbus.md). The configuration becomes objects in one place (assembly.cpp); this file runs
-// them. One thread: the measuring cycle advances between select() calls, so the registers a
-// client reads are always one consistent state.
+// them. This thread runs the measuring cycle and publishes the registers' image after each step;
+// the Modbus server's thread answers from that image (registers.hpp), so what a client reads is
+// always one consistent state and no answer waits for a measurement.
 #include "assembly.hpp"
 #include "cycle.hpp"
 #include "evidence.hpp"
@@ -61,15 +62,26 @@ CycleOptions cycle_options(const DaemonConfig& c) {
   return o;
 }
 
-UniqueFd open_signalfd() {
+sigset_t stop_signals() {
   sigset_t set;
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGINT);
   sigaddset(&set, SIGHUP);
-  // Blocked and read from a descriptor: the loop's select() sees signals like any request, with
-  // no async-signal-safety rules to keep and no race between a flag check and the wait.
-  if (sigprocmask(SIG_BLOCK, &set, nullptr) != 0) return UniqueFd();
+  return set;
+}
+
+// Blocked before any thread starts (assembling may start one: the replay's loader), so every
+// thread inherits the mask and the signals come only to the signalfd.
+bool block_stop_signals() {
+  const sigset_t set = stop_signals();
+  return pthread_sigmask(SIG_BLOCK, &set, nullptr) == 0;
+}
+
+// The signals read from a descriptor: the loop's epoll sees them like any event, with no
+// async-signal-safety rules to keep and no race between a flag check and the wait.
+UniqueFd open_signalfd() {
+  const sigset_t set = stop_signals();
   return UniqueFd(signalfd(-1, &set, SFD_CLOEXEC | SFD_NONBLOCK));
 }
 
@@ -109,7 +121,7 @@ class Daemon {
         pipeline_(std::move(pipeline)),
         journal_(std::move(j.journal)),
         cycle_(pipeline_, *a_.source, journal_, cycle_options(a_.config), std::move(j.restored), Clock::now()),
-        registers_(cycle_, *a_.software) {}
+        registers_(cycle_, *a_.software, board_) {}
 
   Result<> start();
   void run();
@@ -120,6 +132,7 @@ class Daemon {
   Result<> start_triggers();
   Result<> start_cameras();
   void wait_for_cameras();
+  [[nodiscard]] bool wait_for_events(std::chrono::milliseconds timeout);
   void take_trigger_events();
   void take_signals();
   void reload();
@@ -132,6 +145,7 @@ class Daemon {
   Pipeline pipeline_;
   Journal journal_;
   Cycle cycle_;
+  RegisterBoard board_;
   CycleRegisters registers_;
   std::optional<ModbusServer> server_;
   SystemdNotifier notifier_ = SystemdNotifier::from_environment();
@@ -148,15 +162,17 @@ class Daemon {
 
 Result<> Daemon::open_modbus() {
   const DaemonConfig& c = a_.config;
-  PALVOL_TRY(server, ModbusServer::open(c.modbus, registers_));
+  PALVOL_CHECK(board_.open());
+  registers_.publish();
+  PALVOL_TRY(server, ModbusServer::open(c.modbus, board_));
   server_.emplace(std::move(server));
   if (c.modbus.tcp.enabled && !c.modbus.tcp.port_file.empty())
     PALVOL_CHECK(write_file_atomic(c.modbus.tcp.port_file, std::to_string(server_->tcp_port()) + "\n"));
   return {};
 }
 
-// Signals, the software trigger and the barrier in one descriptor, so the Modbus server's
-// select() waits for all of them.
+// Signals, the software trigger, the barrier and the PLC's writes in one descriptor, so the loop
+// waits for all of them at once.
 Result<> Daemon::start_triggers() {
   sig_fd_ = open_signalfd();
   if (!sig_fd_) return fail(std::string("signalfd: ") + std::strerror(errno));
@@ -164,7 +180,7 @@ Result<> Daemon::start_triggers() {
   if (a_.barrier)
     if (auto r = a_.barrier->start(); !r) return fail("trigger: " + r.error().message);
   wake_fd_.reset(epoll_create1(EPOLL_CLOEXEC));
-  for (const int fd : {sig_fd_.get(), a_.software->poll_fd(), a_.barrier ? a_.barrier->poll_fd() : -1}) {
+  for (const int fd : {sig_fd_.get(), a_.software->poll_fd(), a_.barrier ? a_.barrier->poll_fd() : -1, board_.wake_fd()}) {
     if (fd < 0) continue;
     epoll_event e{};
     e.events = EPOLLIN;
@@ -177,9 +193,6 @@ Result<> Daemon::start_triggers() {
 
 Result<> Daemon::start_cameras() {
   const DaemonConfig& c = a_.config;
-  // The streaming threads' stacks: grab() and the ring copy use a few KiB; 512 KiB leaves room
-  // for the drivers' libraries (OpenNI2) and, with memory locked, saves 7.5 MiB per thread.
-  PALVOL_CHECK(set_thread_stack_size(512 * 1024));
   PALVOL_CHECK(a_.source->start());
   log(LogCategory::Camera, LogLevel::Info, "%d cameras streaming, rings of %d frames (%zu KiB)", a_.source->camera_count(),
       c.capture.ring_frames, a_.source->ring_bytes() / 1024);
@@ -207,11 +220,16 @@ void Daemon::wait_for_cameras() {
 }
 
 Result<> Daemon::start() {
-  PALVOL_CHECK(open_modbus());
-  PALVOL_CHECK(start_triggers());
-  PALVOL_CHECK(start_cameras());
+  // The threads' stacks (Modbus, the cameras' streams): they use a few KiB; 512 KiB leaves room
+  // for the drivers' libraries (OpenNI2) and, with memory locked, saves 7.5 MiB per thread.
+  PALVOL_CHECK(set_thread_stack_size(512 * 1024));
   signal(SIGPIPE, SIG_IGN);  // a client gone mid-reply is an error return, not a dead daemon
   signal(SIGXFSZ, SIG_IGN);  // a file-size limit makes the journal write fail (fault 4), not kill us
+  PALVOL_CHECK(open_modbus());
+  // The server's thread at normal priority: [realtime] is this thread's, applied after.
+  PALVOL_CHECK(start_triggers());
+  PALVOL_CHECK(server_->start());
+  PALVOL_CHECK(start_cameras());
   const ModbusSettings& m = a_.config.modbus;
   const std::string tcp = m.tcp.enabled ? "modbus tcp " + m.tcp.bind + ":" + std::to_string(server_->tcp_port()) : "";
   const std::string rtu = m.rtu.enabled ? "modbus rtu " + m.rtu.device : "";
@@ -338,14 +356,15 @@ void Daemon::run() {
   auto next_heartbeat = Clock::now() + std::chrono::seconds(1);
   auto next_watchdog = Clock::now();
   while (running_) {
-    // Wait for requests only when the cycle has nothing to do, and never past the heartbeat or
-    // the next delayed trigger.
+    // Wait only when the cycle has nothing to do, and never past the heartbeat or the next
+    // delayed trigger.
     auto wait = std::clamp(std::chrono::duration_cast<std::chrono::milliseconds>(next_heartbeat - Clock::now()),
                            std::chrono::milliseconds(0), std::chrono::milliseconds(50));
     if (due_count_ > 0)
       wait = std::min(wait, std::chrono::milliseconds(std::max<std::int64_t>(0, (due_[due_head_] - monotonic_ns()) / 1'000'000)));
     if (cycle_.busy()) wait = std::chrono::milliseconds(0);
-    if (server_->serve(wait, wake_fd_.get())) {
+    if (wait_for_events(wait)) {
+      registers_.apply_writes();  // a trigger command lands in the software trigger: taken next
       take_trigger_events();
       take_signals();
     }
@@ -368,33 +387,48 @@ void Daemon::run() {
     CycleEvent event = cycle_.step(t);
     const bool idle_second = event == CycleEvent::None && second;
     if (idle_second) event = cycle_.monitor(t);
+    registers_.publish();  // a result is on Modbus now; its log and pictures come after
     after_step(event, before);
     // The poses between pallets: after a new calibration is applied, never ahead of a trigger.
     if (idle_second && event == CycleEvent::None && due_count_ == 0) {
       const FaultCode b = cycle_.fault();
       after_step(cycle_.check_drift(Clock::now()), b);
     }
+    registers_.publish();
   }
+}
+
+// Waits at most `timeout` for a signal, a trigger or a write; true when one came.
+bool Daemon::wait_for_events(std::chrono::milliseconds timeout) {
+  epoll_event e[4];
+  return epoll_wait(wake_fd_.get(), e, 4, static_cast<int>(timeout.count())) > 0;
 }
 
 void Daemon::stop() {
   notifier_.notify("STOPPING=1");
+  server_->stop();
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
-  const auto& st = server_->stats();
+  const ServerStats st = server_->stats();
   log(LogCategory::Daemon, LogLevel::Info,
-      "stopped: %llu results this run, max compute %.1f ms, %llu requests (%llu exceptions, %llu dropped, %llu for another "
-      "unit), %llu clients, peak RSS %ld KiB",
+      "stopped: %llu results this run, max compute %.1f ms, %llu requests (%llu exceptions, %llu writes refused, %llu "
+      "dropped, %llu for another unit), %llu clients (%llu refused, %llu made room, %llu idle), peak RSS %ld KiB",
       static_cast<unsigned long long>(results_), static_cast<double>(max_compute_ms_),
       static_cast<unsigned long long>(st.requests), static_cast<unsigned long long>(st.exceptions),
-      static_cast<unsigned long long>(st.dropped_requests), static_cast<unsigned long long>(st.other_unit),
-      static_cast<unsigned long long>(st.clients_accepted), ru.ru_maxrss);
+      static_cast<unsigned long long>(st.writes_refused), static_cast<unsigned long long>(st.dropped_requests),
+      static_cast<unsigned long long>(st.other_unit), static_cast<unsigned long long>(st.clients_accepted),
+      static_cast<unsigned long long>(st.clients_refused), static_cast<unsigned long long>(st.clients_evicted),
+      static_cast<unsigned long long>(st.clients_idle), ru.ru_maxrss);
   a_.source->stop();
   if (a_.barrier) a_.barrier->stop();
   a_.software->stop();
 }
 
 int run(const std::filesystem::path& config_path, std::optional<LogLevel> level) {
+  if (!block_stop_signals()) {
+    log(LogCategory::Daemon, LogLevel::Error, "cannot block SIGTERM, SIGINT and SIGHUP");
+    return 1;
+  }
   auto config = load_config(config_path);
   if (!config) {
     log(LogCategory::Config, LogLevel::Error, "%s", config.error().message.c_str());

@@ -1,4 +1,4 @@
-#include "modbus_server.hpp"
+#include "modbus_server_impl.hpp"
 
 #include "palvol/platform/log.hpp"
 
@@ -8,45 +8,25 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
-#include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <mutex>
+#include <thread>
 #include <utility>
+#include <vector>
 
 namespace palvol::daemon {
 
 namespace {
 std::uint16_t be16(const std::uint8_t* p) { return static_cast<std::uint16_t>((p[0] << 8) | p[1]); }
 
-// A Modbus TCP request as the specification frames it: protocol id 0 and the MBAP length field
-// counting the unit id and the PDU that came (libmodbus reads the PDU by its function code and
-// leaves both unchecked). Anything else is not Modbus: an HTTP line, noise.
-bool mbap_ok(const std::uint8_t* q, int len) { return len >= 8 && q[2] == 0 && q[3] == 0 && be16(q + 4) == len - 6; }
-
-// A request of a function libmodbus does not size (diagnostics 0x08, device identification 0x2B,
-// file records...): it reads the header and the function code only, and the MBAP length says
-// how many bytes of the PDU are still to come (at most the 253 a PDU may have). Those are read
-// (within the byte timeout) so that the function can be refused, not the client dropped.
-bool rest_of_unsized(int fd, const std::uint8_t* q, int len, std::chrono::milliseconds wait) {
-  if (len != 8 || q[2] != 0 || q[3] != 0) return false;
-  const int total = be16(q + 4);  // unit id + PDU
-  if (total <= 2 || total > 254) return false;
-  std::uint8_t rest[256];
-  int missing = total - 2, got = 0;
-  while (got < missing) {
-    pollfd p{fd, POLLIN, 0};
-    if (::poll(&p, 1, static_cast<int>(wait.count())) <= 0) return false;
-    const ssize_t n = ::recv(fd, rest + got, static_cast<std::size_t>(missing - got), 0);
-    if (n <= 0) return false;
-    got += static_cast<int>(n);
-  }
-  return true;
-}
 // The unit ids a TCP request may name: the configured one, or 255 ("no sub-unit", what the
 // Modbus TCP guide has a client put when the connection itself names the device).
 constexpr std::uint8_t kNoSubUnit = 0xFF;
@@ -58,312 +38,376 @@ void peer_name(const sockaddr_in& sa, char (&out)[48]) {
   std::snprintf(out, sizeof out, "%s:%u", ip, static_cast<unsigned>(ntohs(sa.sin_port)));
 }
 
-void split_timeout(double s, std::uint32_t& sec, std::uint32_t& usec) {
-  sec = static_cast<std::uint32_t>(s);
-  usec = static_cast<std::uint32_t>(std::lround((s - sec) * 1e6));
+Clock::duration seconds(double s) { return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s)); }
+
+bool is_write(std::uint8_t function) {
+  return function == MODBUS_FC_WRITE_SINGLE_COIL || function == MODBUS_FC_WRITE_SINGLE_REGISTER ||
+         function == MODBUS_FC_WRITE_MULTIPLE_COILS || function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS;
 }
 }  // namespace
 
 Result<ModbusServer> ModbusServer::open(const ModbusSettings& settings, RegisterHandler& handler) {
-  ModbusServer s;
-  s.handler_ = &handler;
-  s.query_.resize(MODBUS_MAX_ADU_LENGTH);
-  s.mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, reg::kHoldingCount, 0, reg::kInputCount);
-  if (!s.mapping_) return fail(std::string("modbus: cannot allocate the register map: ") + modbus_strerror(errno));
-  std::uint32_t sec = 0, usec = 0;
-  split_timeout(settings.byte_timeout_s, sec, usec);
+  auto s = std::make_unique<Impl>();
+  s->handler = &handler;
+  s->mapping = modbus_mapping_new_start_address(0, 0, 0, 0, 0, reg::kHoldingCount, 0, reg::kInputCount);
+  if (!s->mapping) return fail(std::string("modbus: cannot allocate the register map: ") + modbus_strerror(errno));
+  s->request_timeout = seconds(settings.request_timeout_s);
+  s->byte_timeout = seconds(settings.byte_timeout_s);
+  s->unit_id = static_cast<std::uint8_t>(settings.unit_id);
+  s->stop_fd.reset(::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK));
+  if (!s->stop_fd) return fail(std::string("modbus: eventfd: ") + std::strerror(errno));
   if (settings.tcp.enabled) {
     const auto& t = settings.tcp;
-    s.tcp_ = modbus_new_tcp(t.bind.c_str(), t.port);
-    if (!s.tcp_) return fail(std::string("modbus tcp: ") + modbus_strerror(errno));
-    modbus_set_byte_timeout(s.tcp_, sec, usec);
-    modbus_set_indication_timeout(s.tcp_, sec, usec);
-    s.listen_fd_.reset(modbus_tcp_listen(s.tcp_, t.max_clients));
-    if (!s.listen_fd_)
+    s->tcp = modbus_new_tcp(t.bind.c_str(), t.port);
+    if (!s->tcp) return fail(std::string("modbus tcp: ") + modbus_strerror(errno));
+    s->listen_fd.reset(modbus_tcp_listen(s->tcp, t.max_clients));
+    if (!s->listen_fd)
       return fail("modbus tcp: cannot listen on " + t.bind + ":" + std::to_string(t.port) + ": " + modbus_strerror(errno));
-    ::fcntl(s.listen_fd_.get(), F_SETFD, FD_CLOEXEC);
+    ::fcntl(s->listen_fd.get(), F_SETFD, FD_CLOEXEC);
+    ::fcntl(s->listen_fd.get(), F_SETFL, O_NONBLOCK);
     sockaddr_in sa{};
     socklen_t len = sizeof sa;
-    if (::getsockname(s.listen_fd_.get(), reinterpret_cast<sockaddr*>(&sa), &len) == 0) s.tcp_port_ = ntohs(sa.sin_port);
-    s.max_clients_ = t.max_clients;
-    s.idle_timeout_ =
-        std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t.idle_timeout_s));
-    s.writes_restricted_ = t.writes_restricted;
-    s.write_allow_ = t.write_allow;
-    s.unit_id_ = static_cast<std::uint8_t>(settings.unit_id);
-    s.byte_timeout_ = std::chrono::milliseconds(std::max<long>(1, std::lround(settings.byte_timeout_s * 1000)));
-    s.clients_.reserve(static_cast<std::size_t>(t.max_clients));
+    if (::getsockname(s->listen_fd.get(), reinterpret_cast<sockaddr*>(&sa), &len) == 0) s->tcp_port = ntohs(sa.sin_port);
+    s->max_clients = t.max_clients;
+    s->idle_timeout = seconds(t.idle_timeout_s);
+    s->writes_restricted = t.writes_restricted;
+    s->write_allow = t.write_allow;
+    s->clients.reserve(static_cast<std::size_t>(t.max_clients));
   }
   if (settings.rtu.enabled) {
     const auto& r = settings.rtu;
-    s.rtu_ = modbus_new_rtu(r.device.c_str(), r.baud, r.parity, 8, r.stop_bits);
-    if (!s.rtu_) return fail("modbus rtu: " + r.device + ": " + modbus_strerror(errno));
-    modbus_set_slave(s.rtu_, r.unit_id);
-    modbus_set_byte_timeout(s.rtu_, sec, usec);
-    modbus_set_indication_timeout(s.rtu_, sec, usec);
-    if (modbus_connect(s.rtu_) != 0) return fail("modbus rtu: cannot open " + r.device + ": " + modbus_strerror(errno));
-    s.rtu_fd_ = modbus_get_socket(s.rtu_);
+    s->rtu = modbus_new_rtu(r.device.c_str(), r.baud, r.parity, 8, r.stop_bits);
+    if (!s->rtu) return fail("modbus rtu: " + r.device + ": " + modbus_strerror(errno));
+    modbus_set_slave(s->rtu, r.unit_id);
+    if (modbus_connect(s->rtu) != 0) return fail("modbus rtu: cannot open " + r.device + ": " + modbus_strerror(errno));
+    s->rtu_fd = modbus_get_socket(s->rtu);
+    ::fcntl(s->rtu_fd, F_SETFL, ::fcntl(s->rtu_fd, F_GETFL) | O_NONBLOCK);
+    s->rtu_device = r.device;
+    s->rtu_unit = static_cast<std::uint8_t>(r.unit_id);
+    // The longest request's own time on the wire (11 bits a character) comes on top of the deadline.
+    s->rtu_frame_time = seconds(frame::kMaxRtuBytes * 11.0 / r.baud);
   }
-  return s;
+  s->fds.reserve(static_cast<std::size_t>(s->max_clients) + 3);
+  return ModbusServer(std::move(s));
 }
 
-std::uint8_t ModbusServer::precheck(_modbus* ctx, const std::uint8_t* req, int len) {
-  const int h = modbus_get_header_length(ctx);
-  if (len < h + 1) return kExIllegalFunction;
-  const std::uint8_t function = req[h];
-  switch (function) {
-    case MODBUS_FC_READ_HOLDING_REGISTERS:
-    case MODBUS_FC_READ_INPUT_REGISTERS:
-    case MODBUS_FC_READ_COILS:
-    case MODBUS_FC_READ_DISCRETE_INPUTS:
-    case MODBUS_FC_WRITE_SINGLE_COIL:
-    case MODBUS_FC_WRITE_MULTIPLE_COILS:
-      return 0;  // libmodbus checks the addresses against the map (no coils or discrete inputs)
-    case MODBUS_FC_WRITE_SINGLE_REGISTER: {
-      if (len < h + 5) return kExIllegalValue;
-      const int addr = be16(req + h + 1);
-      const std::uint16_t value = be16(req + h + 3);
-      // Half of the 32-bit acknowledgement alone is meaningless: it has to come in one write.
-      if (addr != reg::kCommand) return kExIllegalAddress;
-      return handler_->command(value);
-    }
-    case MODBUS_FC_WRITE_MULTIPLE_REGISTERS: {
-      if (len < h + 6) return kExIllegalValue;
-      const int addr = be16(req + h + 1);
-      const int count = be16(req + h + 3);
-      const int bytes = req[h + 5];
-      if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || bytes != 2 * count || len < h + 6 + bytes) return kExIllegalValue;
-      const std::uint8_t* v = req + h + 6;
-      if (addr == reg::kCommand && count == 1) return handler_->command(be16(v));
-      if (addr == reg::kAckHi && count == 2)
-        return handler_->acknowledge((static_cast<std::uint32_t>(be16(v)) << 16) | be16(v + 2));
-      return kExIllegalAddress;
-    }
-    default:
-      // Read/write-multiple, mask-write, diagnostics...: not part of the map.
-      return kExIllegalFunction;
+ModbusServer::ModbusServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+ModbusServer::ModbusServer(ModbusServer&&) noexcept = default;
+ModbusServer& ModbusServer::operator=(ModbusServer&& o) noexcept {
+  if (this != &o) {
+    stop();
+    impl_ = std::move(o.impl_);
+  }
+  return *this;
+}
+ModbusServer::~ModbusServer() { stop(); }
+
+int ModbusServer::tcp_port() const { return impl_->tcp_port; }
+
+ServerStats ModbusServer::stats() const {
+  std::lock_guard lock(impl_->stats_mutex);
+  return impl_->stats;
+}
+
+Result<> ModbusServer::start() {
+  try {
+    impl_->thread = std::thread([impl = impl_.get()] { impl->loop(); });
+  } catch (const std::system_error& e) {
+    return fail(std::string("modbus: cannot start the server's thread: ") + e.what());
+  }
+  return {};
+}
+
+void ModbusServer::stop() {
+  if (!impl_ || !impl_->thread.joinable()) return;
+  const std::uint64_t one = 1;
+  (void)!::write(impl_->stop_fd.get(), &one, sizeof one);
+  impl_->thread.join();
+}
+
+void ModbusServer::serve_once(std::chrono::milliseconds timeout) { impl_->serve(timeout); }
+
+void ModbusServer::adopt_client(UniqueFd fd) {
+  ::fcntl(fd.get(), F_SETFL, ::fcntl(fd.get(), F_GETFL) | O_NONBLOCK);
+  sockaddr_in peer{};
+  peer.sin_family = AF_INET;
+  peer.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  impl_->add_client(std::move(fd), peer, Clock::now());
+}
+
+void ModbusServer::Impl::loop() {
+  pthread_setname_np(pthread_self(), "palvold-modbus");
+  while (true) {
+    serve(std::chrono::milliseconds(1000));
+    std::uint64_t n = 0;
+    if (::read(stop_fd.get(), &n, sizeof n) == static_cast<ssize_t>(sizeof n)) return;
   }
 }
 
-void ModbusServer::handle(_modbus* ctx, const std::uint8_t* req, int len, Client* client) {
-  ++stats_.requests;
+// How long poll() may wait: until the first deadline of a request coming in or of an idle
+// client, at most `most`.
+int ModbusServer::Impl::wait_ms(Clock::time_point now, std::chrono::milliseconds most) const {
+  Clock::time_point until = now + most;
+  for (const Client& c : clients) {
+    until = std::min(until, c.last + idle_timeout);
+    if (c.have > 0) until = std::min(until, c.started + request_timeout);
+  }
+  if (line.have > 0 || line.discarding)
+    until = std::min({until, line.last_byte + byte_timeout, line.started + request_timeout + rtu_frame_time});
+  if (rtu && rtu_fd < 0) until = std::min(until, rtu_retry);
+  if (accept_again > now) until = std::min(until, accept_again);
+  const auto ms = std::chrono::ceil<std::chrono::milliseconds>(until - now).count();
+  return static_cast<int>(std::clamp<std::int64_t>(ms, 0, most.count()));
+}
+
+void ModbusServer::Impl::serve(std::chrono::milliseconds timeout) {
+  fds.clear();
+  fds.push_back({stop_fd.get(), POLLIN, 0});
+  // A negative descriptor is skipped by poll(): no listening socket, or accepting paused.
+  fds.push_back({listen_fd && Clock::now() >= accept_again ? listen_fd.get() : -1, POLLIN, 0});
+  fds.push_back({rtu_fd, POLLIN, 0});
+  for (const Client& c : clients) fds.push_back({c.fd.get(), POLLIN, 0});
+  const int n = ::poll(fds.data(), fds.size(), wait_ms(Clock::now(), timeout));
+  const auto now = Clock::now();
+  if (n > 0) {
+    // Clients by index, from the back: drop() moves none of those still to be served.
+    for (std::size_t i = clients.size(); i-- > 0;)
+      if (fds[3 + i].revents != 0) receive_tcp(i, now);
+    if (fds[2].revents != 0) receive_rtu(now, fds[2].revents);
+    // After the requests that came: a client whose request waited in this pass is not the silent one.
+    if (fds[1].revents != 0) accept_client(now);
+  }
+  if (rtu && rtu_fd < 0 && now >= rtu_retry) reopen_line(now);
+  expire(Clock::now());
+}
+
+// What a client sent: read without blocking, and every request that is whole answered.
+void ModbusServer::Impl::receive_tcp(std::size_t i, Clock::time_point now) {
+  Client& c = clients[i];
+  for (int requests = 0; requests < 8; ++requests) {  // pipelined requests, a few a pass: the others' turn comes
+    const int size = frame::tcp_size(c.buf.data(), c.have);
+    const int want = size > 0 ? size : frame::kMbapBytes;
+    const ssize_t got = ::recv(c.fd.get(), c.buf.data() + c.have, static_cast<std::size_t>(want - c.have), 0);
+    if (got == 0) return drop(i, LogLevel::Info, "disconnected");
+    if (got < 0) {
+      if (errno == EAGAIN || errno == EINTR) return;
+      return drop(i, LogLevel::Info, errno == ECONNRESET ? "disconnected" : std::strerror(errno));
+    }
+    if (c.have == 0) c.started = now;
+    c.have += static_cast<int>(got);
+    const int whole = frame::tcp_size(c.buf.data(), c.have);
+    if (whole == frame::kNotModbus) {
+      count([](ServerStats& s) { ++s.dropped_requests; });
+      if (churn(now))
+        log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped: not a Modbus TCP request (protocol id %u, length %u)",
+            c.peer, be16(c.buf.data() + 2), be16(c.buf.data() + 4));
+      return drop(i, LogLevel::Debug, "not Modbus");
+    }
+    if (whole == 0 || c.have < whole) continue;
+    if (const Answer a = tcp_request(c, whole, now); a != Answer::Sent)
+      return a == Answer::NotModbus ? drop(i, LogLevel::Debug, "not Modbus")
+                                    : drop(i, LogLevel::Warning, "its reply could not be sent");
+  }
+}
+
+// A whole request of `c`, answered (or, for another unit, not); else the client must go.
+ModbusServer::Impl::Answer ModbusServer::Impl::tcp_request(Client& c, int size, Clock::time_point now) {
+  c.have = 0;
+  if (!frame::tcp_consistent(c.buf.data(), size)) {
+    count([](ServerStats& s) { ++s.dropped_requests; });
+    if (churn(now))
+      log(LogCategory::Modbus, LogLevel::Warning, "client %s: function %u with a PDU of %d bytes: not Modbus, dropped", c.peer,
+          c.buf[7], size - frame::kMbapBytes);
+    return Answer::NotModbus;
+  }
+  const std::uint8_t unit = c.buf[6];
+  if (unit != unit_id && unit != kNoSubUnit) {
+    count([](ServerStats& s) { ++s.other_unit; });  // another device's: no answer, as on a serial line
+    return Answer::Sent;
+  }
+  c.last = now;
+  modbus_set_socket(tcp, c.fd.get());
+  const bool sent = handle(tcp, c.buf.data(), size, &c, true);
+  modbus_set_socket(tcp, -1);
+  return sent ? Answer::Sent : Answer::NotSent;
+}
+
+// A request's reply. A write from a client outside write_allow gets exception 1 and is named
+// in the log once per connection; the serial line is wired to the PLC, its writes are taken.
+// False when the reply could not be sent (a client that does not read its replies).
+bool ModbusServer::Impl::handle(modbus_t* ctx, const std::uint8_t* req, int len, Client* client, bool reply) {
+  count([](ServerStats& s) { ++s.requests; });
   const int h = modbus_get_header_length(ctx);
-  const std::uint8_t function = len > h ? req[h] : 0;
-  const bool writes = function == MODBUS_FC_WRITE_SINGLE_COIL || function == MODBUS_FC_WRITE_SINGLE_REGISTER ||
-                      function == MODBUS_FC_WRITE_MULTIPLE_COILS || function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS;
-  if (writes && client && !client->may_write) {
-    ++stats_.exceptions;
-    ++stats_.writes_refused;
-    if (!client->warned)
+  std::uint8_t ex = 0;
+  if (is_write(req[h]) && client && !client->may_write) {
+    ex = kExIllegalFunction;
+    count([](ServerStats& s) { ++s.writes_refused; });
+    if (!client->warned && churn(Clock::now()))
       log(LogCategory::Modbus, LogLevel::Warning, "client %s: a write refused (exception 1): not in modbus.tcp.write_allow",
           client->peer);
     client->warned = true;
-    modbus_reply_exception(ctx, req, kExIllegalFunction);
-    return;
+  } else {
+    const auto input = std::span<std::uint16_t, reg::kInputCount>(mapping->tab_input_registers, reg::kInputCount);
+    handler->fill_input(input);
+    mapping->tab_registers[reg::kCommand] = 0;  // a command is an event, not a state: it reads 0
+    mapping->tab_registers[reg::kAckHi] = input[reg::kLastAckedHi];
+    mapping->tab_registers[reg::kAckLo] = input[reg::kLastAckedLo];
+    ex = precheck(ctx, req, len);
   }
-  const auto input = std::span<std::uint16_t, reg::kInputCount>(mapping_->tab_input_registers, reg::kInputCount);
-  handler_->fill_input(input);
-  mapping_->tab_registers[reg::kAckHi] = input[reg::kLastAckedHi];
-  mapping_->tab_registers[reg::kAckLo] = input[reg::kLastAckedLo];
-  if (const std::uint8_t ex = precheck(ctx, req, len); ex != 0) {
-    ++stats_.exceptions;
-    modbus_reply_exception(ctx, req, ex);
-    return;
-  }
-  modbus_reply(ctx, req, len, mapping_);
-  // The command register reads 0 (a command is an event, not a state); the ack reads the last taken.
-  mapping_->tab_registers[reg::kCommand] = 0;
+  if (ex != 0) count([](ServerStats& s) { ++s.exceptions; });
+  if (!reply) return true;
+  return (ex != 0 ? modbus_reply_exception(ctx, req, ex) : modbus_reply(ctx, req, len, mapping)) >= 0;
 }
 
-bool ModbusServer::serve(std::chrono::milliseconds timeout, int extra_fd) {
-  fd_set rd;
-  FD_ZERO(&rd);
-  int maxfd = -1;
-  const auto add = [&](int fd) {
-    if (fd < 0) return;
-    FD_SET(fd, &rd);
-    maxfd = std::max(maxfd, fd);
-  };
-  add(listen_fd_.get());
-  add(rtu_fd_);
-  add(extra_fd);
-  for (const Client& c : clients_) add(c.fd.get());
-  timeval tv{};
-  tv.tv_sec = static_cast<time_t>(timeout.count() / 1000);
-  tv.tv_usec = static_cast<suseconds_t>((timeout.count() % 1000) * 1000);
-  const int n = ::select(maxfd + 1, &rd, nullptr, nullptr, &tv);
-  if (n <= 0) {  // timeout, or EINTR: the caller loops
-    drop_idle(std::chrono::steady_clock::now());
-    return false;
-  }
-
-  for (std::size_t i = 0; i < clients_.size();) {
-    const int fd = clients_[i].fd.get();
-    if (!FD_ISSET(fd, &rd)) {
-      ++i;
-      continue;
+// The request checked against the map before libmodbus composes the reply: its writes go to the
+// handler, and every count is checked here (libmodbus would sleep for its response timeout on a
+// bad one, holding up everyone).
+std::uint8_t ModbusServer::Impl::precheck(modbus_t* ctx, const std::uint8_t* req, int len) {
+  const int h = modbus_get_header_length(ctx);
+  const std::uint8_t* pdu = req + h;
+  const int count = len >= h + 5 ? be16(pdu + 3) : 0;
+  switch (pdu[0]) {
+    case MODBUS_FC_READ_HOLDING_REGISTERS:
+    case MODBUS_FC_READ_INPUT_REGISTERS: return count >= 1 && count <= MODBUS_MAX_READ_REGISTERS ? 0 : kExIllegalValue;
+    case MODBUS_FC_READ_COILS:
+    case MODBUS_FC_READ_DISCRETE_INPUTS: return count >= 1 && count <= MODBUS_MAX_READ_BITS ? 0 : kExIllegalValue;
+    case MODBUS_FC_WRITE_SINGLE_COIL:
+    case MODBUS_FC_WRITE_MULTIPLE_COILS: return kExIllegalAddress;  // the map has no coils
+    case MODBUS_FC_WRITE_SINGLE_REGISTER:
+      // Half of the 32-bit acknowledgement alone is meaningless: it has to come in one write.
+      if (be16(pdu + 1) != reg::kCommand) return kExIllegalAddress;
+      return handler->command(be16(pdu + 3));
+    case MODBUS_FC_WRITE_MULTIPLE_REGISTERS: {
+      const int addr = be16(pdu + 1);
+      if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || pdu[5] != 2 * count) return kExIllegalValue;
+      const std::uint8_t* v = pdu + 6;
+      if (addr == reg::kCommand && count == 1) return handler->command(be16(v));
+      if (addr == reg::kAckHi && count == 2)
+        return handler->acknowledge((static_cast<std::uint32_t>(be16(v)) << 16) | be16(v + 2));
+      return kExIllegalAddress;
     }
-    modbus_set_socket(tcp_, fd);
-    const int len = modbus_receive(tcp_, query_.data());
-    const bool ours = len >= 7 && (query_[6] == unit_id_ || query_[6] == kNoSubUnit);
-    if (len > 0 && !mbap_ok(query_.data(), len) && rest_of_unsized(fd, query_.data(), len, byte_timeout_)) {
-      if (ours) {
-        clients_[i].last = std::chrono::steady_clock::now();
-        ++stats_.requests;
-        ++stats_.exceptions;
-        modbus_reply_exception(tcp_, query_.data(), kExIllegalFunction);  // not part of the map
-      } else {
-        ++stats_.other_unit;
-      }
-      ++i;
-    } else if (len > 0 && !mbap_ok(query_.data(), len)) {
-      ++stats_.dropped_requests;
-      log(LogCategory::Modbus, LogLevel::Warning,
-          "client %s dropped: not a Modbus TCP request (protocol id %u, length %u for %d bytes)", clients_[i].peer,
-          be16(query_.data() + 2), be16(query_.data() + 4), len - 6);
-      clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));  // closes it
-    } else if (len > 0 && !ours) {
-      ++stats_.other_unit;  // another device's: no answer, as on a serial line
-      ++i;
-    } else if (len > 0) {
-      clients_[i].last = std::chrono::steady_clock::now();
-      handle(tcp_, query_.data(), len, &clients_[i]);
-      ++i;
-    } else if (len == 0) {
-      ++i;
-    } else {
-      // Closed (libmodbus reports ECONNRESET), stalled mid-request past the byte timeout, or bytes
-      // that are not Modbus: drop this client only; the others and the cycle carry on.
-      const int e = errno;
-      if (e == ECONNRESET) {
-        log(LogCategory::Modbus, LogLevel::Info, "client %s disconnected", clients_[i].peer);
-      } else {
-        ++stats_.dropped_requests;
-        log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped: %s", clients_[i].peer, modbus_strerror(e));
-      }
-      clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));  // closes it
-    }
+    default:
+      // Read/write-multiple, mask-write, diagnostics, device identification...: not part of the map.
+      return kExIllegalFunction;
   }
-  if (rtu_fd_ >= 0 && FD_ISSET(rtu_fd_, &rd)) {
-    const int len = modbus_receive(rtu_, query_.data());
-    if (len > 0) {
-      handle(rtu_, query_.data(), len, nullptr);  // the serial line is wired to the PLC: its writes are taken
-    } else if (len < 0) {
-      ++stats_.dropped_requests;
-      // Line noise or a torn frame: counted; a line for each only when debugging.
-      log(LogCategory::Modbus, LogLevel::Debug, "rtu: request dropped: %s", modbus_strerror(errno));
-      modbus_flush(rtu_);  // resynchronise on the next silent interval
-    }
-  }
-  // After the requests that came: a client whose request waited in this pass is not the silent one.
-  if (listen_fd_ && FD_ISSET(listen_fd_.get(), &rd)) accept_client();
-  drop_idle(std::chrono::steady_clock::now());
-  return extra_fd >= 0 && FD_ISSET(extra_fd, &rd);
 }
 
 // A new client; when the table is full, the longest-silent client makes room if it has been
 // silent for a second or more (a port full of dead or hostile connections never locks the PLC
 // out), else the newcomer is refused (everyone is busy: refusing beats serving all late).
-void ModbusServer::accept_client() {
-  sockaddr_in peer{};
-  socklen_t peer_len = sizeof peer;
-  UniqueFd fd(::accept4(listen_fd_.get(), reinterpret_cast<sockaddr*>(&peer), &peer_len, SOCK_CLOEXEC));
-  if (!fd) return;
+void ModbusServer::Impl::accept_client(Clock::time_point now) {
+  for (int n = 0; n < 4; ++n) {  // a burst of connections, a few a pass
+    sockaddr_in peer{};
+    socklen_t peer_len = sizeof peer;
+    UniqueFd fd(::accept4(listen_fd.get(), reinterpret_cast<sockaddr*>(&peer), &peer_len, SOCK_CLOEXEC | SOCK_NONBLOCK));
+    if (!fd && (errno == EAGAIN || errno == EINTR || errno == ECONNABORTED)) return;
+    if (!fd) {  // out of descriptors or memory: the socket stays readable, so accepting pauses
+      if (churn(now)) log(LogCategory::Modbus, LogLevel::Warning, "accept failed: %s; new clients wait", std::strerror(errno));
+      accept_again = now + std::chrono::milliseconds(100);
+      return;
+    }
+    add_client(std::move(fd), peer, now);
+  }
+}
+
+void ModbusServer::Impl::add_client(UniqueFd fd, const sockaddr_in& peer, Clock::time_point now) {
   Client c{};
   peer_name(peer, c.peer);
-  c.ip = ntohl(peer.sin_addr.s_addr);
-  c.last = std::chrono::steady_clock::now();
-  c.may_write = !writes_restricted_;
-  for (const Ipv4Net& n : write_allow_) c.may_write = c.may_write || n.contains(c.ip);
-  if (static_cast<int>(clients_.size()) >= max_clients_) {
-    // The one to go: the longest silent; for a newcomer in write_allow (the PLC), the longest
-    // silent of those who may not write, however active, if there is one.
-    const auto silent_first = [](const Client& a, const Client& b) { return a.last < b.last; };
-    auto oldest = std::min_element(clients_.begin(), clients_.end(), silent_first);
+  c.last = now;
+  c.may_write = !writes_restricted;
+  for (const Ipv4Net& net : write_allow) c.may_write = c.may_write || net.contains(ntohl(peer.sin_addr.s_addr));
+  if (static_cast<int>(clients.size()) >= max_clients) {
+    // The one to go: the longest silent of those the newcomer may displace. With write_allow, a
+    // reader displaces readers only (the PLC keeps its place, however long it is silent), and a
+    // newcomer that may write (the PLC) the longest-silent reader, however active.
+    auto oldest = clients.end();
+    for (auto it = clients.begin(); it != clients.end(); ++it)
+      if ((!writes_restricted || c.may_write || !it->may_write) && (oldest == clients.end() || it->last < oldest->last))
+        oldest = it;
     bool outrank = false;
-    if (writes_restricted_ && c.may_write) {
-      auto reader = clients_.end();
-      for (auto it = clients_.begin(); it != clients_.end(); ++it)
-        if (!it->may_write && (reader == clients_.end() || it->last < reader->last)) reader = it;
-      if (reader != clients_.end()) oldest = reader, outrank = true;
+    if (writes_restricted && c.may_write) {
+      auto reader = clients.end();
+      for (auto it = clients.begin(); it != clients.end(); ++it)
+        if (!it->may_write && (reader == clients.end() || it->last < reader->last)) reader = it;
+      if (reader != clients.end()) oldest = reader, outrank = true;
     }
-    if (!outrank && c.last - oldest->last < std::chrono::seconds(1)) {
-      ++stats_.clients_refused;
-      log(LogCategory::Modbus, LogLevel::Warning,
-          "client %s refused: %d clients are connected and active (modbus.tcp.max_clients)", c.peer, max_clients_);
+    if (oldest == clients.end() || (!outrank && c.last - oldest->last < std::chrono::seconds(1))) {
+      count([](ServerStats& s) { ++s.clients_refused; });
+      if (churn(now))
+        log(LogCategory::Modbus, LogLevel::Warning,
+            "client %s refused: %d clients are connected and active (modbus.tcp.max_clients)", c.peer, max_clients);
       return;  // the descriptor closes here
     }
-    ++stats_.clients_evicted;
-    log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped after %.1f s of silence, for %s%s (modbus.tcp.max_clients)",
-        oldest->peer, std::chrono::duration<double>(c.last - oldest->last).count(), c.peer, outrank ? ", which may write" : "");
-    clients_.erase(oldest);
+    count([](ServerStats& s) { ++s.clients_evicted; });
+    if (churn(now))
+      log(LogCategory::Modbus, LogLevel::Warning, "client %s dropped after %.1f s of silence, for %s%s (modbus.tcp.max_clients)",
+          oldest->peer, std::chrono::duration<double>(c.last - oldest->last).count(), c.peer, outrank ? ", which may write" : "");
+    clients.erase(oldest);
   }
-  // A client that stops reading must not block the loop on a full send buffer.
-  timeval snd{1, 0};
-  ::setsockopt(fd.get(), SOL_SOCKET, SO_SNDTIMEO, &snd, sizeof snd);
   c.fd = std::move(fd);
-  clients_.push_back(std::move(c));
-  ++stats_.clients_accepted;
-  log(LogCategory::Modbus, LogLevel::Info, "client %s connected (%zu of %d)%s", clients_.back().peer, clients_.size(),
-      max_clients_, clients_.back().may_write ? "" : ", reads only");
+  clients.push_back(std::move(c));
+  count([](ServerStats& s) { ++s.clients_accepted; });
+  if (churn(now))
+    log(LogCategory::Modbus, LogLevel::Info, "client %s connected (%zu of %d)%s", clients.back().peer, clients.size(),
+        max_clients, clients.back().may_write ? "" : ", reads only");
 }
 
-// Clients silent for longer than modbus.tcp.idle_timeout_s are disconnected.
-void ModbusServer::drop_idle(std::chrono::steady_clock::time_point now) {
-  for (std::size_t i = 0; i < clients_.size();) {
-    if (now - clients_[i].last < idle_timeout_) {
-      ++i;
-      continue;
+void ModbusServer::Impl::drop(std::size_t i, LogLevel level, const char* why) {
+  if (level != LogLevel::Debug && churn(Clock::now()))
+    log(LogCategory::Modbus, level, "client %s %s%s", clients[i].peer,
+        std::strcmp(why, "disconnected") == 0 ? "" : "dropped: ", why);
+  clients.erase(clients.begin() + static_cast<std::ptrdiff_t>(i));  // closes it
+}
+
+// The deadlines: a request not whole within request_timeout_s of its first byte, a client
+// silent for idle_timeout_s; on the line, a request cut short by a silence.
+void ModbusServer::Impl::expire(Clock::time_point now) {
+  for (std::size_t i = clients.size(); i-- > 0;) {
+    Client& c = clients[i];
+    if (c.have > 0 && now - c.started >= request_timeout) {
+      count([](ServerStats& s) { ++s.dropped_requests; });
+      char why[96];
+      std::snprintf(why, sizeof why, "%d bytes of a request in modbus.request_timeout_s, not all of it", c.have);
+      drop(i, LogLevel::Warning, why);
+    } else if (now - c.last >= idle_timeout) {
+      count([](ServerStats& s) { ++s.clients_idle; });
+      drop(i, LogLevel::Info, "disconnected: silent for modbus.tcp.idle_timeout_s");
     }
-    ++stats_.clients_idle;
-    log(LogCategory::Modbus, LogLevel::Info, "client %s disconnected: silent for modbus.tcp.idle_timeout_s", clients_[i].peer);
-    clients_.erase(clients_.begin() + static_cast<std::ptrdiff_t>(i));
   }
+  if (rtu) expire_line(now);
 }
 
-void ModbusServer::close_all() {
-  clients_.clear();
-  listen_fd_.reset();
-  if (tcp_) {
-    modbus_set_socket(tcp_, -1);
-    modbus_free(tcp_);
+bool ModbusServer::Impl::churn(Clock::time_point now) {
+  if (now - churn_since >= kChurnWindow) {
+    if (churn_unlogged > 0)
+      log(LogCategory::Modbus, LogLevel::Warning, "%llu more lines about clients not logged in %lld s",
+          static_cast<unsigned long long>(churn_unlogged),
+          static_cast<long long>(std::chrono::duration_cast<std::chrono::seconds>(now - churn_since).count()));
+    churn_since = now;
+    churn_lines = 0;
+    churn_unlogged = 0;
   }
-  tcp_ = nullptr;
-  if (rtu_) {
-    modbus_close(rtu_);
-    modbus_free(rtu_);
-  }
-  rtu_ = nullptr;
-  rtu_fd_ = -1;
-  if (mapping_) modbus_mapping_free(mapping_);
-  mapping_ = nullptr;
+  if (churn_lines < kChurnLines) return ++churn_lines, true;
+  ++churn_unlogged;
+  return false;
 }
 
-ModbusServer::ModbusServer(ModbusServer&& o) noexcept { *this = std::move(o); }
-
-ModbusServer& ModbusServer::operator=(ModbusServer&& o) noexcept {
-  if (this != &o) {
-    close_all();
-    handler_ = o.handler_;
-    tcp_ = std::exchange(o.tcp_, nullptr);
-    rtu_ = std::exchange(o.rtu_, nullptr);
-    mapping_ = std::exchange(o.mapping_, nullptr);
-    listen_fd_ = std::move(o.listen_fd_);
-    rtu_fd_ = std::exchange(o.rtu_fd_, -1);
-    tcp_port_ = o.tcp_port_;
-    max_clients_ = o.max_clients_;
-    unit_id_ = o.unit_id_;
-    byte_timeout_ = o.byte_timeout_;
-    idle_timeout_ = o.idle_timeout_;
-    writes_restricted_ = o.writes_restricted_;
-    write_allow_ = std::move(o.write_allow_);
-    clients_ = std::move(o.clients_);
-    query_ = std::move(o.query_);
-    stats_ = o.stats_;
+void ModbusServer::Impl::close_all() {
+  clients.clear();
+  listen_fd.reset();
+  if (tcp) {
+    modbus_set_socket(tcp, -1);
+    modbus_free(tcp);
   }
-  return *this;
+  tcp = nullptr;
+  if (rtu) {
+    modbus_close(rtu);
+    modbus_free(rtu);
+  }
+  rtu = nullptr;
+  rtu_fd = -1;
+  if (mapping) modbus_mapping_free(mapping);
+  mapping = nullptr;
 }
-
-ModbusServer::~ModbusServer() { close_all(); }
 
 }  // namespace palvol::daemon

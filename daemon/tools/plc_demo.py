@@ -118,6 +118,12 @@ def main():
                 n, seq, scene, volume_m3, "%d x %d x %d" % (L, W, H), tv, "%.0f x %.0f x %.0f" % (tl, tw, th),
                 err, L - tl, W - tw, H - th, "yes" if valid else "NO"))
             client.write_registers(1, [seq >> 16, seq & 0xFFFF], slave=1)  # acknowledge
+            # A write takes effect at the daemon's next turn: wait until registers 21-22 show it.
+            while time.monotonic() < deadline:
+                r = client.read_input_registers(0, 23, slave=1)
+                if not r.isError() and (r.registers[21] << 16 | r.registers[22]) >= seq:
+                    break
+                time.sleep(0.01)
     finally:
         client.close()
         daemon.send_signal(signal.SIGTERM)

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <utility>
 
 namespace palvol {
 
@@ -83,8 +84,8 @@ Arch paper_arch() {
   return a;
 }
 
-Result<Arch> load_arch(const std::filesystem::path& path) {
-  PALVOL_TRY(root, ConfigNode::parse_file(path));
+namespace {
+Result<Arch> read_arch(const ConfigNode& root) {
   PALVOL_CHECK(root.reject_unknown({"name", "working_volume", "camera", "simulation"}));
   Arch a;
   PALVOL_TRY(name, root.string("name"));
@@ -167,6 +168,17 @@ Result<Arch> load_arch(const std::filesystem::path& path) {
     }
   }
   return a;
+}
+}  // namespace
+
+Result<Arch> load_arch(const std::filesystem::path& path) {
+  PALVOL_TRY(root, ConfigNode::parse_file(path));
+  return read_arch(root);
+}
+
+Result<Arch> parse_arch(std::string_view text, std::string source_name) {
+  PALVOL_TRY(root, ConfigNode::parse_string(text, std::move(source_name)));
+  return read_arch(root);
 }
 
 }  // namespace palvol

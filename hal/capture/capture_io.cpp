@@ -47,6 +47,9 @@ constexpr int kMaxImageSide = 16384;
 // A manifest is a few kilobytes; anything this large is not a manifest.
 constexpr std::uintmax_t kMaxManifestBytes = 16u * 1024u * 1024u;
 constexpr std::size_t kMaxNameLength = 64;
+// Far more than any arch (the pipeline takes kMaxCameras); refused before a camera is read, so a
+// manifest listing thousands cannot make us read thousands of images.
+constexpr std::size_t kMaxCaptureCameras = 64;
 constexpr double kUnitNormalTolerance = 1e-3;
 
 // ---------------------------------------------------------------------------------------------
@@ -227,6 +230,8 @@ Result<Manifest> parse_manifest(const nlohmann::json& doc, const std::string& fi
 
   PALVOL_TRY(cams, root.array("cameras", "a non-empty array of cameras"));
   if (cams.size() == 0) return cams.expected("a non-empty array of cameras");
+  if (cams.size() > kMaxCaptureCameras)
+    return cams.error("expected at most " + std::to_string(kMaxCaptureCameras) + " cameras, got " + std::to_string(cams.size()));
   std::map<std::string, std::size_t> seen;  // name -> index, for the duplicate message
   for (std::size_t i = 0; i < cams.size(); ++i) {
     const JsonReader cam = cams.element(i);

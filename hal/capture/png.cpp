@@ -4,9 +4,11 @@
 #include "palvol/hal/png.hpp"
 
 #include <png.h>
+#include <sys/stat.h>
 
 #include <bit>
 #include <csetjmp>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -31,8 +33,15 @@ void on_error(png_structp png, png_const_charp msg) {
 }
 void on_warning(png_structp, png_const_charp) {}
 
-// Returns false with target.error set; the pixels are allocated through target once the size is known.
-bool decode(std::FILE* file, ReadTarget& target, png_bytep* rows_scratch, int max_rows) {
+// Deflate expands at most 1032-fold, so a file of n bytes holds at most about 1032 n bytes of
+// rows (and their filter bytes); a header that declares more is refused before the pixels are
+// allocated (a truncated or forged file cannot make us allocate gigabytes).
+constexpr std::uint64_t kMaxInflation = 1032;
+constexpr std::uint64_t kInflationSlack = 64 * 1024;
+
+// Returns false with target.error set; the pixels are allocated through target once the size is
+// known and the file is large enough to hold them.
+bool decode(std::FILE* file, std::uint64_t file_bytes, ReadTarget& target, png_bytep* rows_scratch, int max_side) {
   png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, target.error, on_error, on_warning);
   if (!png) return false;
   png_infop info = png_create_info_struct(png);
@@ -46,6 +55,21 @@ bool decode(std::FILE* file, ReadTarget& target, png_bytep* rows_scratch, int ma
   const png_uint_32 w = png_get_image_width(png, info), h = png_get_image_height(png, info);
   const int colour = png_get_color_type(png, info);
   int bits = png_get_bit_depth(png, info);
+  if (w == 0 || h == 0 || w > static_cast<png_uint_32>(max_side) || h > static_cast<png_uint_32>(max_side)) {
+    std::snprintf(target.error, sizeof target.error, "image of %ux%u is outside 1x1 to %dx%d", static_cast<unsigned>(w),
+                  static_cast<unsigned>(h), max_side, max_side);
+    png_destroy_read_struct(&png, &info, nullptr);
+    return false;
+  }
+  // Rows as stored (before expansion), each with its filter byte.
+  const std::uint64_t stored = static_cast<std::uint64_t>(h) * (static_cast<std::uint64_t>(png_get_rowbytes(png, info)) + 1);
+  if (stored > kMaxInflation * file_bytes + kInflationSlack) {
+    std::snprintf(target.error, sizeof target.error,
+                  "image of %ux%u cannot be held by a file of %llu bytes (corrupt or truncated)", static_cast<unsigned>(w),
+                  static_cast<unsigned>(h), static_cast<unsigned long long>(file_bytes));
+    png_destroy_read_struct(&png, &info, nullptr);
+    return false;
+  }
   if (colour == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
   if (colour == PNG_COLOR_TYPE_GRAY && bits < 8) png_set_expand_gray_1_2_4_to_8(png);
   if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
@@ -53,12 +77,6 @@ bool decode(std::FILE* file, ReadTarget& target, png_bytep* rows_scratch, int ma
   png_read_update_info(png, info);
   bits = png_get_bit_depth(png, info);
   const int channels = png_get_channels(png, info);
-  if (static_cast<int>(h) > max_rows || w == 0 || h == 0) {
-    std::snprintf(target.error, sizeof target.error, "image of %ux%u is too large", static_cast<unsigned>(w),
-                  static_cast<unsigned>(h));
-    png_destroy_read_struct(&png, &info, nullptr);
-    return false;
-  }
   Image& image = target.image;
   image.width = static_cast<int>(w);
   image.height = static_cast<int>(h);
@@ -110,16 +128,19 @@ bool encode_rows(const Image& image, WriteTarget& target, png_bytep* rows) {
   return true;
 }
 
-constexpr int kMaxRows = 16384;
+// Width and height at most this (the capture format's limit): at most 2^28 pixels.
+constexpr int kMaxSide = 16384;
 
 }  // namespace
 
 Result<Image> read(const std::filesystem::path& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (!f) return fail(path.string() + ": cannot open");
+  struct stat st {};
+  const std::uint64_t file_bytes = ::fstat(::fileno(f), &st) == 0 ? static_cast<std::uint64_t>(st.st_size) : 0;
   ReadTarget target;
-  std::vector<png_bytep> rows(kMaxRows);
-  const bool ok = decode(f, target, rows.data(), kMaxRows);
+  std::vector<png_bytep> rows(kMaxSide);
+  const bool ok = decode(f, file_bytes, target, rows.data(), kMaxSide);
   std::fclose(f);
   if (!ok) return fail(std::string(target.error[0] ? target.error : "corrupt or truncated"));
   return std::move(target.image);
@@ -127,8 +148,8 @@ Result<Image> read(const std::filesystem::path& path) {
 
 Result<> encode(const Image& image, std::vector<unsigned char>& out) {
   if (image.width <= 0 || image.height <= 0 || (image.depth != 8 && image.depth != 16) || image.channels < 1 ||
-      image.channels > 4 || image.height > kMaxRows)
-    return fail("PNG encoding: expected an 8- or 16-bit image of 1 to 4 channels");
+      image.channels > 4 || image.width > kMaxSide || image.height > kMaxSide)
+    return fail("PNG encoding: expected an 8- or 16-bit image of 1 to 4 channels, at most 16384x16384");
   const std::size_t expected = image.row_bytes() * static_cast<std::size_t>(image.height);
   if (image.data.size() != expected)
     return fail("PNG encoding: a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " " +

@@ -159,6 +159,9 @@ struct GpiodTrigger::State {
   Debouncer d1, d2;
   std::int64_t debounce_ns = 0, pulse_ns = 0, second_timeout_ns = 0;
   double spacing_m = 0;
+  std::int64_t stuck_ns = 0;       // stuck_after; 0 = never
+  std::int64_t present_since = 0;  // the barrier's last confirmed interruption
+  bool stuck_logged = false;
 
   UniqueFd epoll_fd;
   UniqueFd timer_fd;  // armed at the next confirmation, so poll_fd() wakes a caller that waits on it
@@ -255,8 +258,22 @@ struct GpiodTrigger::State {
     push(held_event);
   }
 
+  // A beam interrupted for stuck_ns: said once, since no pallet can be seen until it clears.
+  void check_stuck(std::int64_t now) {
+    if (stuck_ns <= 0 || stuck_logged || !present.load(std::memory_order_relaxed) || now - present_since < stuck_ns) return;
+    stuck_logged = true;
+    log(LogCategory::Trigger, LogLevel::Warning,
+        "light barrier %s: interrupted for %.1f s: a pallet left in it or the beam blocked; no pallet is seen until it clears",
+        barrier.name.c_str(), static_cast<double>(now - present_since) * 1e-9);
+  }
+
   void barrier_changed(bool active, std::int64_t t) {
     present.store(active, std::memory_order_relaxed);
+    if (active) present_since = t;
+    if (!active && stuck_logged) {
+      stuck_logged = false;
+      log(LogCategory::Trigger, LogLevel::Notice, "light barrier %s: clear again", barrier.name.c_str());
+    }
     if (!active) {
       release_held();  // the pallet left before the second barrier saw it: deliver in order
       push(TriggerEvent{TriggerEvent::Kind::PalletGone, t, TriggerEvent::Source::Barrier,
@@ -348,6 +365,7 @@ struct GpiodTrigger::State {
     std::int64_t due = d1.due_ns(debounce_ns);
     if (has_second) due = std::min(due, d2.due_ns(debounce_ns));
     if (held) due = std::min(due, held_event.timestamp_ns + second_timeout_ns);
+    if (stuck_ns > 0 && !stuck_logged && present.load(std::memory_order_relaxed)) due = std::min(due, present_since + stuck_ns);
     return due;
   }
 
@@ -389,6 +407,7 @@ Result<> GpiodTrigger::start() {
       return fail("light barrier: second_barrier is the same line as barrier (" + cfg.barrier.chip + ":" +
                   std::to_string(cfg.barrier.offset) + ")");
   }
+  if (cfg.stuck_after.count() < 0) return fail("light barrier: stuck_after must be 0 (never) or positive");
   if (cfg.camera_output) {
     const std::int64_t pulse = to_ns(cfg.output_pulse);
     if (pulse <= 0 || pulse > kMaxOutputPulseNs)
@@ -403,6 +422,7 @@ Result<> GpiodTrigger::start() {
   st->debounce_ns = to_ns(cfg.debounce);
   st->pulse_ns = to_ns(cfg.output_pulse);
   st->second_timeout_ns = to_ns(cfg.second_barrier_timeout);
+  st->stuck_ns = to_ns(cfg.stuck_after);
   st->spacing_m = cfg.barrier_spacing_m;
   PALVOL_CHECK(open_line(st->barrier, cfg.barrier, "light barrier", "palvol-barrier", Direction::InputEvents));
   if (cfg.second_barrier) {
@@ -420,6 +440,7 @@ Result<> GpiodTrigger::start() {
   if (v1 < 0) return fail("light barrier: " + st->barrier.name + ": cannot read the line: " + std::strerror(errno));
   st->d1.stable = v1 == 1;
   st->present.store(v1 == 1);
+  st->present_since = monotonic_ns();
   if (st->has_second) {
     const int v2 = gpiod_line_get_value(st->second.line);
     if (v2 < 0) return fail("second light barrier: " + st->second.name + ": cannot read the line: " + std::strerror(errno));
@@ -492,6 +513,7 @@ TriggerWait GpiodTrigger::wait(TriggerEvent& out, std::chrono::milliseconds time
     }
     s.apply(e1, n1, e2, n2);
     s.advance_to(now);
+    s.check_stuck(now);
     const std::int64_t due = s.next_due();
     s.arm_timer(due);
     if (s.pop(out)) return TriggerWait::Event;

@@ -67,8 +67,8 @@ void CameraStream::apply_realtime() {
     if (const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p); rc != 0) {
       realtime_ok_.store(false);
       log(LogCategory::Camera, LogLevel::Warning,
-          "%s: SCHED_FIFO priority %d not set: %s (needs CAP_SYS_NICE or an rtprio limit)", name, s_.sched_fifo_priority,
-          std::strerror(rc));
+          "%s: SCHED_FIFO priority %d not set: %s (rtprio limit too low; under systemd: the realtime.conf drop-in)", name,
+          s_.sched_fifo_priority, std::strerror(rc));
     }
   }
   if (s_.cpu >= 0) {

@@ -15,6 +15,9 @@ using Json = nlohmann::json;
 
 // The format nests four levels deep; a hostile file with deep nesting is rejected early.
 constexpr std::size_t kMaxJsonDepth = 64;
+// Our files hold a few thousand values at most (a manifest of 64 cameras: about 2000); a file with
+// more is refused by this pass, which keeps only the nesting, before the document is built.
+constexpr std::size_t kMaxJsonValues = 100'000;
 // nlohmann's out_of_range id for a float literal that overflows to +-inf (e.g. 1e999).
 constexpr int kJsonNumberOverflow = 406;
 
@@ -119,6 +122,10 @@ class JsonSyntaxCheck final : public Json::json_sax_t {
 
   bool on_value() {
     if (!stack_.empty() && stack_.back().is_array) ++stack_.back().next_index;
+    if (++values_ > kMaxJsonValues) {
+      problem_ = at(path(false), "more than " + std::to_string(kMaxJsonValues) + " values (no palvol file holds so many)");
+      return false;
+    }
     return true;
   }
 
@@ -167,6 +174,7 @@ class JsonSyntaxCheck final : public Json::json_sax_t {
 
   std::string_view text_;
   std::vector<Frame> stack_;
+  std::size_t values_ = 0;
   std::string problem_;
 };
 

@@ -32,7 +32,8 @@ Result<> apply_thread_policy(pthread_t thread, const ThreadPolicy& policy, const
     CPU_ZERO(&set);
     CPU_SET(static_cast<unsigned>(policy.cpu), &set);
     if (const int e = pthread_setaffinity_np(thread, sizeof set, &set); e != 0)
-      return fail(std::string(what) + ": pinning to cpu " + std::to_string(policy.cpu) + ": " + std::strerror(e));
+      return fail(std::string(what) + ": pinning to cpu " + std::to_string(policy.cpu) + ": " + std::strerror(e) +
+                  (e == EPERM ? " (the systemd unit needs etc/palvold.service.d/realtime.conf)" : ""));
   }
   if (policy.fifo_priority > 0) {
     const int lo = sched_get_priority_min(SCHED_FIFO), hi = sched_get_priority_max(SCHED_FIFO);
@@ -43,7 +44,7 @@ Result<> apply_thread_policy(pthread_t thread, const ThreadPolicy& policy, const
     p.sched_priority = policy.fifo_priority;
     if (const int e = pthread_setschedparam(thread, SCHED_FIFO, &p); e != 0)
       return fail(std::string(what) + ": SCHED_FIFO priority " + std::to_string(policy.fifo_priority) + ": " + std::strerror(e) +
-                  (e == EPERM ? " (needs CAP_SYS_NICE or LimitRTPRIO in the unit)" : ""));
+                  (e == EPERM ? " (the systemd unit needs etc/palvold.service.d/realtime.conf; elsewhere RLIMIT_RTPRIO)" : ""));
   }
   return {};
 }

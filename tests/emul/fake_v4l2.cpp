@@ -132,6 +132,7 @@ struct Device {
   bool streaming = false;
   std::uint32_t sequence = 0;
   bool corrupt_next = false;
+  std::uint32_t short_next = 0;  // the next frame's bytesused when not 0
 
   [[nodiscard]] std::uint32_t sizeimage() const { return bytesperline * height; }
 };
@@ -698,9 +699,10 @@ int fake_v4l2_push_frame(const char* path, const std::uint16_t* pixels, std::int
   }
   Buffer& b = d->buffers[index];
   b.state = BufState::Done;
-  b.bytesused = d->sizeimage();
+  b.bytesused = d->short_next != 0 ? d->short_next : d->sizeimage();
   b.flags = d->corrupt_next ? V4L2_BUF_FLAG_ERROR : 0;
   d->corrupt_next = false;
+  d->short_next = 0;
   b.timestamp.tv_sec = static_cast<time_t>(timestamp_ns / 1'000'000'000);
   b.timestamp.tv_usec = static_cast<suseconds_t>((timestamp_ns % 1'000'000'000) / 1000);
   b.sequence = d->sequence++;
@@ -714,6 +716,14 @@ int fake_v4l2_corrupt_next(const char* path) {
   Device* d = device_by_path(path);
   if (d == nullptr) return -1;
   d->corrupt_next = true;
+  return 0;
+}
+
+int fake_v4l2_short_next(const char* path, std::uint32_t bytesused) {
+  std::lock_guard lock(g_mutex);
+  Device* d = device_by_path(path);
+  if (d == nullptr) return -1;
+  d->short_next = bytesused;
   return 0;
 }
 

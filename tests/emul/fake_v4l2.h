@@ -48,6 +48,8 @@ void fake_v4l2_clear(void);
 int fake_v4l2_push_frame(const char* path, const uint16_t* pixels, int64_t timestamp_ns);
 /* The next frame is marked V4L2_BUF_FLAG_ERROR. */
 int fake_v4l2_corrupt_next(const char* path);
+/* The next frame comes with only `bytesused` bytes (a frame of the wrong size). */
+int fake_v4l2_short_next(const char* path, uint32_t bytesused);
 /* The node vanishes: open descriptors answer ENODEV (poll: POLLERR | POLLHUP, waking a waiter),
  * open() ENOENT. */
 int fake_v4l2_unplug(const char* path);

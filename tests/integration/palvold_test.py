@@ -3,7 +3,7 @@
 clients that no one here wrote (Debian's pymodbus, mbpoll, socat) and by raw sockets.
 
 usage: palvold_test.py SCENARIO BUILD_DIR SOURCE_DIR
-scenarios: tcp, restart, config, sighup, rtu, replay
+scenarios: tcp, restart, config, sighup, rtu, replay, access, siege
 Every wait is bounded; a scenario fails on the first wrong answer.
 """
 import csv
@@ -21,27 +21,23 @@ import time
 
 from pymodbus.client import ModbusTcpClient
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from palvold_harness import (AVAILABLE, CALIB, CALIB_OK, COMPUTE, FAULT, FAULT_BIT, HEARTBEAT, HEIGHT, LAST_ACKED,  # noqa: E402
+                             LENGTH, MEASURING, METHOD, N_INPUT, OVERRUN, OVERRUNS, PALLET, QUEUED, READY, REASON,
+                             RESULT_VALID, SEQ, STATE, STATUS, TIME, VALIDITY, VOLUME, WIDTH, u32)
+
 SCENARIO, BUILD, SRC = sys.argv[1], os.path.abspath(sys.argv[2]), os.path.abspath(sys.argv[3])
 PALVOLD = os.path.join(BUILD, "daemon", "palvold")
 PALVOL = os.path.join(BUILD, "daemon", "palvol")
 SCENE = "case09.json"
 WORK = tempfile.mkdtemp(prefix="palvold-test-")
 
-# Register map (docs/modbus.md), 0-based.
-STATUS, FAULT, HEARTBEAT, STATE, SEQ, VOLUME, LENGTH, WIDTH, HEIGHT, VALIDITY, REASON, METHOD, COMPUTE, QUEUED, \
-    OVERRUNS, TIME, CALIB, LAST_ACKED = 0, 1, 2, 3, 4, 6, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 19, 21
-READY, MEASURING, RESULT_VALID, FAULT_BIT, CALIB_OK, PALLET, AVAILABLE, OVERRUN = (1 << i for i in range(8))
-N_INPUT = 23
 
 
 def check(cond, what):
     if not cond:
         raise AssertionError(what)
     print("  ok:", what)
-
-
-def u32(regs, at):
-    return (regs[at] << 16) | regs[at + 1]  # high word first
 
 
 def scene_truth():
@@ -177,7 +173,12 @@ def trigger(c):
 
 
 def ack(c, seq):
-    return c.write_registers(1, [seq >> 16, seq & 0xFFFF], slave=1)
+    """The PLC's acknowledgement: a write is answered at once and takes effect at the cycle's next
+    turn, so a PLC waits for the last-acknowledged registers to show its number (docs/modbus.md)."""
+    r = c.write_registers(1, [seq >> 16, seq & 0xFFFF], slave=1)
+    if not r.isError():
+        wait_regs(c, lambda regs: u32(regs, LAST_ACKED) >= seq, 2, "ack %d applied" % seq)
+    return r
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,7 +249,8 @@ def scenario_tcp():
         check(not ack(c2, 1).isError(), "a repeated ack (lost reply) is not an error")
         hold = c.read_holding_registers(0, 3, slave=1)
         check(not hold.isError() and hold.registers == [0, 0, 1], "holding registers read: command 0, ack = last taken")
-        check(not c.write_register(0, 2, slave=1).isError() and not read(c)[STATUS] & OVERRUN, "clear fault resets overrun")
+        check(not c.write_register(0, 2, slave=1).isError(), "clear fault taken")
+        wait_regs(c, lambda r: not r[STATUS] & OVERRUN, 2, "clear fault resets overrun")
         check(not ack(c, 2).isError() and not read(c)[STATUS] & AVAILABLE, "ack 2: nothing left to publish")
 
         # Bad addresses and values.
@@ -272,7 +274,7 @@ def scenario_tcp():
         stall.sendall(bytes([0, 2, 0, 0, 0, 6, 1, 4]))
         t = time.monotonic()
         read(c)
-        check(time.monotonic() - t < 1.0, "a stalled half request delays others by at most the byte timeout")
+        check(time.monotonic() - t < 0.4, "a stalled half request does not delay the others (its deadline is 0.5 s)")
         # Not Modbus TCP: an HTTP line, a wrong protocol id, a length field that does not match;
         # each such client is dropped (its socket closed), the others served.
         for what, frame in (("an HTTP request", b"GET / HTTP/1.1\r\nHost: x\r\n\r\n"),
@@ -636,6 +638,109 @@ def scenario_access():
           "write_allow with host bits in a network: refused, naming the field")
 
 
+def scenario_siege():
+    """The PLC (127.0.0.1, in write_allow) under siege from 127.0.0.2-4 while pallets are measured:
+    40 idle connections kept open, 10 senders of a 253-byte write one byte every 0.15 s, one
+    sending garbage. Every read of the PLC must succeed, also after it reconnects mid-siege, and
+    the cycle measures on. Prints the PLC's read latency (a benchmark's figure, not asserted)."""
+    tcp = ("[modbus.tcp]\nbind = \"127.0.0.1\"\nport = 0\nmax_clients = 8\nwrite_allow = [\"127.0.0.1\"]\n"
+           "port_file = \"%s\"\n") % os.path.join(WORK, "port")
+    d = Daemon(write_config("siege.toml", tcp=tcp, depth="4"))
+    stop = threading.Event()
+    tally = {"connects": 0}
+
+    def attacker(source, behaviour):
+        s = None
+        while not stop.is_set():
+            try:
+                if s is None:
+                    s = socket.create_connection(("127.0.0.1", d.port), timeout=1, source_address=(source, 0))
+                    tally["connects"] += 1
+                behaviour(s)
+            except OSError:
+                if s:
+                    s.close()
+                s = None
+                stop.wait(0.05)
+        if s:
+            s.close()
+
+    def idle(s):
+        s.settimeout(0.5)
+        try:
+            if s.recv(1) == b"":
+                raise OSError("closed")
+        except socket.timeout:
+            pass
+
+    def slow(s):
+        frame = bytes([0, 1, 0, 0, 0, 253, 1, 0x10, 0, 1, 0, 123, 246]) + bytes(246)
+        for b in frame:
+            if stop.is_set():
+                return
+            s.sendall(bytes([b]))
+            stop.wait(0.15)
+
+    def garbage(s):
+        s.sendall(os.urandom(64))
+        stop.wait(0.01)
+
+    threads = [threading.Thread(target=attacker, args=("127.0.0.2", idle), daemon=True) for _ in range(40)]
+    threads += [threading.Thread(target=attacker, args=("127.0.0.3", slow), daemon=True) for _ in range(10)]
+    threads += [threading.Thread(target=attacker, args=("127.0.0.4", garbage), daemon=True)]
+    latencies, failures, acked, triggers_refused = [], 0, set(), 0
+    try:
+        plc = client(d.port)
+        for t in threads:
+            t.start()
+        time.sleep(1.5)  # the PLC silent meanwhile: readers may not take its place
+        start_beat = read(plc)[HEARTBEAT]
+        end = time.monotonic() + 8
+        next_pass = time.monotonic()
+        reconnected = False
+        while time.monotonic() < end:
+            if not reconnected and time.monotonic() > end - 4:
+                plc.close()  # a network blip: the PLC connects again into a full table
+                plc = client(d.port)
+                reconnected = True
+            t0 = time.monotonic()
+            r = plc.read_input_registers(0, N_INPUT, slave=1)
+            if r.isError():
+                failures += 1
+                continue
+            latencies.append(time.monotonic() - t0)
+            regs = r.registers
+            if regs[STATUS] & AVAILABLE:
+                seq = u32(regs, SEQ)
+                if not plc.write_registers(1, [seq >> 16, seq & 0xFFFF], slave=1).isError():
+                    acked.add(seq)
+            if time.monotonic() >= next_pass and not regs[STATUS] & MEASURING:
+                triggers_refused += plc.write_register(0, 1, slave=1).isError()
+                next_pass = time.monotonic() + 1.0
+            time.sleep(0.02)
+        beats = (read(plc)[HEARTBEAT] - start_beat) & 0xFFFF
+        plc.close()
+    finally:
+        stop.set()
+        for t in threads:
+            t.join(timeout=3)
+        rc = d.stop()
+    latencies.sort()
+    p = lambda q: latencies[min(len(latencies) - 1, int(q * len(latencies)))] * 1e3
+    results = len(acked)
+    print("  siege: %d attacker connections; the PLC: %d reads, %d failed, latency p50 %.1f ms, p99 %.1f ms, max %.1f ms; "
+          "%d results acknowledged, heartbeat +%d in 8 s" % (tally["connects"], len(latencies), failures, p(0.5), p(0.99),
+                                                             latencies[-1] * 1e3, results, beats))
+    print("  " + d.wait_log(r"stopped: .*", 1).group(0))
+    check(failures == 0 and len(latencies) > 150 and triggers_refused == 0,
+          "every read and trigger of the PLC answered under siege, also after it reconnected")
+    lines = d.text().count("\n")
+    check(lines < 250,
+          "the log is not flooded: %d lines for %d connections" % (lines, tally["connects"]))
+    check(results >= 4 and beats >= 6, "the cycle measures on under siege: %d results, heartbeat +%d" % (results, beats))
+    check(tally["connects"] > 51 and rc == 0, "the attackers were dropped and came back; clean stop")
+
+
 def scenario_rtu():
     socat = subprocess.Popen(["socat", "-d", "-d", "pty,raw,echo=0", "pty,raw,echo=0"], stderr=subprocess.PIPE, text=True)
     try:
@@ -772,7 +877,8 @@ port_file = "{os.path.join(WORK, 'port')}"
 try:
     t0 = time.monotonic()
     {"tcp": scenario_tcp, "restart": scenario_restart, "config": scenario_config, "sighup": scenario_sighup,
-     "rtu": scenario_rtu, "replay": scenario_replay, "access": scenario_access}[SCENARIO]()
+     "rtu": scenario_rtu, "replay": scenario_replay, "access": scenario_access,
+     "siege": scenario_siege}[SCENARIO]()
     print("palvold %s: ok (%.1f s)" % (SCENARIO, time.monotonic() - t0))
 finally:
     if os.path.exists(os.path.join(WORK, "palvold.log")) and os.environ.get("PALVOLD_TEST_LOG"):

@@ -20,6 +20,7 @@
 #include "palvol/hal/sim/scene.hpp"
 #include "palvol/platform/clock.hpp"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <linux/videodev2.h>
 #include <unistd.h>
@@ -27,6 +28,7 @@
 #include <atomic>
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 using namespace palvol;
@@ -308,11 +310,42 @@ TEST_F(HardwarePath, CalibrationFileIsAppliedWhenItAppearsAndRefusedWhenBroken) 
                     .x(),
                 0.010, 1e-9);
   EXPECT_NE(src.calibration_id(), 0u);
-  // A broken file (a half-written copy by hand) stops the measuring until it is fixed.
+  // A broken file (a half-written copy by hand) stops the measuring until it is fixed; the
+  // calibration in force keeps its identity meanwhile.
+  const std::uint32_t first_id = src.calibration_id();
   std::this_thread::sleep_for(20ms);  // a new mtime
   { std::ofstream(cal_path) << "{ \"format\": \"palvol-calibration/1\", "; }
-  EXPECT_EQ(src.check(), FaultCode::CalibrationMissing);
+  {
+    // Its reason is logged once, not at every check while it stays broken.
+    const auto log_path = dir / "stderr.log";
+    const int saved = ::dup(STDERR_FILENO), to = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+    ASSERT_GE(to, 0);
+    ::dup2(to, STDERR_FILENO);
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(src.check(), FaultCode::CalibrationMissing);
+    ::dup2(saved, STDERR_FILENO);
+    ::close(to);
+    ::close(saved);
+    std::stringstream text;
+    text << std::ifstream(log_path).rdbuf();
+    const std::string t = text.str();
+    std::size_t lines = 0;
+    for (std::size_t at = 0; (at = t.find("measuring waits for a valid calibration", at)) != std::string::npos; ++at) ++lines;
+    EXPECT_EQ(lines, 1u) << t;
+    EXPECT_NE(t.find(cal_path.string() + ": invalid JSON"), std::string::npos) << t;
+    EXPECT_EQ(t.find(cal_path.string() + ": " + cal_path.string()), std::string::npos) << t;
+  }
   EXPECT_FALSE(src.take_geometry(g));
+  EXPECT_EQ(src.calibration_id(), first_id);
+  // Written whole (the copy finished, 20 mm now): the fault clears by itself, the new poses and
+  // identity apply.
+  std::this_thread::sleep_for(20ms);
+  for (auto& cc : cal.cameras) cc.camera_to_world = Eigen::Translation3d(0.010, 0, 0) * cc.camera_to_world;
+  ASSERT_TRUE(calib::write_calibration(cal_path, cal));
+  EXPECT_EQ(src.check(), FaultCode::None);
+  ASSERT_TRUE(src.take_geometry(g));
+  EXPECT_NEAR((g.cameras[0].camera_to_world.translation() - arch.cameras[0].model.camera_to_world.translation()).x(), 0.020,
+              1e-9);
+  EXPECT_NE(src.calibration_id(), first_id);
   src.stop();
 }
 

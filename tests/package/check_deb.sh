@@ -28,6 +28,10 @@ src=$(sed -n 's/^CMAKE_HOME_DIRECTORY:INTERNAL=//p' "$build/CMakeCache.txt")
 if [ -f "$src/etc/palvold.service" ]; then
   grep -qx ./lib/systemd/system/palvold.service "$work/contents" || fail "etc/palvold.service not packaged"
 fi
+for f in "$src"/etc/palvold.service.d/*.conf; do
+  [ -f "$f" ] || continue
+  grep -qx "./usr/share/doc/palvol/palvold.service.d/$(basename "$f")" "$work/contents" || fail "$f not packaged as an example"
+done
 dpkg-deb -f "$deb" Architecture | grep -qx "$arch" || fail "Architecture is not $arch"
 dpkg-deb -f "$deb" Depends | grep -q adduser || fail "Depends lacks adduser (postinst uses it)"
 
@@ -49,7 +53,8 @@ if [ "$arch" = "$(dpkg --print-architecture)" ]; then
 fi
 
 # postinst with the system stubbed: each stub logs its arguments; getent finds nobody the first
-# time (a fresh box) and the groups video/plugdev/dialout.
+# time (a fresh box) and the groups video/plugdev/dialout, which the user must not join (the udev
+# rules give group palvol its devices).
 mkdir -p "$work/stub"
 for c in adduser systemctl udevadm chown chmod mkdir; do
   printf '#!/bin/sh\necho "%s $*" >> "%s/calls"\n' "$c" "$work" > "$work/stub/$c"
@@ -66,7 +71,7 @@ STUB
 chmod +x "$work/stub/"*
 PATH="$work/stub:/usr/bin:/bin" sh "$work/control/postinst" configure
 grep -q '^adduser --system --group --home /var/lib/palvol .*palvol$' "$work/calls" || { cat "$work/calls"; fail "postinst did not make the system user"; }
-grep -q '^adduser palvol video$' "$work/calls" || fail "postinst did not add palvol to video"
+if grep -q '^adduser palvol ' "$work/calls"; then fail "postinst added palvol to a group: $(grep '^adduser palvol ' "$work/calls")"; fi
 grep -q '^chown palvol:palvol /var/lib/palvol$' "$work/calls" || fail "postinst did not give /var/lib/palvol to palvol"
 # Run again as on an upgrade: the user exists, so it is not made twice.
 : > "$work/calls"

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace palvol {
@@ -49,6 +50,8 @@ struct Arch {
 [[nodiscard]] Arch paper_arch();
 
 [[nodiscard]] Result<Arch> load_arch(const std::filesystem::path& path);
+// The same from the file's text; `source_name` stands for the file in messages.
+[[nodiscard]] Result<Arch> parse_arch(std::string_view text, std::string source_name);
 
 // Camera-to-world pose of a camera at `position` looking at `target`; `image_down` is the world
 // direction that should appear downwards in the image (projected orthogonal to the view axis).

@@ -32,6 +32,9 @@ struct GpiodTriggerSettings {
   // cameras triggered in hardware.
   std::optional<GpioLineSettings> camera_output;
   std::chrono::microseconds output_pulse{1000};
+  // A barrier interrupted longer than this (a pallet left in it, a blocked beam: no further pallet
+  // can be seen) is logged once as a warning, and once more when it clears; 0 = never.
+  std::chrono::milliseconds stuck_after{60000};
 };
 
 class GpiodTrigger final : public Trigger {

@@ -33,11 +33,13 @@ struct Image {
 };
 
 // Decodes as stored: 8/16-bit grey -> 1 channel, grey+alpha -> 2, RGB -> 3, RGBA -> 4, at the
-// file's depth; palette images expand to RGB(A), bit depths below 8 to 8.
+// file's depth; palette images expand to RGB(A), bit depths below 8 to 8. Refused before any
+// pixel is allocated: a width or height above 16384, and a header declaring more rows than the
+// file's bytes can inflate to (deflate expands at most 1032-fold).
 [[nodiscard]] Result<Image> read(const std::filesystem::path& path);
 
-// Encodes an 8- or 16-bit image of 1 to 4 channels whose data holds exactly height * row_bytes()
-// bytes into `out` (replacing its contents).
+// Encodes an 8- or 16-bit image of 1 to 4 channels, at most 16384 x 16384, whose data holds
+// exactly height * row_bytes() bytes into `out` (replacing its contents).
 [[nodiscard]] Result<> encode(const Image& image, std::vector<unsigned char>& out);
 
 // encode() and a plain write (reports; captures go through write_file_atomic).

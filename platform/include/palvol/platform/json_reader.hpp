@@ -2,8 +2,9 @@
 //   capture.json: cameras[1].fx: expected a positive number, got -3
 // parse_json() checks the syntax first, naming the byte, line and field of a fault, and refuses
 // what nlohmann's parser would let through or throw for: duplicate keys, numbers that overflow to
-// ±inf, nesting deeper than 64 levels. JsonReader then reads one value's fields by path; every
-// getter checks type and range. No exception leaves either (the TOML counterpart: config_reader).
+// ±inf, nesting deeper than 64 levels, more than 100 000 values. JsonReader then reads one value's
+// fields by path; every getter checks type and range. No exception leaves either (the TOML
+// counterpart: config_reader).
 #pragma once
 
 #include "palvol/base/result.hpp"

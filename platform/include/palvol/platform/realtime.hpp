@@ -19,8 +19,9 @@ struct ThreadPolicy {
   int cpu = -1;           // pin to this CPU; -1 = any
 };
 
-// Applies `policy` to `thread`; the error names what was refused (EPERM: no CAP_SYS_NICE or
-// RLIMIT_RTPRIO; EINVAL: no such CPU). `what` names the thread in the message.
+// Applies `policy` to `thread`; the error names what was refused (EPERM: RLIMIT_RTPRIO below the
+// priority and no CAP_SYS_NICE, or a seccomp filter / RestrictRealtime; EINVAL: no such CPU).
+// `what` names the thread in the message.
 [[nodiscard]] Result<> apply_thread_policy(pthread_t thread, const ThreadPolicy& policy, const char* what);
 
 // Stack size of threads created from now on (std::thread included; glibc's default is
