@@ -385,39 +385,31 @@ TEST_F(V4l2Camera, RepeatedStallsResetTheDeviceAndReopenIt) {
   EXPECT_EQ(out.depth, in);
 }
 
-TEST_F(V4l2Camera, ADamagedFrameIsSkippedAndCounted) {
-  add_device("/dev/video2", {kZ16}, 8, 4);
-  TestLocator locator("/dev/video2");
-  V4l2DepthCamera cam(settings(8, 4), locator);
-  ASSERT_TRUE(cam.start());
-  FrameBuffer out = make_frame_buffer(cam.model());
-  const std::vector<std::uint16_t> damaged = pattern(8, 4, 4), good = pattern(8, 4, 5);
-  ASSERT_EQ(fake_v4l2_corrupt_next("/dev/video2"), 0);
-  ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", damaged.data(), 1'000), 1);
-  ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", good.data(), 2'000), 1);
-  ASSERT_EQ(cam.grab(out, 100ms), CameraStatus::Ok);
-  EXPECT_EQ(out.depth, good);
-  EXPECT_EQ(out.timestamp_ns, 2'000);
-  EXPECT_EQ(cam.health().errors, 1u);
-  EXPECT_EQ(stats("/dev/video2").queued, 4);  // both buffers given back
-}
-
-// A frame of the wrong size (the driver filled less than the format's image) is never measured.
-TEST_F(V4l2Camera, AFrameShorterThanTheFormatIsSkippedAndCounted) {
-  add_device("/dev/video2", {kZ16}, 8, 4);
-  TestLocator locator("/dev/video2");
-  V4l2DepthCamera cam(settings(8, 4), locator);
-  ASSERT_TRUE(cam.start());
-  FrameBuffer out = make_frame_buffer(cam.model());
-  const std::vector<std::uint16_t> cut = pattern(8, 4, 6), good = pattern(8, 4, 7);
-  ASSERT_EQ(fake_v4l2_short_next("/dev/video2", 8 * 2 * 3), 0);  // three rows of four
-  ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", cut.data(), 1'000), 1);
-  ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", good.data(), 2'000), 1);
-  ASSERT_EQ(cam.grab(out, 100ms), CameraStatus::Ok);
-  EXPECT_EQ(out.depth, good);
-  EXPECT_EQ(out.timestamp_ns, 2'000);
-  EXPECT_EQ(cam.health().errors, 1u);
-  EXPECT_EQ(stats("/dev/video2").queued, 4);  // both buffers given back
+// A frame the driver flags as damaged, or one of the wrong size (the driver filled less than the
+// format's image), is never measured: skipped, counted, its buffer given back.
+TEST_F(V4l2Camera, ADamagedOrShortFrameIsSkippedAndCounted) {
+  const std::pair<const char*, int (*)()> bad[] = {
+      {"flagged damaged", [] { return fake_v4l2_corrupt_next("/dev/video2"); }},
+      {"three rows of four", [] { return fake_v4l2_short_next("/dev/video2", 8 * 2 * 3); }},
+  };
+  for (const auto& [what, inject] : bad) {
+    SCOPED_TRACE(what);
+    fake_v4l2_clear();
+    add_device("/dev/video2", {kZ16}, 8, 4);
+    TestLocator locator("/dev/video2");
+    V4l2DepthCamera cam(settings(8, 4), locator);
+    ASSERT_TRUE(cam.start());
+    FrameBuffer out = make_frame_buffer(cam.model());
+    const std::vector<std::uint16_t> damaged = pattern(8, 4, 4), good = pattern(8, 4, 5);
+    ASSERT_EQ(inject(), 0);
+    ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", damaged.data(), 1'000), 1);
+    ASSERT_EQ(fake_v4l2_push_frame("/dev/video2", good.data(), 2'000), 1);
+    ASSERT_EQ(cam.grab(out, 100ms), CameraStatus::Ok);
+    EXPECT_EQ(out.depth, good);
+    EXPECT_EQ(out.timestamp_ns, 2'000);
+    EXPECT_EQ(cam.health().errors, 1u);
+    EXPECT_EQ(stats("/dev/video2").queued, 4);  // both buffers given back
+  }
 }
 
 // A camera that comes back from an unplug with another image size (another device on its USB

@@ -20,6 +20,20 @@ N_INPUT = 23
 METHODS = {0: "voxel", 1: "planes", 2: "heightmap"}
 
 
+def wait_log(proc, text, pattern, timeout):
+    """The first match of `pattern` in palvold's log (`text()`) within `timeout` s; fails when it
+    does not come or palvold exits first."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = re.search(pattern, text())
+        if m:
+            return m
+        if proc.poll() is not None:
+            raise AssertionError("palvold exited (%s) before %r:\n%s" % (proc.returncode, pattern, text()))
+        time.sleep(0.01)
+    raise AssertionError("no %r in palvold's log within %s s:\n%s" % (pattern, timeout, text()))
+
+
 def u32(regs, at):
     return (regs[at] << 16) | regs[at + 1]
 
@@ -98,15 +112,7 @@ class Palvold:
         return "".join(self.lines)
 
     def wait_log(self, pattern, timeout):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            m = re.search(pattern, self.text())
-            if m:
-                return m
-            if self.proc.poll() is not None:
-                raise AssertionError("palvold exited (%s) before %r:\n%s" % (self.proc.returncode, pattern, self.text()))
-            time.sleep(0.01)
-        raise AssertionError("no %r in palvold's log within %s s:\n%s" % (pattern, timeout, self.text()))
+        return wait_log(self.proc, self.text, pattern, timeout)
 
     def wait_running(self, timeout=20):
         self.wait_log(r"running: arch", timeout)

@@ -24,7 +24,7 @@ from pymodbus.client import ModbusTcpClient
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from palvold_harness import (AVAILABLE, CALIB, CALIB_OK, COMPUTE, FAULT, FAULT_BIT, HEARTBEAT, HEIGHT, LAST_ACKED,  # noqa: E402
                              LENGTH, MEASURING, METHOD, N_INPUT, OVERRUN, OVERRUNS, PALLET, QUEUED, READY, REASON,
-                             RESULT_VALID, SEQ, STATE, STATUS, TIME, VALIDITY, VOLUME, WIDTH, u32)
+                             RESULT_VALID, SEQ, STATE, STATUS, TIME, VALIDITY, VOLUME, WIDTH, u32, wait_log)
 
 SCENARIO, BUILD, SRC = sys.argv[1], os.path.abspath(sys.argv[2]), os.path.abspath(sys.argv[3])
 PALVOLD = os.path.join(BUILD, "daemon", "palvold")
@@ -113,15 +113,7 @@ class Daemon:
             return f.read()
 
     def wait_log(self, pattern, timeout):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            m = re.search(pattern, self.text())
-            if m:
-                return m
-            if self.proc.poll() is not None:
-                raise AssertionError("palvold exited (%s):\n%s" % (self.proc.returncode, self.text()))
-            time.sleep(0.02)
-        raise AssertionError("no %r in the log within %ss:\n%s" % (pattern, timeout, self.text()))
+        return wait_log(self.proc, self.text, pattern, timeout)
 
     def stop(self, sig=signal.SIGTERM):
         self.proc.send_signal(sig)
