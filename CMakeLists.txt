@@ -1,6 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
 # C is enabled because PCL's VTK config asks for the MPI C component (see docs/building.md).
-project(palvol VERSION 0.1.0 LANGUAGES C CXX)
+project(palvol VERSION 0.2.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 23)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
