@@ -1,59 +1,96 @@
-# install() rules and the Debian package (cpack -G DEB): palvol_<version>_<arch>.deb.
+# install() rules and the two Debian packages (cpack -G DEB, one package per component):
 #
-#   cmake --build --preset default && cpack --preset default    # build/palvol_0.1.0_amd64.deb
-#   cmake --workflow --preset deb-aarch64                       # build-aarch64/palvol_0.1.0_arm64.deb
+#   palvold_<version>_<arch>.deb       the daemon, its unit, udev rules, system user, the default
+#                                      configuration and the simulated arch's files; no PCL, no OpenCV
+#   palvol-tools_<version>_<arch>.deb  the palvol command (PCL in host builds, OpenCV), its docs
 #
-# Layout: binaries in /usr/bin, the arch and scene files in /etc/palvol (conffiles: an upgrade
-# keeps a site's calibrated arch), docs in /usr/share/doc/palvol, the system user from
-# /usr/lib/sysusers.d/palvol.conf or postinst (adduser --system). The daemon, its systemd unit
-# and its udev rules are installed when they exist in the tree (palvold is developed beside this).
+#   cmake --build --preset default && cpack --preset default    # build/palvold_0.2.0_amd64.deb, ...
+#   cmake --workflow --preset deb-aarch64                       # build-aarch64/palvold_0.2.0_arm64.deb, ...
+#
+# Depends come from dpkg-shlibdeps (the arm64 libraries' shlibs/symbols files in a cross build,
+# from the :arm64 packages .ci/setup --aarch64 installs), plus what the maintainer scripts call.
+# palvol-tools recommends palvold, whose /etc/palvol holds the scenes `palvol bench` reads by
+# default and the configuration `palvol record/devices --config` read; it works without it.
+# Layout and maintainer scripts: docs/building.md.
 
-# Absolute paths for what Debian puts outside the prefix.
 set(PALVOL_ETC_DIR /etc/palvol)
 set(PALVOL_UNIT_DIR /lib/systemd/system)
 set(PALVOL_UDEV_DIR /lib/udev/rules.d)
+set(_src ${PROJECT_SOURCE_DIR})
+set(_pkg ${PROJECT_BINARY_DIR}/packaging)
 
-install(TARGETS palvol RUNTIME DESTINATION bin)
-if(TARGET palvold)
-  install(TARGETS palvold RUNTIME DESTINATION bin)
-endif()
-
-# Config files: listed here once, installed, and declared conffiles.
-file(GLOB _palvol_arch RELATIVE ${PROJECT_SOURCE_DIR}/etc CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/etc/arch/*.toml)
-file(GLOB _palvol_scenes RELATIVE ${PROJECT_SOURCE_DIR}/etc CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/etc/scenes/*.json)
-file(GLOB _palvol_etc_top RELATIVE ${PROJECT_SOURCE_DIR}/etc CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/etc/*.toml)
-set(_palvol_conffiles "")
-foreach(f IN LISTS _palvol_arch _palvol_scenes _palvol_etc_top)
+# --- palvold --------------------------------------------------------------------------------
+install(TARGETS palvold RUNTIME DESTINATION bin COMPONENT palvold)
+install(FILES ${_src}/etc/palvold.service DESTINATION ${PALVOL_UNIT_DIR} COMPONENT palvold)
+install(FILES ${_src}/etc/udev/70-palvol.rules DESTINATION ${PALVOL_UDEV_DIR} COMPONENT palvold)
+install(FILES ${_src}/etc/sysusers.d/palvol.conf DESTINATION lib/sysusers.d COMPONENT palvold)
+# /etc/palvol: the default configuration (the simulated arch, packaging/palvold.toml), the arch
+# and the scenes it names. All conffiles: an upgrade keeps a site's edits.
+install(FILES ${_src}/packaging/palvold.toml DESTINATION ${PALVOL_ETC_DIR} COMPONENT palvold)
+file(GLOB _palvol_arch RELATIVE ${_src}/etc CONFIGURE_DEPENDS ${_src}/etc/arch/*.toml)
+file(GLOB _palvol_scenes RELATIVE ${_src}/etc CONFIGURE_DEPENDS ${_src}/etc/scenes/*.json)
+set(_palvol_conffiles "${PALVOL_ETC_DIR}/palvold.toml\n")
+foreach(f IN LISTS _palvol_arch _palvol_scenes)
   get_filename_component(_dir "${f}" DIRECTORY)
-  install(FILES ${PROJECT_SOURCE_DIR}/etc/${f} DESTINATION ${PALVOL_ETC_DIR}/${_dir})
+  install(FILES ${_src}/etc/${f} DESTINATION ${PALVOL_ETC_DIR}/${_dir} COMPONENT palvold)
   string(APPEND _palvol_conffiles "${PALVOL_ETC_DIR}/${f}\n")
 endforeach()
+# Examples a site copies: its own configuration, and the unit's drop-ins (SCHED_FIFO, the PLC
+# network) for /etc/systemd/system/palvold.service.d/ (not installed where systemd would read them).
+install(FILES ${_src}/etc/palvol-site.example.toml DESTINATION share/doc/palvold/examples COMPONENT palvold)
+file(GLOB _palvol_dropins CONFIGURE_DEPENDS ${_src}/etc/palvold.service.d/*.conf)
+install(FILES ${_palvol_dropins} DESTINATION share/doc/palvold/examples/palvold.service.d COMPONENT palvold)
+install(FILES ${_src}/README.md ${_src}/docs/config.md ${_src}/docs/modbus.md ${_src}/docs/hardware.md
+        DESTINATION share/doc/palvold COMPONENT palvold)
 
-# The daemon's unit and udev rules, when their branch has landed: etc/palvold.service,
-# etc/*.rules or etc/udev/*.rules.
-if(EXISTS ${PROJECT_SOURCE_DIR}/etc/palvold.service)
-  install(FILES ${PROJECT_SOURCE_DIR}/etc/palvold.service DESTINATION ${PALVOL_UNIT_DIR})
-endif()
-# The unit's optional drop-ins (SCHED_FIFO, the PLC network): examples a site copies to
-# /etc/systemd/system/palvold.service.d/, so not installed where systemd would read them.
-file(GLOB _palvol_dropins CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/etc/palvold.service.d/*.conf)
-if(_palvol_dropins)
-  install(FILES ${_palvol_dropins} DESTINATION share/doc/palvol/palvold.service.d)
-endif()
-file(GLOB _palvol_udev CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/etc/*.rules ${PROJECT_SOURCE_DIR}/etc/udev/*.rules)
-if(_palvol_udev)
-  install(FILES ${_palvol_udev} DESTINATION ${PALVOL_UDEV_DIR})
-endif()
+# --- palvol-tools ---------------------------------------------------------------------------
+install(TARGETS palvol RUNTIME DESTINATION bin COMPONENT tools)
+file(GLOB _palvol_docs CONFIGURE_DEPENDS ${_src}/docs/*.md)
+install(FILES ${_src}/README.md ${_palvol_docs} DESTINATION share/doc/palvol-tools COMPONENT tools)
 
-install(FILES ${PROJECT_SOURCE_DIR}/packaging/sysusers.conf DESTINATION lib/sysusers.d RENAME palvol.conf)
-file(GLOB _palvol_docs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/docs/*.md)
-install(FILES ${PROJECT_SOURCE_DIR}/README.md ${_palvol_docs} DESTINATION share/doc/palvol)
+# --- both: changelog, copyright, manual pages, lintian overrides ----------------------------
+# A native package (version without a Debian revision): the changelog is changelog.gz.
+# Manual pages from the binaries' own --help and --version (help2man), run through the
+# emulator in a cross build (qemu-aarch64, as ctest does), dated by the changelog's last entry.
+find_program(PALVOL_HELP2MAN help2man REQUIRED)
+find_program(PALVOL_GZIP gzip REQUIRED)
+execute_process(COMMAND dpkg-parsechangelog -l ${_src}/packaging/changelog -S Timestamp OUTPUT_VARIABLE _changelog_epoch
+                OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
+string(REPLACE ";" " " _emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
+set(_package_files)
+foreach(p palvold palvol-tools)
+  add_custom_command(OUTPUT ${_pkg}/${p}/changelog.gz
+    COMMAND ${CMAKE_COMMAND} -E copy ${_src}/packaging/changelog ${_pkg}/${p}/changelog
+    COMMAND ${PALVOL_GZIP} -9nf ${_pkg}/${p}/changelog
+    DEPENDS ${_src}/packaging/changelog VERBATIM)
+  list(APPEND _package_files ${_pkg}/${p}/changelog.gz)
+endforeach()
+foreach(m "palvold;8;palvold;pallet load volume appliance daemon"
+          "palvol;1;tools;measure, simulate, calibrate and inspect pallet load volumes")
+  list(GET m 0 bin)
+  list(GET m 1 section)
+  list(GET m 2 component)
+  list(GET m 3 name)
+  # help2man runs one program: this script is it, the binary (under the emulator) behind it.
+  file(GENERATE OUTPUT ${_pkg}/run/${bin} CONTENT "#!/bin/sh\nexec ${_emulator} $<TARGET_FILE:${bin}> \"$@\"\n"
+       FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+  add_custom_command(OUTPUT ${_pkg}/man/${bin}.${section}.gz
+    COMMAND ${CMAKE_COMMAND} -E env SOURCE_DATE_EPOCH=${_changelog_epoch}
+            ${PALVOL_HELP2MAN} --no-info --section ${section} --name ${name} --output ${_pkg}/man/${bin}.${section} ${_pkg}/run/${bin}
+    COMMAND ${PALVOL_GZIP} -9nf ${_pkg}/man/${bin}.${section}
+    DEPENDS ${bin} ${_pkg}/run/${bin} VERBATIM)
+  install(FILES ${_pkg}/man/${bin}.${section}.gz DESTINATION share/man/man${section} COMPONENT ${component})
+  list(APPEND _package_files ${_pkg}/man/${bin}.${section}.gz)
+endforeach()
+add_custom_target(palvol_package_files ALL DEPENDS ${_package_files})
+install(FILES ${_pkg}/palvold/changelog.gz ${_src}/packaging/copyright DESTINATION share/doc/palvold COMPONENT palvold)
+install(FILES ${_pkg}/palvol-tools/changelog.gz ${_src}/packaging/copyright DESTINATION share/doc/palvol-tools COMPONENT tools)
 
 # --- cpack ----------------------------------------------------------------------------------
-file(WRITE ${PROJECT_BINARY_DIR}/packaging/conffiles "${_palvol_conffiles}")
+file(WRITE ${_pkg}/palvold/conffiles "${_palvol_conffiles}")
 foreach(s postinst prerm postrm)
-  file(COPY ${PROJECT_SOURCE_DIR}/packaging/${s} DESTINATION ${PROJECT_BINARY_DIR}/packaging
-       FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+  configure_file(${_src}/packaging/palvold.${s} ${_pkg}/palvold/${s} COPYONLY
+                 FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
 endforeach()
 
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64)$")
@@ -63,27 +100,55 @@ elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
 else()
   set(_deb_arch ${CMAKE_SYSTEM_PROCESSOR})
 endif()
+# dpkg-shlibdeps looks for libraries of the architecture it is told (DEB_HOST_ARCH, else the
+# build machine's): in a cross build, cpack is told the target's (cmake/PalvolCPackEnv.cmake.in).
+configure_file(${_src}/cmake/PalvolCPackEnv.cmake.in ${_pkg}/PalvolCPackEnv.cmake @ONLY)
+set(CPACK_PROJECT_CONFIG_FILE ${_pkg}/PalvolCPackEnv.cmake)
 
 set(CPACK_GENERATOR DEB)
+set(CPACK_DEB_COMPONENT_INSTALL ON)
+set(CPACK_COMPONENTS_ALL palvold tools)
 set(CPACK_PACKAGE_NAME palvol)
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
-set(CPACK_PACKAGE_CONTACT "palvol maintainers <palvol@localhost>")
-set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "Pallet load volume from an arch of depth cameras")
+# The maintainer's address: example.com until the project has a domain (lintian accepts it; a
+# host without a dot, such as localhost, is its bogus-mail-host error).
+set(PALVOL_PACKAGE_CONTACT "palvol maintainers <maintainers@palvol.example.com>" CACHE STRING "Maintainer of the Debian packages")
+set(CPACK_PACKAGE_CONTACT "${PALVOL_PACKAGE_CONTACT}")
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
-set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)  # palvol_<version>_<arch>.deb
-set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE ${_deb_arch})  # dpkg --print-architecture would say the host's
-set(CPACK_DEBIAN_PACKAGE_SECTION misc)
-# Stated, not computed by dpkg-shlibdeps: the same list for both architectures, from the
-# libraries the binaries link (ldd).
-set(_palvol_deps "adduser, libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libopencv-core406, libopencv-imgproc406, libpng16-16, libtomlplusplus3, libmodbus5")
-if(PALVOL_WITH_PCL)  # the host build's palvol calibrate
-  string(APPEND _palvol_deps ", libpcl-common1.13, libpcl-kdtree1.13, libpcl-search1.13, libpcl-sample-consensus1.13, libpcl-segmentation1.13, libpcl-registration1.13")
-endif()
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "${_palvol_deps}")
-set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
-  ${PROJECT_BINARY_DIR}/packaging/conffiles ${PROJECT_BINARY_DIR}/packaging/postinst
-  ${PROJECT_BINARY_DIR}/packaging/prerm ${PROJECT_BINARY_DIR}/packaging/postrm)
-set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION TRUE)
 set(CPACK_STRIP_FILES TRUE)
-set(CPACK_PACKAGE_FILE_NAME palvol_${PROJECT_VERSION}_${_deb_arch})  # the same, for generators without DEB-DEFAULT
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)  # <package>_<version>_<arch>.deb
+set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE ${_deb_arch})  # dpkg --print-architecture would say the host's
+set(CPACK_DEBIAN_PACKAGE_SOURCE palvol)
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION TRUE)
+
+set(CPACK_DEBIAN_PALVOLD_PACKAGE_NAME palvold)
+# adduser: postinst makes the system user. deb-systemd-helper and deb-systemd-invoke come from
+# init-system-helpers, which is Essential in Debian 12.
+set(CPACK_DEBIAN_PALVOLD_PACKAGE_DEPENDS adduser)
+set(CPACK_DEBIAN_PALVOLD_PACKAGE_CONTROL_EXTRA
+  ${_pkg}/palvold/conffiles ${_pkg}/palvold/postinst ${_pkg}/palvold/prerm ${_pkg}/palvold/postrm)
+set(CPACK_COMPONENT_PALVOLD_DESCRIPTION
+"pallet load volume appliance: the daemon
+palvold measures the volume and the length, width and height of a pallet's
+load under an arch of depth cameras and hands every result to the PLC over
+Modbus TCP or RTU. Each result is journaled, with a checksum and on disk,
+before it is published, so a restart loses nothing the PLC has not taken.
+.
+This package holds the daemon, its systemd unit, the udev rules that give the
+palvol system user the cameras, the light barrier's GPIO chip and the serial
+line, and a default configuration that runs on the simulated arch, so the
+PLC side can be commissioned before the cameras are mounted.")
+
+set(CPACK_DEBIAN_TOOLS_PACKAGE_NAME palvol-tools)
+set(CPACK_DEBIAN_TOOLS_PACKAGE_RECOMMENDS palvold)
+set(CPACK_COMPONENT_TOOLS_DESCRIPTION
+"pallet load volume appliance: the palvol command
+palvol measures depth captures offline, simulates the arch of depth cameras,
+benchmarks the accuracy against the scenes' ground truth, studies the
+cameras' precision, lists the USB cameras, records captures from palvold's
+cameras and reads palvold's journal. Host builds also commission the arch
+(calibration, with PCL).")
 include(CPack)

@@ -78,6 +78,7 @@ palvol_unit_test(test_random_accuracy SOURCES integration/test_random_accuracy.c
 # integration tests.
 palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_sync palvol_pipeline LABEL host)
 palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
+palvol_unit_test(test_journal_lock SOURCES test_journal_lock.cpp LIBS palvold_core)
 palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
 palvol_unit_test(test_modbus_server SOURCES test_modbus_server.cpp LIBS palvold_core palvol_alloc_counter)
@@ -123,6 +124,10 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME palvold_power_cut
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/power_cut.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
   set_tests_properties(palvold_power_cut PROPERTIES TIMEOUT 150 LABELS integration)
+  # One palvold per journal: a second one refuses before it reads it (daemon/palvold/journal_lock.hpp).
+  add_test(NAME palvold_journal_lock
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/journal_lock.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(palvold_journal_lock PROPERTIES TIMEOUT 60 LABELS integration)
   # A full disk, a read-only file system and a stepped wall clock, emulated under LD_PRELOAD
   # (tests/emul/fault_fs.cpp) and switched by a control file while palvold runs.
   add_library(palvol_fault_fs SHARED emul/fault_fs.cpp)
@@ -151,9 +156,10 @@ if(NOT CMAKE_CROSSCOMPILING)
   set_tests_properties(plc_demo PROPERTIES TIMEOUT 60 LABELS integration)
 endif()
 
-# The Debian package: contents, conffiles and maintainer scripts (tests/package/check_deb.sh).
-# A host script, also in the cross build (a script is not run through the emulator): there it
-# checks palvol_<version>_arm64.deb.
+# The Debian packages palvold and palvol-tools: contents, Depends against what the binaries link,
+# lintian, conffiles, maintainer scripts, install/upgrade/purge (tests/package/check_deb.sh). A host
+# script, also in the cross build (a script is not run through the emulator): there it checks the
+# arm64 packages, as far as that goes without running arm64 binaries.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64)$")
   set(_deb_arch arm64)
 else()

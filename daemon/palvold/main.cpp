@@ -8,9 +8,11 @@
 #include "cycle.hpp"
 #include "evidence.hpp"
 #include "journal.hpp"
+#include "journal_lock.hpp"
 #include "modbus_server.hpp"
 #include "registers.hpp"
 
+#include "palvol/base/version.hpp"
 #include "palvol/platform/clock.hpp"
 #include "palvol/platform/files.hpp"
 #include "palvol/platform/log.hpp"
@@ -42,6 +44,7 @@ void usage(std::FILE* to) {
   std::fputs(
       "usage: palvold [--log-level LEVEL] --config FILE   run the appliance\n"
       "       palvold --check-config FILE                   validate FILE (and the arch, scenes and pipeline it names) and exit\n"
+      "       palvold --version                             print the version and build, and exit\n"
       "  LEVEL: error, warning, notice, info or debug (overrides the file's [log] level)\n",
       to);
 }
@@ -436,6 +439,12 @@ int run(const std::filesystem::path& config_path, std::optional<LogLevel> level)
   }
   set_log_level(level.value_or(config->log.level));
   log(LogCategory::Daemon, LogLevel::Info, "palvol %s (%s), %s", PALVOL_VERSION, PALVOL_BUILD_TYPE, config_path.c_str());
+  // Before anything reads the journal: a second palvold on the same journal stops here.
+  auto lock = lock_journal(config->journal.path);
+  if (!lock) {
+    log(LogCategory::Journal, LogLevel::Error, "%s", lock.error().message.c_str());
+    return 1;
+  }
   auto a = assemble(std::move(*config));
   if (!a) {
     log(LogCategory::Daemon, LogLevel::Error, "%s", a.error().message.c_str());
@@ -477,7 +486,10 @@ int check_config(const std::filesystem::path& path) {
     log(LogCategory::Daemon, LogLevel::Error, "%s", mark.error().message.c_str());
     return 2;
   }
-  std::printf("palvold: %s: configuration OK (arch \"%s\", %d cameras, journal %s)\n", path.c_str(), a->arch_name.c_str(),
+  // The journal's lock is not taken: the running daemon holds it while a new file is checked.
+  const bool sim = a->config.camera.backend == CameraBackend::Sim;
+  std::printf("palvold: %s: configuration OK (camera backend \"%s\"%s, arch \"%s\", %d cameras, journal %s)\n", path.c_str(),
+              backend_name(a->config.camera.backend), sim ? ": the simulated arch, no real camera" : "", a->arch_name.c_str(),
               pipeline->geometry().camera_count, a->config.journal.path.c_str());
   return 0;
 }
@@ -490,6 +502,11 @@ int main(int argc, char** argv) {
   palvol::set_log_identity("palvold");
   if (argc == 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
     usage(stdout);
+    return 0;
+  }
+  if (argc == 2 && !std::strcmp(argv[1], "--version")) {
+    std::printf("palvold %s (commit %s, %s, %s)\n", palvol::kVersion, palvol::kBuildCommit, palvol::kBuildType,
+                palvol::kTargetArch);
     return 0;
   }
   std::optional<palvol::LogLevel> level;

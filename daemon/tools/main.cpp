@@ -1,13 +1,15 @@
 // palvol: the command-line tool (measure captures, simulate the arch, benchmark accuracy).
 #include "cli.hpp"
 
+#include "palvol/base/version.hpp"
+
 #include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
 
 namespace {
-void usage() {
+void usage(std::FILE* to) {
   std::fputs(
       "usage: palvol COMMAND [ARGS]\n"
       "  measure DIR [--method voxel|planes|heightmap|all] [--json] [--report OUTDIR] [--arch FILE] [--calibration FILE]\n"
@@ -18,15 +20,25 @@ void usage() {
       "  study precision|interference|sweep ...   (camera precision, accuracy, interference: paper §2)\n"
       "  journal show FILE | journal export --csv FILE   (palvold's measurement journal)\n"
       "  devices [--sysfs DIR] [--config FILE] [--all]   (USB cameras: serial, port, video nodes, bound role)\n"
-      "  record --config FILE --out DIR [--count N] [--interval-ms MS]   (captures from palvold's cameras)\n",
-      stderr);
+      "  record --config FILE --out DIR [--count N] [--interval-ms MS]   (captures from palvold's cameras)\n"
+      "  --version   print the version and build\n",
+      to);
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
-    usage();
-    return argc < 2 ? 2 : 0;
+  if (argc < 2) {
+    usage(stderr);
+    return 2;
+  }
+  if (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+    usage(stdout);
+    return 0;
+  }
+  if (!std::strcmp(argv[1], "--version")) {
+    std::printf("palvol %s (commit %s, %s, %s)\n", palvol::kVersion, palvol::kBuildCommit, palvol::kBuildType,
+                palvol::kTargetArch);
+    return 0;
   }
   const std::string cmd = argv[1];
   const std::vector<std::string> rest(argv + 2, argv + argc);
@@ -50,6 +62,6 @@ int main(int argc, char** argv) {
   }
 #endif
   std::fprintf(stderr, "palvol: unknown command \"%s\"\n", cmd.c_str());
-  usage();
+  usage(stderr);
   return 2;
 }

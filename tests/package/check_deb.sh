@@ -1,112 +1,239 @@
 #!/usr/bin/env bash
-# The Debian package as an installer sees it: builds it with cpack from this build tree, checks its
-# name, its contents (dpkg-deb -c) and its control files (conffiles, maintainer scripts), unpacks
-# it into a scratch root and runs its postinst there with adduser, getent, systemctl, udevadm,
-# mkdir, chmod and chown stubbed, so the checks see what the script would do to a real system
-# without doing it; then installs, upgrades and purges it with dpkg --root in a scratch root.
+# The two Debian packages as an installer and a Debian maintainer see them: builds them with cpack
+# from this build tree, then checks
+#   - names, architecture, contents (dpkg-deb -c), conffiles;
+#   - Depends against what the installed binaries link: every NEEDED library of every unpacked ELF
+#     file (readelf -d) mapped to its package with dpkg -S (the :arm64 multiarch libraries for the
+#     arm64 packages) must be in Depends; palvold's Depends has no PCL and no OpenCV;
+#   - lintian --fail-on error,warning (the packages' own overrides apply);
+#   - the maintainer scripts against stubs that log (adduser, getent, chown, udevadm, systemctl,
+#     deb-systemd-helper, deb-systemd-invoke): a fresh install enables and starts the unit, an
+#     upgrade try-restarts it and prerm does not stop it then, a removal stops and masks it,
+#     a purge removes /var/lib/palvol;
+#   - a real install, upgrade and purge by dpkg --root in a scratch root with its own admin dir
+#     (the scripts run outside a chroot against the same stubs, with DPKG_ROOT set by dpkg, so
+#     nothing on the machine changes): a site's edit of /etc/palvol/palvold.toml survives;
+#   - host architecture only: the unpacked binaries' --version and --help, and
+#     `palvold --check-config` of the shipped default configuration.
 #   check_deb.sh BUILD_DIR [DEB_ARCH]   (default: the host's)
 set -euo pipefail
 build="$1"
 arch="${2:-$(dpkg --print-architecture)}"
+host_arch=$(dpkg --print-architecture)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 fail() { echo "check_deb: $*" >&2; exit 1; }
+t0=$(date +%s)
 
 cpack --config "$build/CPackConfig.cmake" -G DEB -B "$work/out" > "$work/cpack.log" 2>&1 || { cat "$work/cpack.log"; fail "cpack failed"; }
 version=$(sed -n 's/^set(CPACK_PACKAGE_VERSION "\(.*\)")$/\1/p' "$build/CPackConfig.cmake")
-deb="$work/out/palvol_${version}_${arch}.deb"
-[ -f "$deb" ] || { ls "$work/out"; fail "expected $(basename "$deb")"; }
-
-# Contents.
-dpkg-deb -c "$deb" | awk '{print $NF}' > "$work/contents"
-for f in ./usr/bin/palvol ./etc/palvol/arch/paper.toml ./etc/palvol/scenes/case01.json \
-         ./usr/lib/sysusers.d/palvol.conf ./usr/share/doc/palvol/README.md ./usr/share/doc/palvol/building.md; do
-  grep -qx "$f" "$work/contents" || fail "package lacks $f"
+daemon="$work/out/palvold_${version}_${arch}.deb"
+tools="$work/out/palvol-tools_${version}_${arch}.deb"
+for deb in "$daemon" "$tools"; do
+  [ -f "$deb" ] || { ls "$work/out"; fail "expected $(basename "$deb")"; }
+  dpkg-deb -f "$deb" Architecture | grep -qx "$arch" || fail "$(basename "$deb"): Architecture is not $arch"
 done
-# The daemon's files are in the package exactly when they are in the tree.
+t_cpack=$(date +%s)
+
+# --- contents -------------------------------------------------------------------------------
 src=$(sed -n 's/^CMAKE_HOME_DIRECTORY:INTERNAL=//p' "$build/CMakeCache.txt")
-if [ -f "$src/etc/palvold.service" ]; then
-  grep -qx ./lib/systemd/system/palvold.service "$work/contents" || fail "etc/palvold.service not packaged"
-fi
-for f in "$src"/etc/palvold.service.d/*.conf; do
-  [ -f "$f" ] || continue
-  grep -qx "./usr/share/doc/palvol/palvold.service.d/$(basename "$f")" "$work/contents" || fail "$f not packaged as an example"
+dpkg-deb -c "$daemon" | awk '{print $NF}' > "$work/daemon.contents"
+dpkg-deb -c "$tools" | awk '{print $NF}' > "$work/tools.contents"
+for f in ./usr/bin/palvold ./lib/systemd/system/palvold.service ./lib/udev/rules.d/70-palvol.rules \
+         ./usr/lib/sysusers.d/palvol.conf ./etc/palvol/palvold.toml ./etc/palvol/arch/paper.toml ./etc/palvol/scenes/case01.json \
+         ./usr/share/man/man8/palvold.8.gz ./usr/share/doc/palvold/changelog.gz ./usr/share/doc/palvold/copyright \
+         ./usr/share/doc/palvold/config.md ./usr/share/doc/palvold/examples/palvol-site.example.toml; do
+  grep -qx "$f" "$work/daemon.contents" || fail "palvold lacks $f"
 done
-dpkg-deb -f "$deb" Architecture | grep -qx "$arch" || fail "Architecture is not $arch"
-dpkg-deb -f "$deb" Depends | grep -q adduser || fail "Depends lacks adduser (postinst uses it)"
+for f in "$src"/etc/palvold.service.d/*.conf; do
+  grep -qx "./usr/share/doc/palvold/examples/palvold.service.d/$(basename "$f")" "$work/daemon.contents" || fail "$f not packaged as an example"
+done
+for f in ./usr/bin/palvol ./usr/share/man/man1/palvol.1.gz ./usr/share/doc/palvol-tools/changelog.gz \
+         ./usr/share/doc/palvol-tools/copyright ./usr/share/doc/palvol-tools/README.md ./usr/share/doc/palvol-tools/building.md; do
+  grep -qx "$f" "$work/tools.contents" || fail "palvol-tools lacks $f"
+done
+# Each file in exactly one package: they install side by side.
+both=$(comm -12 <(grep -v '/$' "$work/daemon.contents" | sort) <(grep -v '/$' "$work/tools.contents" | sort))
+[ -z "$both" ] || fail "files in both packages: $both"
+grep -q '^\./usr/bin/palvol$' "$work/daemon.contents" && fail "palvold ships the palvol tool"
+grep -q '^\./usr/bin/palvold$' "$work/tools.contents" && fail "palvol-tools ships the daemon"
 
-# Control files: every /etc file is a conffile, so an upgrade keeps the site's edits.
-dpkg-deb -e "$deb" "$work/control"
-for f in $(grep '^\./etc/.*[^/]$' "$work/contents" | sed 's/^\.//'); do
+# Every /etc file is a conffile, so an upgrade keeps the site's edits.
+dpkg-deb -e "$daemon" "$work/control"
+grep -qx /etc/palvol/palvold.toml "$work/control/conffiles" || fail "/etc/palvol/palvold.toml is not a conffile"
+for f in $(grep '^\./etc/.*[^/]$' "$work/daemon.contents" | sed 's/^\.//'); do
   grep -qx "$f" "$work/control/conffiles" || fail "$f is not a conffile"
 done
 for s in postinst prerm postrm; do
   [ -x "$work/control/$s" ] || fail "$s missing or not executable"
   sh -n "$work/control/$s" || fail "$s: syntax error"
+  head -1 "$work/control/$s" | grep -qx '#!/bin/sh' || fail "$s is not a POSIX sh script"
 done
+if grep -q '^\./etc/' "$work/tools.contents"; then fail "palvol-tools ships files in /etc"; fi
 
-# Unpacked into a scratch root: the binary is there and runs (host architecture only).
-dpkg-deb -x "$deb" "$work/root"
-[ -x "$work/root/usr/bin/palvol" ] || fail "usr/bin/palvol not executable"
-if [ "$arch" = "$(dpkg --print-architecture)" ]; then
-  "$work/root/usr/bin/palvol" --help 2> /dev/null || fail "palvol --help failed"
+# --- Depends cover what the binaries link ---------------------------------------------------
+multiarch=$(dpkg-architecture -a"$arch" -qDEB_HOST_MULTIARCH 2> /dev/null)
+dpkg-deb -x "$daemon" "$work/root"
+dpkg-deb -x "$tools" "$work/root"
+# Every NEEDED library of every ELF file: "package file library", one a line.
+for pair in "palvold:$daemon" "palvol-tools:$tools"; do
+  for f in $(dpkg-deb -c "${pair#*:}" | awk '{print $NF}' | grep -v '/$'); do
+    file -b "$work/root/$f" | grep -q '^ELF' || continue
+    readelf -d "$work/root/$f" | sed -n "s|.*(NEEDED).*\[\(.*\)\]|${pair%%:*} $f \1|p"
+  done
+done > "$work/needed"
+# The packages that ship them for $arch, from one dpkg -S over every place a library may be.
+for lib in $(awk '{print $3}' "$work/needed" | sort -u); do
+  for d in /lib/"$multiarch" /usr/lib/"$multiarch" /lib /usr/lib; do
+    if [ -e "$d/$lib" ]; then echo "$d/$lib"; fi
+  done
+done > "$work/lib-paths"
+dpkg -S $(cat "$work/lib-paths") > "$work/lib-owners" 2> /dev/null || true
+owner() {  # the package of library $1, without its :arch
+  sed -n "s|^\([^:,]*\)\(:$arch\)\?: .*/$1\$|\1|p" "$work/lib-owners" | head -1
+}
+for pkg in palvold palvol-tools; do
+  [ "$pkg" = palvold ] && deb="$daemon" || deb="$tools"
+  depends=$(dpkg-deb -f "$deb" Depends)
+  echo "check_deb: $pkg Depends: $depends"
+  names=$(echo "$depends" | tr ',|' '\n\n' | sed 's/^ *//; s/[ (].*//')  # the package names, one a line
+  grep -q "^$pkg " "$work/needed" || fail "$pkg: no linked library found (no ELF file?)"
+  while read -r _ f lib; do
+    p=$(owner "$lib")
+    [ -n "$p" ] || fail "$f links $lib, which no installed $arch package ships"
+    echo "$names" | grep -qxF "$p" || fail "$pkg: $f links $lib (package $p), not in Depends: $depends"
+  done < <(grep "^$pkg " "$work/needed")
+done
+dpkg-deb -f "$daemon" Depends | grep -Eq 'libpcl|libopencv' && fail "palvold depends on PCL or OpenCV: $(dpkg-deb -f "$daemon" Depends)"
+dpkg-deb -f "$daemon" Depends | grep -Eq '(^|, )adduser(,|$)' || fail "palvold's Depends lacks adduser (postinst uses it)"
+dpkg-deb -f "$tools" Recommends | grep -qx palvold || fail "palvol-tools does not recommend palvold"
+t_deps=$(date +%s)
+
+# --- lintian --------------------------------------------------------------------------------
+for deb in "$daemon" "$tools"; do
+  lintian --fail-on error,warning "$deb" > "$work/lintian.log" 2>&1 ||
+    { cat "$work/lintian.log"; fail "lintian: $(basename "$deb")"; }
+  grep -v '^running with root privileges' "$work/lintian.log" | sed 's/^/check_deb: lintian: /' || true
+done
+t_lintian=$(date +%s)
+
+# --- the unpacked binaries (host architecture) ---------------------------------------------
+if [ "$arch" = "$host_arch" ]; then
+  for b in palvold palvol; do
+    "$work/root/usr/bin/$b" --version | grep -Eqx "$b $version \(commit [^,]+, [A-Za-z]+, [a-z0-9_]+\)" ||
+      fail "$b --version: $("$work/root/usr/bin/$b" --version)"
+    "$work/root/usr/bin/$b" --help > "$work/help" || fail "$b --help failed"
+    grep -q usage "$work/help" || fail "$b --help printed no usage on stdout"
+  done
 fi
+# The manual pages are the binaries' --help.
+zcat "$work/root/usr/share/man/man8/palvold.8.gz" | grep -q 'check\\-config' || fail "palvold.8 lacks --check-config"
+zcat "$work/root/usr/share/man/man1/palvol.1.gz" | grep -q 'journal show' || fail "palvol.1 lacks the journal command"
 
-# postinst with the system stubbed: each stub logs its arguments; getent finds nobody the first
-# time (a fresh box) and the groups video/plugdev/dialout, which the user must not join (the udev
-# rules give group palvol its devices).
+# --- maintainer scripts against stubs -------------------------------------------------------
+# Each stub logs its arguments; getent finds the user once $work/user-exists is there;
+# deb-systemd-helper was-enabled is true (a fresh install) until $work/disabled is there.
 mkdir -p "$work/stub"
-for c in adduser systemctl udevadm chown chmod mkdir; do
+for c in adduser systemctl udevadm chown deb-systemd-invoke; do
   printf '#!/bin/sh\necho "%s $*" >> "%s/calls"\n' "$c" "$work" > "$work/stub/$c"
 done
+cat > "$work/stub/deb-systemd-helper" <<STUB
+#!/bin/sh
+echo "deb-systemd-helper \$*" >> "$work/calls"
+[ "\$1 \$2" != "--quiet was-enabled" ] || [ ! -f "$work/disabled" ]
+STUB
 cat > "$work/stub/getent" <<STUB
 #!/bin/sh
 echo "getent \$*" >> "$work/calls"
-case "\$1 \$2" in
-  "passwd palvol") [ -f "$work/user-exists" ] ;;
-  "group video"|"group plugdev"|"group dialout") echo "\$2:x:44:" ;;
-  *) exit 2 ;;
-esac
+[ "\$1 \$2" = "passwd palvol" ] && [ -f "$work/user-exists" ]
 STUB
 chmod +x "$work/stub/"*
-PATH="$work/stub:/usr/bin:/bin" sh "$work/control/postinst" configure
-grep -q '^adduser --system --group --home /var/lib/palvol .*palvol$' "$work/calls" || { cat "$work/calls"; fail "postinst did not make the system user"; }
-if grep -q '^adduser palvol ' "$work/calls"; then fail "postinst added palvol to a group: $(grep '^adduser palvol ' "$work/calls")"; fi
-grep -q '^chown palvol:palvol /var/lib/palvol$' "$work/calls" || fail "postinst did not give /var/lib/palvol to palvol"
-# Run again as on an upgrade: the user exists, so it is not made twice.
-: > "$work/calls"
-touch "$work/user-exists"
-PATH="$work/stub:/usr/bin:/bin" sh "$work/control/postinst" configure 0.0.9
-if grep -q -- '--system' "$work/calls"; then fail "postinst made the user again on upgrade"; fi
-# Other maintainer-script arguments do nothing.
-: > "$work/calls"
-PATH="$work/stub:/usr/bin:/bin" sh "$work/control/postinst" abort-upgrade
-[ ! -s "$work/calls" ] || fail "postinst abort-upgrade did something: $(cat "$work/calls")"
+direct="$work/direct"  # DPKG_ROOT of the scripts run by hand: systemd and udev "run" there
+mkdir -p "$direct/run/systemd/system" "$direct/run/udev"
+script() { : > "$work/calls"; DPKG_ROOT="$direct" PATH="$work/stub:/usr/bin:/bin" sh "$work/control/$1" "${@:2}"; }
+called() { grep -qx "$1" "$work/calls" || { cat "$work/calls"; fail "$2"; }; }
+not_called() { if grep -q -- "$1" "$work/calls"; then cat "$work/calls"; fail "$2"; fi; }
 
-# A real install and upgrade by dpkg into a scratch root (its own admin dir), the maintainer scripts
-# run outside a chroot against the same stubs: a site's edit of a conffile survives the upgrade.
+script postinst configure
+called 'adduser --system --group --home /var/lib/palvol --no-create-home --gecos palvol appliance palvol' "postinst did not make the system user"
+not_called '^adduser palvol ' "postinst added palvol to a group"
+called "chown palvol:palvol $direct/var/lib/palvol" "postinst did not give /var/lib/palvol to palvol"
+[ -d "$direct/var/lib/palvol" ] || fail "postinst did not make /var/lib/palvol"
+called 'deb-systemd-helper enable palvold.service' "a fresh install did not enable the unit"
+called 'deb-systemd-invoke start palvold.service' "a fresh install did not start the unit"
+called 'systemctl --system daemon-reload' "postinst did not reload systemd"
+called 'udevadm control --reload-rules' "postinst did not reload the udev rules"
+# An upgrade: the user exists, the site disabled the unit; the running daemon is restarted, not started.
+touch "$work/user-exists" "$work/disabled"
+script prerm upgrade "$version+next"
+not_called 'deb-systemd-invoke stop' "prerm stopped the daemon on upgrade"
+script postinst configure 0.1.0
+not_called '--system --group' "postinst made the user again on upgrade"
+called 'deb-systemd-invoke try-restart palvold.service' "the upgrade did not try-restart the daemon"
+not_called 'deb-systemd-invoke start' "the upgrade started a daemon that was not running"
+not_called 'deb-systemd-helper enable' "the upgrade enabled a unit the site had disabled"
+script postinst abort-upgrade 0.1.0
+[ ! -s "$work/calls" ] || fail "postinst abort-upgrade did something: $(cat "$work/calls")"
+# Removal stops and masks; purge removes the site's data and the unit's state.
+script prerm remove
+called 'deb-systemd-invoke stop palvold.service' "prerm remove did not stop the daemon"
+script postrm remove
+called 'deb-systemd-helper mask palvold.service' "postrm remove did not mask the unit"
+[ -d "$direct/var/lib/palvol" ] || fail "removal (not purge) removed /var/lib/palvol"
+script postrm purge
+called 'deb-systemd-helper purge palvold.service' "postrm purge did not purge the unit's state"
+[ ! -e "$direct/var/lib/palvol" ] || fail "purge left /var/lib/palvol"
+
+# --- dpkg --root: install, upgrade, purge ---------------------------------------------------
 root="$work/dpkgroot"
-mkdir -p "$root/var/lib/dpkg/info" "$root/var/lib/dpkg/updates"
+mkdir -p "$root/var/lib/dpkg/info" "$root/var/lib/dpkg/updates" "$root/run/systemd/system"
 touch "$root/var/lib/dpkg/status" "$root/var/lib/dpkg/available"
-rm -f "$work/user-exists"
+rm -f "$work/user-exists" "$work/disabled"
 sdpkg() {
+  : > "$work/calls"
   PATH="$work/stub:/usr/sbin:/usr/bin:/sbin:/bin" dpkg --root="$root" --log=/dev/null --force-script-chrootless \
     --force-not-root --force-depends --force-architecture --force-confold --force-confdef "$@" < /dev/null
 }
-sdpkg -i "$deb" > "$work/dpkg1.log" 2>&1 || { cat "$work/dpkg1.log"; fail "dpkg -i into a scratch root failed"; }
-[ -x "$root/usr/bin/palvol" ] || fail "dpkg -i did not install usr/bin/palvol"
-echo "# site calibration" >> "$root/etc/palvol/arch/paper.toml"
-# The next version: the same files, the version bumped.
-dpkg-deb -R "$deb" "$work/next"
-sed -i "s/^Version: .*/Version: ${version}+check1/" "$work/next/DEBIAN/control"
-dpkg-deb -b "$work/next" "$work/next.deb" > /dev/null
-: > "$work/calls"
+sdpkg -i "$daemon" "$tools" > "$work/dpkg1.log" 2>&1 || { cat "$work/dpkg1.log"; fail "dpkg -i into a scratch root failed"; }
+[ -x "$root/usr/bin/palvold" ] && [ -x "$root/usr/bin/palvol" ] || fail "dpkg -i did not install both binaries"
+called 'deb-systemd-invoke start palvold.service' "dpkg -i: the unit was not started"
+# The shipped configuration checked as installed (host architecture): only the journal's
+# directory, /var/lib/palvol, which postinst made, is the scratch root's.
+if [ "$arch" = "$host_arch" ]; then
+  sed 's|^path = "/var/lib/palvol/journal.bin"$|path = "'"$root"'/var/lib/palvol/journal.bin"|' "$root/etc/palvol/palvold.toml" > "$work/check.toml"
+  [ "$(diff "$root/etc/palvol/palvold.toml" "$work/check.toml" | grep -c '^>')" = 1 ] || fail "palvold.toml: journal.path is not /var/lib/palvol/journal.bin"
+  cp "$work/check.toml" "$root/etc/palvol/check.toml"
+  out=$("$root/usr/bin/palvold" --check-config "$root/etc/palvol/check.toml") || fail "palvold --check-config of the shipped palvold.toml failed: $out"
+  rm "$root/etc/palvol/check.toml"
+  echo "check_deb: $out"
+  echo "$out" | grep -q 'camera backend "sim": the simulated arch' || fail "--check-config does not say it runs on the simulated arch"
+fi
+echo "# site edit" >> "$root/etc/palvol/palvold.toml"
+echo "journal" > "$root/var/lib/palvol/journal.bin"
+# The next version of both: the same files, the version bumped.
+for deb in "$daemon" "$tools"; do
+  rm -rf "$work/next"
+  dpkg-deb -R "$deb" "$work/next"
+  sed -i "s/^Version: .*/Version: ${version}+check1/" "$work/next/DEBIAN/control"
+  dpkg-deb -b "$work/next" "$work/next-$(basename "$deb")" > /dev/null
+done
 touch "$work/user-exists"
-sdpkg -i "$work/next.deb" > "$work/dpkg2.log" 2>&1 || { cat "$work/dpkg2.log"; fail "upgrade in the scratch root failed"; }
-dpkg-query --admindir="$root/var/lib/dpkg" -W -f='${Version}' palvol | grep -qx "${version}+check1" || fail "upgrade not recorded"
-grep -qx "# site calibration" "$root/etc/palvol/arch/paper.toml" || fail "the upgrade replaced the site's edited conffile"
-if grep -q -- '--system' "$work/calls"; then fail "the upgrade's postinst made the user again"; fi
-sdpkg --purge palvol > "$work/dpkg3.log" 2>&1 || { cat "$work/dpkg3.log"; fail "purge in the scratch root failed"; }
-[ ! -e "$root/usr/bin/palvol" ] || fail "purge left usr/bin/palvol"
+sdpkg -i "$work/next-"*.deb > "$work/dpkg2.log" 2>&1 || { cat "$work/dpkg2.log"; fail "upgrade in the scratch root failed"; }
+dpkg-query --admindir="$root/var/lib/dpkg" -W -f='${Version}' palvold | grep -qx "${version}+check1" || fail "upgrade not recorded"
+grep -qx "# site edit" "$root/etc/palvol/palvold.toml" || fail "the upgrade replaced the site's edited palvold.toml"
+called 'deb-systemd-invoke try-restart palvold.service' "dpkg upgrade: the daemon was not restarted"
+not_called 'deb-systemd-invoke stop' "dpkg upgrade: prerm stopped the daemon"
+not_called '--system --group' "dpkg upgrade: the user was made again"
+sdpkg --remove palvold > "$work/dpkg3.log" 2>&1 || { cat "$work/dpkg3.log"; fail "remove in the scratch root failed"; }
+called 'deb-systemd-invoke stop palvold.service' "dpkg --remove: the daemon was not stopped"
+[ -f "$root/var/lib/palvol/journal.bin" ] || fail "dpkg --remove removed the journal (only purge may)"
+[ -f "$root/etc/palvol/palvold.toml" ] || fail "dpkg --remove removed the conffile (only purge may)"
+sdpkg --purge palvold palvol-tools > "$work/dpkg4.log" 2>&1 || { cat "$work/dpkg4.log"; fail "purge in the scratch root failed"; }
+for f in usr/bin/palvold usr/bin/palvol etc/palvol/palvold.toml var/lib/palvol; do
+  [ ! -e "$root/$f" ] || fail "purge left /$f"
+done
+t_end=$(date +%s)
 
-echo "check_deb: $(basename "$deb"): $(wc -l < "$work/contents") entries, $(wc -l < "$work/control/conffiles") conffiles, maintainer scripts OK"
+echo "check_deb: $(basename "$daemon") ($(wc -l < "$work/daemon.contents") entries, $(wc -l < "$work/control/conffiles") conffiles)," \
+  "$(basename "$tools") ($(wc -l < "$work/tools.contents") entries): OK in $((t_end - t0)) s" \
+  "(cpack $((t_cpack - t0)), depends $((t_deps - t_cpack)), lintian $((t_lintian - t_deps)), the rest $((t_end - t_lintian)))"
