@@ -13,8 +13,8 @@
 #   - a real install, upgrade and purge by dpkg --root in a scratch root with its own admin dir
 #     (the scripts run outside a chroot against the same stubs, with DPKG_ROOT set by dpkg, so
 #     nothing on the machine changes): a site's edit of /etc/palvol/palvold.toml survives;
-#   - host architecture only: the unpacked binaries' --version and --help, and
-#     `palvold --check-config` of the shipped default configuration.
+#   - the unpacked binaries' --version and --help, and `palvold --check-config` of the shipped
+#     default configuration: natively, or under qemu-user (qemu-aarch64) for another architecture.
 #   check_deb.sh BUILD_DIR [DEB_ARCH]   (default: the host's)
 set -euo pipefail
 build="$1"
@@ -117,12 +117,17 @@ for deb in "$daemon" "$tools"; do
 done
 t_lintian=$(date +%s)
 
-# --- the unpacked binaries (host architecture) ---------------------------------------------
-if [ "$arch" = "$host_arch" ]; then
+# --- the unpacked binaries: natively, or another architecture's under qemu-user when it is there
+run=""  # what runs them
+if [ "$arch" != "$host_arch" ]; then
+  run="qemu-$(dpkg-architecture -a"$arch" -qDEB_HOST_GNU_CPU 2> /dev/null)"
+  command -v "$run" > /dev/null || { echo "check_deb: no $run: the $arch binaries are not run"; run=none; }
+fi
+if [ "$run" != none ]; then
   for b in palvold palvol; do
-    "$work/root/usr/bin/$b" --version | grep -Eqx "$b $version \(commit [^,]+, [A-Za-z]+, [a-z0-9_]+\)" ||
-      fail "$b --version: $("$work/root/usr/bin/$b" --version)"
-    "$work/root/usr/bin/$b" --help > "$work/help" || fail "$b --help failed"
+    $run "$work/root/usr/bin/$b" --version | grep -Eqx "$b $version \(commit [^,]+, [A-Za-z]+, [a-z0-9_]+\)" ||
+      fail "$b --version: $($run "$work/root/usr/bin/$b" --version)"
+    $run "$work/root/usr/bin/$b" --help > "$work/help" || fail "$b --help failed"
     grep -q usage "$work/help" || fail "$b --help printed no usage on stdout"
   done
 fi
@@ -197,13 +202,13 @@ sdpkg() {
 sdpkg -i "$daemon" "$tools" > "$work/dpkg1.log" 2>&1 || { cat "$work/dpkg1.log"; fail "dpkg -i into a scratch root failed"; }
 [ -x "$root/usr/bin/palvold" ] && [ -x "$root/usr/bin/palvol" ] || fail "dpkg -i did not install both binaries"
 called 'deb-systemd-invoke start palvold.service' "dpkg -i: the unit was not started"
-# The shipped configuration checked as installed (host architecture): only the journal's
-# directory, /var/lib/palvol, which postinst made, is the scratch root's.
-if [ "$arch" = "$host_arch" ]; then
+# The shipped configuration checked as installed: only the journal's directory, /var/lib/palvol,
+# which postinst made, is the scratch root's.
+if [ "$run" != none ]; then
   sed 's|^path = "/var/lib/palvol/journal.bin"$|path = "'"$root"'/var/lib/palvol/journal.bin"|' "$root/etc/palvol/palvold.toml" > "$work/check.toml"
   [ "$(diff "$root/etc/palvol/palvold.toml" "$work/check.toml" | grep -c '^>')" = 1 ] || fail "palvold.toml: journal.path is not /var/lib/palvol/journal.bin"
   cp "$work/check.toml" "$root/etc/palvol/check.toml"
-  out=$("$root/usr/bin/palvold" --check-config "$root/etc/palvol/check.toml") || fail "palvold --check-config of the shipped palvold.toml failed: $out"
+  out=$($run "$root/usr/bin/palvold" --check-config "$root/etc/palvol/check.toml") || fail "palvold --check-config of the shipped palvold.toml failed: $out"
   rm "$root/etc/palvol/check.toml"
   echo "check_deb: $out"
   echo "$out" | grep -q 'camera backend "sim": the simulated arch' || fail "--check-config does not say it runs on the simulated arch"
