@@ -123,6 +123,10 @@ set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION TRUE)
+# Before 0.2.0 one package, palvol, held both binaries and /etc/palvol: both packages take its
+# files over and apt removes it.
+set(CPACK_DEBIAN_PACKAGE_BREAKS "palvol (<< 0.2.0~)")
+set(CPACK_DEBIAN_PACKAGE_REPLACES "palvol (<< 0.2.0~)")
 
 set(CPACK_DEBIAN_PALVOLD_PACKAGE_NAME palvold)
 # adduser: postinst makes the system user. deb-systemd-helper and deb-systemd-invoke come from

@@ -10,7 +10,9 @@
 #     deb-systemd-helper, deb-systemd-invoke): a fresh install enables and starts the unit, an
 #     upgrade try-restarts it and prerm does not stop it then, a removal stops and masks it,
 #     a purge removes /var/lib/palvol;
-#   - a real install, upgrade and purge by dpkg --root in a scratch root with its own admin dir
+#   - a real install over the one package of 0.1.0, palvol (Breaks/Replaces: the files taken
+#     over, the old package removed as apt would), upgrade and purge by dpkg --root in a scratch
+#     root with its own admin dir
 #     (the scripts run outside a chroot against the same stubs, with DPKG_ROOT set by dpkg, so
 #     nothing on the machine changes): a site's edit of /etc/palvol/palvold.toml survives;
 #   - the unpacked binaries' --version and --help, and `palvold --check-config` of the shipped
@@ -199,7 +201,30 @@ sdpkg() {
   PATH="$work/stub:/usr/sbin:/usr/bin:/sbin:/bin" dpkg --root="$root" --log=/dev/null --force-script-chrootless \
     --force-not-root --force-depends --force-architecture --force-confold --force-confdef "$@" < /dev/null
 }
-sdpkg -i "$daemon" "$tools" > "$work/dpkg1.log" 2>&1 || { cat "$work/dpkg1.log"; fail "dpkg -i into a scratch root failed"; }
+# First the one package of 0.1.0, palvol, as it was: both binaries and /etc/palvol/arch/paper.toml.
+old="$work/old"
+mkdir -p "$old/DEBIAN" "$old/usr/bin" "$old/etc/palvol/arch"
+printf 'Package: palvol\nVersion: 0.1.0\nArchitecture: %s\nMaintainer: palvol maintainers <maintainers@palvol.example.com>\nDescription: 0.1.0\n' \
+  "$arch" > "$old/DEBIAN/control"
+echo /etc/palvol/arch/paper.toml > "$old/DEBIAN/conffiles"
+printf '#!/bin/sh\n' | tee "$old/usr/bin/palvold" > "$old/usr/bin/palvol"
+chmod 755 "$old/usr/bin/"*
+cp "$work/root/etc/palvol/arch/paper.toml" "$old/etc/palvol/arch/"
+dpkg-deb -b "$old" "$work/palvol_0.1.0.deb" > /dev/null
+sdpkg -i "$work/palvol_0.1.0.deb" > "$work/dpkg0.log" 2>&1 || { cat "$work/dpkg0.log"; fail "dpkg -i of palvol 0.1.0 failed"; }
+for deb in "$daemon" "$tools"; do
+  dpkg-deb -f "$deb" Breaks | grep -qx 'palvol (<< 0.2.0~)' || fail "$(basename "$deb") does not break palvol (<< 0.2.0~)"
+  dpkg-deb -f "$deb" Replaces | grep -qx 'palvol (<< 0.2.0~)' || fail "$(basename "$deb") does not replace palvol (<< 0.2.0~)"
+done
+# As apt does it: the new packages unpacked (they take the old one's files: Replaces), the old one
+# removed (Breaks), then the new ones configured.
+sdpkg --auto-deconfigure --unpack "$daemon" "$tools" > "$work/dpkg1.log" 2>&1 || { cat "$work/dpkg1.log"; fail "dpkg --unpack over palvol 0.1.0 failed"; }
+sdpkg --remove palvol >> "$work/dpkg1.log" 2>&1 || { cat "$work/dpkg1.log"; fail "dpkg --remove palvol (0.1.0) failed"; }
+sdpkg --configure palvold palvol-tools >> "$work/dpkg1.log" 2>&1 || { cat "$work/dpkg1.log"; fail "dpkg --configure of the new packages failed"; }
+for f in /usr/bin/palvold /usr/bin/palvol /etc/palvol/arch/paper.toml; do
+  [ -e "$root$f" ] || fail "removing palvol 0.1.0 removed $f, which the new packages took over"
+done
+dpkg-query --admindir="$root/var/lib/dpkg" -S /usr/bin/palvold | grep -Eqx 'palvold(:[a-z0-9]+)?: /usr/bin/palvold' || fail "palvold does not own /usr/bin/palvold"
 [ -x "$root/usr/bin/palvold" ] && [ -x "$root/usr/bin/palvol" ] || fail "dpkg -i did not install both binaries"
 called 'deb-systemd-invoke start palvold.service' "dpkg -i: the unit was not started"
 # The shipped configuration checked as installed: only the journal's directory, /var/lib/palvol,
