@@ -57,14 +57,11 @@ find_program(PALVOL_GZIP gzip REQUIRED)
 execute_process(COMMAND dpkg-parsechangelog -l ${_src}/packaging/changelog -S Timestamp OUTPUT_VARIABLE _changelog_epoch
                 OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
 string(REPLACE ";" " " _emulator "${CMAKE_CROSSCOMPILING_EMULATOR}")
-set(_package_files)
-foreach(p palvold palvol-tools)
-  add_custom_command(OUTPUT ${_pkg}/${p}/changelog.gz
-    COMMAND ${CMAKE_COMMAND} -E copy ${_src}/packaging/changelog ${_pkg}/${p}/changelog
-    COMMAND ${PALVOL_GZIP} -9nf ${_pkg}/${p}/changelog
-    DEPENDS ${_src}/packaging/changelog VERBATIM)
-  list(APPEND _package_files ${_pkg}/${p}/changelog.gz)
-endforeach()
+add_custom_command(OUTPUT ${_pkg}/changelog.gz
+  COMMAND ${CMAKE_COMMAND} -E copy ${_src}/packaging/changelog ${_pkg}/changelog
+  COMMAND ${PALVOL_GZIP} -9nf ${_pkg}/changelog
+  DEPENDS ${_src}/packaging/changelog VERBATIM)
+set(_package_files ${_pkg}/changelog.gz)
 foreach(m "palvold;8;palvold;pallet load volume appliance daemon"
           "palvol;1;tools;measure, simulate, calibrate and inspect pallet load volumes")
   list(GET m 0 bin)
@@ -83,8 +80,8 @@ foreach(m "palvold;8;palvold;pallet load volume appliance daemon"
   list(APPEND _package_files ${_pkg}/man/${bin}.${section}.gz)
 endforeach()
 add_custom_target(palvol_package_files ALL DEPENDS ${_package_files})
-install(FILES ${_pkg}/palvold/changelog.gz ${_src}/packaging/copyright DESTINATION share/doc/palvold COMPONENT palvold)
-install(FILES ${_pkg}/palvol-tools/changelog.gz ${_src}/packaging/copyright DESTINATION share/doc/palvol-tools COMPONENT tools)
+install(FILES ${_pkg}/changelog.gz ${_src}/packaging/copyright DESTINATION share/doc/palvold COMPONENT palvold)
+install(FILES ${_pkg}/changelog.gz ${_src}/packaging/copyright DESTINATION share/doc/palvol-tools COMPONENT tools)
 
 # --- cpack ----------------------------------------------------------------------------------
 file(WRITE ${_pkg}/palvold/conffiles "${_palvol_conffiles}")
