@@ -15,6 +15,7 @@ add_library(palvol_pipeline
   src/heightmap_method.cpp
   src/shadows.cpp
   src/faces.cpp
+  src/placement.cpp
   src/pose_check.cpp
 )
 target_include_directories(palvol_pipeline PUBLIC include)
@@ -27,4 +28,4 @@ add_subdirectory(calibration)  # the PCL part only in host builds (docs/building
 # the steps, so a hot loop moved from one to another keeps its code.
 set_source_files_properties(src/pipeline.cpp src/deproject.cpp src/locate.cpp src/deck.cpp src/pallet.cpp src/reflection.cpp
   src/cluster.cpp src/voxel_method.cpp src/planes_method.cpp src/heightmap_method.cpp src/shadows.cpp src/faces.cpp
-  src/pose_check.cpp src/imgproc.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno;-fno-trapping-math")
+  src/placement.cpp src/pose_check.cpp src/imgproc.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno;-fno-trapping-math")

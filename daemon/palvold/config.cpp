@@ -505,8 +505,8 @@ Result<> read_modbus(const ConfigNode& root, const std::filesystem::path& base, 
 
 Result<DaemonConfig> load_config(const std::filesystem::path& path) {
   PALVOL_TRY(root, ConfigNode::parse_file(path));
-  PALVOL_CHECK(root.reject_unknown(
-      {"log", "camera", "capture", "trigger", "realtime", "calibration", "cycle", "pipeline", "journal", "evidence", "modbus"}));
+  PALVOL_CHECK(root.reject_unknown({"log", "camera", "capture", "trigger", "realtime", "calibration", "cycle", "pipeline",
+                                    "journal", "evidence", "modbus", "legal"}));
   DaemonConfig c;
   c.source = path;
   std::error_code ec;
@@ -554,6 +554,8 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
     c.evidence.keep = static_cast<int>(keep);
   }
   PALVOL_CHECK(read_modbus(root, base, c.modbus));
+  PALVOL_TRY(legal, read_legal(root, c.pipeline.working_volume));
+  c.legal = legal;
   return c;
 }
 

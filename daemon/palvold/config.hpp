@@ -3,6 +3,7 @@
 // was expected (ConfigNode).
 #pragma once
 
+#include "legal.hpp"
 #include "palvol/base/result.hpp"
 #include "palvol/hal/gpiod_trigger.hpp"
 #include "palvol/hal/usb_devices.hpp"
@@ -168,6 +169,7 @@ struct DaemonConfig {
   JournalSettings journal;
   EvidenceSettings evidence;
   ModbusSettings modbus;
+  LegalSettings legal;  // [legal] (legal.hpp)
 };
 
 // Reads and validates `path`. Relative paths inside are relative to the file's directory.

@@ -374,6 +374,9 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
       break;
     }
   const auto t5 = Clock::now();
+  // Step 6d: where the load stands on the pallet (ours).
+  place_on_pallet(config_, ws, out);
+  const auto t5b = Clock::now();
   // Step 7: the cameras' poses checked (ours).
   if (config_.pose_check) check_poses(config_, geometry_, frames, ws, out);
   const auto t6 = Clock::now();
@@ -382,7 +385,8 @@ void Pipeline::measure(std::span<const FrameView> frames, MethodMask methods, Me
   out.times.reflection_ms = ms_between(t2, t3);
   out.times.cluster_ms = ms_between(t3, t4);
   out.times.volume_ms = ms_between(t4, t5);
-  out.times.pose_ms = ms_between(t5, t6);
+  out.times.placement_ms = ms_between(t5, t5b);
+  out.times.pose_ms = ms_between(t5b, t6);
   out.times.total_ms = ms_between(t0, t6);
 }
 

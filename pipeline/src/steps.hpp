@@ -77,6 +77,11 @@ void refine_faces(Pipeline::Workspace& ws, const ArchGeometry& geo, const Eigen:
 std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pipeline::Workspace& ws,
                          const Pipeline::Workspace::Rect& box, float deck, float spacing);
 
+// Step 6d (placement.cpp, ours): the load's placement on the pallet found (place_load(), from the
+// best method's rectangle and the height map's footprint) into out.placement; unknown without a
+// pallet or a result.
+void place_on_pallet(const PipelineConfig& cfg, const Pipeline::Workspace& ws, Measurement& out);
+
 // Step 7 (pose_check.cpp, ours, extending §3.1 and §4): each camera's floor pixels against the
 // calibrated floor and its load points against the other cameras' surfaces; out.drift, and
 // kCalibrationDrift beyond drift_bound_mm. size_pose_check() sizes its buffers at create().

@@ -1,10 +1,13 @@
 #include "palvol/platform/files.hpp"
 
+#include "palvol/platform/crc32.hpp"
 #include "palvol/platform/unique_fd.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
+#include <array>
 #include <cerrno>
+#include <cstddef>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -18,6 +21,22 @@ Result<std::string> read_text_file(const std::filesystem::path& path) {
   ss << in.rdbuf();
   if (in.bad()) return fail(path.string() + ": read error");
   return ss.str();
+}
+
+Result<std::uint32_t> file_crc32(const std::filesystem::path& path) {
+  UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd) return fail(path.string() + ": cannot open: " + std::strerror(errno));
+  std::array<std::byte, 65536> buf;
+  std::uint32_t crc = 0;
+  for (;;) {
+    const ssize_t n = ::read(fd.get(), buf.data(), buf.size());
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return fail(path.string() + ": read error: " + std::strerror(errno));
+    }
+    if (n == 0) return crc;
+    crc = crc32(std::span<const std::byte>(buf.data(), static_cast<std::size_t>(n)), crc);
+  }
 }
 
 namespace {

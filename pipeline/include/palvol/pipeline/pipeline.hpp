@@ -182,6 +182,7 @@ struct StageTimes {
   float reflection_ms = 0;  // step 4
   float cluster_ms = 0;     // step 5
   float volume_ms = 0;      // step 6, all methods
+  float placement_ms = 0;   // step 6d
   float pose_ms = 0;        // step 7
   float total_ms = 0;
 };
@@ -233,6 +234,15 @@ struct Measurement {
   int pallet_type = -1;
   Eigen::Vector2f pallet_centre = Eigen::Vector2f::Zero();
   float pallet_yaw_rad = 0;
+  // The load on the pallet found (ours, place_load(): placement.cpp), in the pallet's frame: x along
+  // its length (pallet_yaw_rad), y across it, origin at its centre.
+  struct Placement {
+    bool known = false;                                  // a pallet was found (pallet_type >= 0) and a load measured
+    Eigen::Vector2f offset_m = Eigen::Vector2f::Zero();  // load centre minus pallet centre
+    float rotation_rad = 0;                              // the load's long side against the pallet's length, in (-pi/2, pi/2]
+    std::array<float, 4> overhang_m{};                   // how far the load reaches beyond the outline: +x, -x, +y, -y (0 inside)
+  };
+  Placement placement;
   int clusters = 0;
   int load_points = 0;
   std::array<CameraStats, kMaxCameras> cameras{};
@@ -250,6 +260,16 @@ struct Measurement {
   [[nodiscard]] bool deck_estimated() const { return deck_source != DeckSource::Assumed; }
   [[nodiscard]] const MethodResult& result(VolumeMethod m) const { return methods[static_cast<std::size_t>(m)]; }
 };
+
+// The load's placement on a pallet of `pallet_length_m` × `pallet_width_m` centred at
+// `pallet_centre` with its length along `pallet_yaw_rad` (ours, placement.cpp): the offset and
+// rotation from `load` (the best method's rectangle), the overhang from the footprint's cells
+// (`footprint`, cells of `cell` m, its first cell's corner at `origin`: the edge taken at the
+// outermost cells' centres, as the height map's length is), or from the rectangle's corners when
+// `footprint` is empty. known = true; no allocation.
+[[nodiscard]] Measurement::Placement place_load(const Dimensions& load, imgproc::ConstMask footprint, Eigen::Vector2f origin,
+                                                float cell, Eigen::Vector2f pallet_centre, float pallet_yaw_rad,
+                                                float pallet_length_m, float pallet_width_m);
 
 // Per-pixel labels, kept for reports (`palvol measure --report`).
 enum class PixelLabel : std::uint8_t { NoData, Ground, Outside, Pallet, Reflection, Clutter, Load };

@@ -1,0 +1,89 @@
+// Step 6d (ours; the paper measures the load, not where it stands): the load's placement on the
+// pallet found, in the pallet's frame — its centre's offset, its rotation and how far it reaches
+// beyond each side of the outline (docs/pipeline.md, "Where the load stands on the pallet").
+#include "steps.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace palvol {
+
+namespace {
+
+constexpr float kPi = std::numbers::pi_v<float>;
+
+// An angle between two undirected lines, in (-pi/2, pi/2].
+float fold_half_turn(float a) {
+  const float r = std::remainder(a, kPi);
+  return r <= -kPi / 2 ? r + kPi : r;
+}
+
+// The extent of a set of points in a frame: the largest and smallest coordinate on each axis.
+struct Extent {
+  float hi_x = -std::numeric_limits<float>::infinity(), lo_x = std::numeric_limits<float>::infinity();
+  float hi_y = -std::numeric_limits<float>::infinity(), lo_y = std::numeric_limits<float>::infinity();
+  void add(Eigen::Vector2f q) {
+    hi_x = std::max(hi_x, q.x()), lo_x = std::min(lo_x, q.x());
+    hi_y = std::max(hi_y, q.y()), lo_y = std::min(lo_y, q.y());
+  }
+  [[nodiscard]] bool empty() const { return hi_x < lo_x; }
+};
+
+}  // namespace
+
+Measurement::Placement place_load(const Dimensions& load, imgproc::ConstMask footprint, Eigen::Vector2f origin, float cell,
+                                  Eigen::Vector2f pallet_centre, float pallet_yaw_rad, float pallet_length_m,
+                                  float pallet_width_m) {
+  const Eigen::Vector2f axis(std::cos(pallet_yaw_rad), std::sin(pallet_yaw_rad));
+  // (along the pallet's length, across it) of a floor point, from the pallet's centre.
+  auto local = [&](Eigen::Vector2f q) {
+    const Eigen::Vector2f d = q - pallet_centre;
+    return Eigen::Vector2f(d.x() * axis.x() + d.y() * axis.y(), -d.x() * axis.y() + d.y() * axis.x());
+  };
+  Measurement::Placement p;
+  p.known = true;
+  p.offset_m = local(load.center);
+  p.rotation_rad = fold_half_turn(load.yaw_rad - pallet_yaw_rad);
+  // Along a row of cells each coordinate of the pallet's frame is linear, so its extremes over the
+  // row's footprint lie at the row's first and last footprint cells.
+  Extent e;
+  for (int y = 0; y < footprint.height; ++y) {
+    const std::uint8_t* row = footprint.row(y);
+    int first = 0, last = footprint.width - 1;
+    while (first <= last && !row[first]) ++first;
+    if (first > last) continue;
+    while (!row[last]) --last;
+    const float cy = origin.y() + (static_cast<float>(y) + 0.5f) * cell;
+    e.add(local({origin.x() + (static_cast<float>(first) + 0.5f) * cell, cy}));
+    e.add(local({origin.x() + (static_cast<float>(last) + 0.5f) * cell, cy}));
+  }
+  if (e.empty()) {
+    const Eigen::Vector2f u = 0.5f * load.length_m * Eigen::Vector2f(std::cos(load.yaw_rad), std::sin(load.yaw_rad));
+    const Eigen::Vector2f v = 0.5f * load.width_m * Eigen::Vector2f(-std::sin(load.yaw_rad), std::cos(load.yaw_rad));
+    for (const float su : {-1.0f, 1.0f})
+      for (const float sv : {-1.0f, 1.0f}) e.add(local(load.center + su * u + sv * v));
+  }
+  const float hl = 0.5f * pallet_length_m, hw = 0.5f * pallet_width_m;
+  p.overhang_m = {std::max(0.0f, e.hi_x - hl), std::max(0.0f, -e.lo_x - hl), std::max(0.0f, e.hi_y - hw),
+                  std::max(0.0f, -e.lo_y - hw)};
+  return p;
+}
+
+void place_on_pallet(const PipelineConfig& cfg, const Pipeline::Workspace& ws, Measurement& out) {
+  const MethodResult& best = out.result(out.best);
+  if (!ws.pallet.found || !best.computed) return;
+  const PalletType& t = cfg.pallet_types[static_cast<std::size_t>(ws.pallet.type)];
+  // The height map's footprint where its last measurement wrote (hm_dirty); none without it.
+  imgproc::ConstMask mask;
+  Eigen::Vector2f origin = ws.hmap.origin;
+  const Pipeline::Workspace::Rect& b = ws.hm_dirty;
+  if (out.result(VolumeMethod::HeightMap).computed && b.x1 > b.x0 && b.y1 > b.y0) {
+    mask = {ws.hm_mask.data() + static_cast<std::size_t>(b.y0) * ws.hmap.nx + b.x0, b.x1 - b.x0, b.y1 - b.y0, ws.hmap.nx};
+    origin += Eigen::Vector2f(static_cast<float>(b.x0), static_cast<float>(b.y0)) * ws.hmap.cell;
+  }
+  out.placement = place_load(best.dims, mask, origin, ws.hmap.cell, out.pallet_centre, out.pallet_yaw_rad, t.length_m, t.width_m);
+}
+
+}  // namespace palvol
