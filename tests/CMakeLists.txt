@@ -80,6 +80,7 @@ palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim pal
 palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
 palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
+palvol_unit_test(test_legal SOURCES test_legal.cpp LIBS palvold_core)
 palvol_unit_test(test_modbus_server SOURCES test_modbus_server.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_sd_notify SOURCES test_sd_notify.cpp LIBS palvol_platform)
 palvol_unit_test(test_log SOURCES test_log.cpp LIBS palvol_platform)
