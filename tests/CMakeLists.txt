@@ -66,6 +66,8 @@ palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_p
 palvol_unit_test(test_json_reader SOURCES test_json_reader.cpp LIBS palvol_platform)
 
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
+# The placement's hand geometry and a few simulated scenes (a second each with every sensor effect).
+palvol_unit_test(test_placement SOURCES test_placement.cpp LIBS palvol_sim palvol_capture palvol_pipeline LABEL integration)
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
   LABEL integration)
 palvol_unit_test(test_goods_apart SOURCES integration/test_goods_apart.cpp LIBS palvol_sim palvol_capture palvol_pipeline

@@ -195,6 +195,19 @@ Result<Truth> parse_truth(const JsonReader& n) {
     }
   }
 
+  if (auto pl = n.optional("placement")) {
+    PALVOL_CHECK(pl->require_object("a placement object"));
+    PALVOL_CHECK(pl->reject_unknown({"offset_mm", "rotation_deg", "overhang_mm"}));
+    PlacementTruth p;
+    PALVOL_TRY(offset, pl->numbers("offset_mm", 2, "[x, y] (the pallet's frame, mm)"));
+    p.offset_mm = Eigen::Vector2d(offset[0], offset[1]);
+    PALVOL_TRY(rotation, pl->number("rotation_deg", -90.0, 90.0));
+    p.rotation_deg = rotation;
+    PALVOL_TRY(overhang, pl->numbers("overhang_mm", 4, 0.0, 10000.0));
+    std::copy(overhang.begin(), overhang.end(), p.overhang_mm.begin());
+    t.placement = p;
+  }
+
   // What a correct pipeline must say (random scenes); every field optional.
   if (auto node = n.optional("expect_valid")) {
     PALVOL_TRY(v, node->as_boolean());
@@ -438,6 +451,13 @@ Json to_json(const Capture& capture) {
         boxes.push_back(std::move(bj));
       }
       tj["boxes"] = std::move(boxes);
+    }
+    if (t.placement) {
+      const PlacementTruth& p = *t.placement;
+      tj["placement"] =
+          Json{{"offset_mm", Json::array({p.offset_mm.x(), p.offset_mm.y()})},
+               {"rotation_deg", p.rotation_deg},
+               {"overhang_mm", Json::array({p.overhang_mm[0], p.overhang_mm[1], p.overhang_mm[2], p.overhang_mm[3]})}};
     }
     if (t.expect_valid) tj["expect_valid"] = *t.expect_valid;
     if (t.expect_valid || !t.expect_reasons.empty()) {

@@ -763,6 +763,7 @@ RandomScene draw_random_scene(std::uint64_t seed, const RandomSceneOptions& opti
   d.pallet_yaw_deg = rng.uniform(-10.0, 10.0);
   const Frame pf{d.pallet_center, rad(d.pallet_yaw_deg)};
   add_pallet(rs.scene.solids, pf, ps, d.lift_m);
+  rs.scene.pallet = PalletOutline{d.pallet_center, rad(d.pallet_yaw_deg), ps.L, ps.W};
   const double deck = d.lift_m + ps.height();
   rs.scene.deck_height_m = deck;
 

@@ -203,6 +203,42 @@ std::vector<Eigen::Vector3d> outline_points(const Solid& s, int rim_points) {
 // The smallest upright box around the load: its footprint is the minimum-area rectangle of every
 // corner's (x, y), a cylinder's rims sampled every 1°. Brute force over the angle, then refined:
 // independent of the pipeline's calipers.
+namespace {
+
+// The load's placement on `pallet` from its outline points `pts` (world x, y) and its minimum-area
+// rectangle at `angle` (its long side along angle + 90° when `turned`).
+PlacementTruth placement_truth(const PalletOutline& pallet, const std::vector<Eigen::Vector2d>& pts, double angle, bool turned) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  double u0 = 1e9, u1 = -1e9, v0 = 1e9, v1 = -1e9;
+  for (const auto& p : pts) {
+    const double u = c * p.x() + s * p.y(), v = -s * p.x() + c * p.y();
+    u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  }
+  const double mu = 0.5 * (u0 + u1), mv = 0.5 * (v0 + v1);
+  const Eigen::Vector2d centre(c * mu - s * mv, s * mu + c * mv);
+  const double pc = std::cos(pallet.yaw_rad), ps = std::sin(pallet.yaw_rad);
+  auto local = [&](const Eigen::Vector2d& q) {
+    const Eigen::Vector2d d = q - pallet.center;
+    return Eigen::Vector2d(pc * d.x() + ps * d.y(), -ps * d.x() + pc * d.y());
+  };
+  PlacementTruth t;
+  t.offset_mm = 1000.0 * local(centre);
+  double rot = std::remainder(angle + (turned ? std::numbers::pi / 2 : 0.0) - pallet.yaw_rad, std::numbers::pi);
+  if (rot <= -std::numbers::pi / 2) rot += std::numbers::pi;
+  t.rotation_deg = rot * 180.0 / std::numbers::pi;
+  double x0 = 1e9, x1 = -1e9, y0 = 1e9, y1 = -1e9;
+  for (const auto& p : pts) {
+    const Eigen::Vector2d q = local(p);
+    x0 = std::min(x0, q.x()), x1 = std::max(x1, q.x()), y0 = std::min(y0, q.y()), y1 = std::max(y1, q.y());
+  }
+  const double hl = 0.5 * pallet.length_m, hw = 0.5 * pallet.width_m;
+  t.overhang_mm = {1000.0 * std::max(0.0, x1 - hl), 1000.0 * std::max(0.0, -x0 - hl), 1000.0 * std::max(0.0, y1 - hw),
+                   1000.0 * std::max(0.0, -y0 - hw)};
+  return t;
+}
+
+}  // namespace
+
 void compute_truth(Scene& scene) {
   scene.truth.boxes.clear();
   std::vector<Eigen::Vector2d> pts;
@@ -251,6 +287,8 @@ void compute_truth(Scene& scene) {
   }
   double l = 0, w = 0;
   if (!pts.empty()) extent(best_a, l, w);
+  scene.truth.placement.reset();
+  if (scene.pallet && !pts.empty()) scene.truth.placement = placement_truth(*scene.pallet, pts, best_a, l < w);
   scene.truth.volume_m3 = volume;
   scene.truth.length_mm = std::max(l, w) * 1000.0;
   scene.truth.width_mm = std::min(l, w) * 1000.0;
@@ -306,6 +344,7 @@ Result<Scene> parse_scene(const std::string& json_text, const std::string& sourc
       pallet_height = 0;
     } else {
       add_pallet(scene.solids, pf, mat, col, type == "plastic");
+      scene.pallet = PalletOutline{pf.center, pf.yaw, 1.2, 0.8};
     }
   }
   scene.deck_height_m = pf.lift + pallet_height;

@@ -29,6 +29,9 @@ struct Extent {
     hi_y = std::max(hi_y, q.y()), lo_y = std::min(lo_y, q.y());
   }
   [[nodiscard]] bool empty() const { return hi_x < lo_x; }
+  [[nodiscard]] Extent tighter(const Extent& o) const {
+    return {std::min(hi_x, o.hi_x), std::max(lo_x, o.lo_x), std::min(hi_y, o.hi_y), std::max(lo_y, o.lo_y)};
+  }
 };
 
 }  // namespace
@@ -46,9 +49,16 @@ Measurement::Placement place_load(const Dimensions& load, imgproc::ConstMask foo
   p.known = true;
   p.offset_m = local(load.center);
   p.rotation_rad = fold_half_turn(load.yaw_rad - pallet_yaw_rad);
+  // Two estimates of how far the load reaches, both erring outward: the rectangle's corners (which
+  // the load need not fill: a drum, a stack with a corner missing) and the footprint's outermost
+  // cells (the depth noise at its edge). Each side takes the lesser.
+  Extent rect, cells;
+  const Eigen::Vector2f u = 0.5f * load.length_m * Eigen::Vector2f(std::cos(load.yaw_rad), std::sin(load.yaw_rad));
+  const Eigen::Vector2f v = 0.5f * load.width_m * Eigen::Vector2f(-std::sin(load.yaw_rad), std::cos(load.yaw_rad));
+  for (const float su : {-1.0f, 1.0f})
+    for (const float sv : {-1.0f, 1.0f}) rect.add(local(load.center + su * u + sv * v));
   // Along a row of cells each coordinate of the pallet's frame is linear, so its extremes over the
   // row's footprint lie at the row's first and last footprint cells.
-  Extent e;
   for (int y = 0; y < footprint.height; ++y) {
     const std::uint8_t* row = footprint.row(y);
     int first = 0, last = footprint.width - 1;
@@ -56,15 +66,10 @@ Measurement::Placement place_load(const Dimensions& load, imgproc::ConstMask foo
     if (first > last) continue;
     while (!row[last]) --last;
     const float cy = origin.y() + (static_cast<float>(y) + 0.5f) * cell;
-    e.add(local({origin.x() + (static_cast<float>(first) + 0.5f) * cell, cy}));
-    e.add(local({origin.x() + (static_cast<float>(last) + 0.5f) * cell, cy}));
+    cells.add(local({origin.x() + (static_cast<float>(first) + 0.5f) * cell, cy}));
+    cells.add(local({origin.x() + (static_cast<float>(last) + 0.5f) * cell, cy}));
   }
-  if (e.empty()) {
-    const Eigen::Vector2f u = 0.5f * load.length_m * Eigen::Vector2f(std::cos(load.yaw_rad), std::sin(load.yaw_rad));
-    const Eigen::Vector2f v = 0.5f * load.width_m * Eigen::Vector2f(-std::sin(load.yaw_rad), std::cos(load.yaw_rad));
-    for (const float su : {-1.0f, 1.0f})
-      for (const float sv : {-1.0f, 1.0f}) e.add(local(load.center + su * u + sv * v));
-  }
+  const Extent e = cells.empty() ? rect : rect.tighter(cells);
   const float hl = 0.5f * pallet_length_m, hw = 0.5f * pallet_width_m;
   p.overhang_m = {std::max(0.0f, e.hi_x - hl), std::max(0.0f, -e.lo_x - hl), std::max(0.0f, e.hi_y - hw),
                   std::max(0.0f, -e.lo_y - hw)};

@@ -5,6 +5,7 @@
 #include "palvol/base/result.hpp"
 #include "palvol/pipeline/types.hpp"
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -33,12 +34,22 @@ struct BoxTruth {
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  // a cylinder's axis, world, unit
 };
 
+// Where the load stands on its pallet, in the pallet's frame (x along its length, y across, origin
+// at its centre): its minimum-area rectangle's centre, the rectangle's long side against the
+// pallet's length in (-90, 90], and how far its outline reaches beyond each side of the pallet's.
+struct PlacementTruth {
+  Eigen::Vector2d offset_mm = Eigen::Vector2d::Zero();
+  double rotation_deg = 0.0;
+  std::array<double, 4> overhang_mm{};  // +x, -x, +y, -y; 0 inside
+};
+
 struct Truth {
   double volume_m3 = 0.0;
   double length_mm = 0.0;
   double width_mm = 0.0;
   double height_mm = 0.0;
   std::vector<BoxTruth> boxes;
+  std::optional<PlacementTruth> placement;  // absent without a pallet (scene type "none")
   // What a correct pipeline must say of the capture's validity: false when the goods really leave
   // every camera's view or are hidden from all of them, with the quality reasons it must give
   // (quality_text names, e.g. "load-out-of-view"). Absent: not stated (taken as valid).

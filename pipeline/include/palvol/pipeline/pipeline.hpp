@@ -263,10 +263,10 @@ struct Measurement {
 
 // The load's placement on a pallet of `pallet_length_m` × `pallet_width_m` centred at
 // `pallet_centre` with its length along `pallet_yaw_rad` (ours, placement.cpp): the offset and
-// rotation from `load` (the best method's rectangle), the overhang from the footprint's cells
-// (`footprint`, cells of `cell` m, its first cell's corner at `origin`: the edge taken at the
-// outermost cells' centres, as the height map's length is), or from the rectangle's corners when
-// `footprint` is empty. known = true; no allocation.
+// rotation from `load` (the best method's rectangle); the overhang per side the lesser of the
+// rectangle's corners' reach and the footprint's (`footprint`: cells of `cell` m, its first
+// cell's corner at `origin`, the edge at the outermost cells' centres as the height map's length
+// takes it; empty: the corners alone). known = true; no allocation.
 [[nodiscard]] Measurement::Placement place_load(const Dimensions& load, imgproc::ConstMask footprint, Eigen::Vector2f origin,
                                                 float cell, Eigen::Vector2f pallet_centre, float pallet_yaw_rad,
                                                 float pallet_length_m, float pallet_width_m);

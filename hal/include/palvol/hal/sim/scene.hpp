@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,17 +60,26 @@ struct Solid {
   [[nodiscard]] double top() const;
 };
 
+// The pallet's outline on the floor (world frame): its centre, the direction of its length.
+struct PalletOutline {
+  Eigen::Vector2d center = Eigen::Vector2d::Zero();
+  double yaw_rad = 0;
+  double length_m = 1.2, width_m = 0.8;
+};
+
 struct Scene {
   std::string name;
   std::string description;
-  std::vector<Solid> solids;  // everything but the floor (z = 0, concrete)
-  Truth truth;                // of the load, as the capture format defines it
-  double deck_height_m = 0;   // top of the pallet deck above the floor
+  std::vector<Solid> solids;            // everything but the floor (z = 0, concrete)
+  Truth truth;                          // of the load, as the capture format defines it
+  double deck_height_m = 0;             // top of the pallet deck above the floor
+  std::optional<PalletOutline> pallet;  // none: the goods stand on the floor (type "none")
 };
 
 // The truth of `scene.solids`' load (Role::Load) over `scene.deck_height_m`: the volume, the
-// smallest upright box around it and the boxes (docs/scene-format.md, "Truth"). Replaces
-// scene.truth's volume, dimensions and boxes; keeps its other fields.
+// smallest upright box around it, the boxes and, with a pallet, the load's placement on it
+// (docs/scene-format.md, "Truth"). Replaces scene.truth's volume, dimensions, boxes and placement;
+// keeps its other fields.
 void compute_truth(Scene& scene);
 
 // Whether two solids interpenetrate by more than `slack` (a separating-axis test of their boxes;
