@@ -6,6 +6,7 @@ add_library(palvold_core STATIC
   palvold/journal.cpp
   palvold/legal.cpp
   palvold/modbus_frame.cpp
+  palvold/modbus_ident.cpp
   palvold/modbus_server.cpp
   palvold/modbus_rtu.cpp
   palvold/registers.cpp

@@ -80,6 +80,7 @@ palvol_unit_test(test_random_accuracy SOURCES integration/test_random_accuracy.c
 # integration tests.
 palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_sync palvol_pipeline LABEL host)
 palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
+palvol_unit_test(test_journal_extension SOURCES test_journal_extension.cpp LIBS palvold_core)
 palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
 palvol_unit_test(test_legal SOURCES test_legal.cpp LIBS palvold_core)
@@ -119,6 +120,12 @@ if(NOT CMAKE_CROSSCOMPILING)
     set_tests_properties(palvold_${scenario} PROPERTIES TIMEOUT 90 LABELS integration)
   endforeach()
   set_tests_properties(palvold_rtu PROPERTIES RESOURCE_LOCK socat_pty)
+  # Map v2: the load ID, function 43, a refused trigger, an overrun (tests/integration/modbus_v2.py).
+  foreach(scenario load-id refused overrun)
+    add_test(NAME palvold_modbus_${scenario}
+      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/modbus_v2.py ${scenario} ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+    set_tests_properties(palvold_modbus_${scenario} PROPERTIES TIMEOUT 90 LABELS integration)
+  endforeach()
   add_test(NAME palvold_service_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/service_unit.sh $<TARGET_FILE:palvold> ${PROJECT_SOURCE_DIR})
   set_tests_properties(palvold_service_unit PROPERTIES TIMEOUT 30 LABELS integration)
 

@@ -11,9 +11,12 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <new>
+#include <string>
 
 #include "alloc_counter.hpp"
 
@@ -332,6 +335,7 @@ TEST_F(CycleTest, NoAllocationPerCycle) {
   const palvol::testing::AllocationCounter count(palvol::testing::AllocationCounter::Threads::All);
   for (std::uint32_t s = 2; s <= 4; ++s) {
     cycle->trigger();
+    if (cycle->trigger() != TriggerRefusal::Measuring) ADD_FAILURE() << "a second trigger taken";  // logged, journaled
     for (int i = 0; i < 6; ++i) cycle->step(now);
     (void)cycle->status_word();
     if (cycle->ack(s) != AckResult::Taken) ADD_FAILURE() << "ack " << s;
@@ -340,7 +344,8 @@ TEST_F(CycleTest, NoAllocationPerCycle) {
     (void)cycle->monitor(now);
     (void)cycle->check_drift(now);
   }
-  EXPECT_EQ(count.count(), 0) << "allocations in three trigger-measure-journal-ack cycles and checks between pallets";
+  EXPECT_EQ(count.count(), 0)
+      << "allocations in three trigger-measure-journal-ack cycles, refused triggers and checks between pallets";
 }
 
 // The loop's side of the register map: the image published after each step, the PLC's
@@ -373,4 +378,103 @@ TEST_F(CycleTest, RegistersPublishAndApplyWithoutAllocating) {
     if (cycle->last_acked() != s) ADD_FAILURE() << "ack " << s << " not applied";
   }
   EXPECT_EQ(count.count(), 0) << "allocations in three cycles published and acknowledged through the register board";
+}
+
+namespace {
+LoadId id_of(const char* s) {
+  LoadId id{};
+  std::memcpy(id.data(), s, std::strlen(s));
+  return id;
+}
+}  // namespace
+
+// A trigger while one waits, with the queue full and during a fault: each counted, refused with
+// its reason, journaled as an event with its load ID; the taken one's ID goes with its result.
+TEST_F(CycleTest, RefusedTriggersAreCountedFlaggedAndJournaled) {
+  options.queue_depth = 1;
+  make_cycle();
+  EXPECT_EQ(cycle->trigger(0, id_of("PAL-1")), TriggerRefusal::None);
+  EXPECT_EQ(cycle->trigger(0, id_of("TWICE")), TriggerRefusal::Measuring);  // the first still waits
+  EXPECT_TRUE(cycle->status_word() & kStatusTriggerRefused);
+  run();
+  ASSERT_NE(cycle->published(), nullptr);
+  EXPECT_EQ(std::string(cycle->published()->load_id.data()), "PAL-1");
+  EXPECT_EQ(cycle->published()->trigger_count, 1u);
+  EXPECT_EQ(cycle->trigger(0, id_of("FULL")), TriggerRefusal::QueueFull);
+  EXPECT_EQ(cycle->overruns(), 1u);
+  EXPECT_TRUE(cycle->status_word() & kStatusOverrun);
+  source->check_result = FaultCode::CameraMissing;
+  ASSERT_EQ(cycle->monitor(now), CycleEvent::FaultRaised);
+  EXPECT_EQ(cycle->trigger(0, id_of("IN-FAULT")), TriggerRefusal::Fault);
+  EXPECT_EQ(cycle->refused(), TriggerRefusal::Fault);
+  EXPECT_EQ(cycle->triggers(), 4u);
+  cycle->clear_fault(now);
+  EXPECT_EQ(cycle->refused(), TriggerRefusal::None);
+  EXPECT_FALSE(cycle->status_word() & (kStatusTriggerRefused | kStatusOverrun));
+
+  auto scan = scan_journal(dir / "j.bin");
+  ASSERT_TRUE(scan);
+  std::vector<std::pair<TriggerRefusal, std::string>> events;
+  for (const auto& r : scan->records)
+    if (r.kind == RecordKind::Event) {
+      events.emplace_back(r.refusal, r.load_id.data());
+      if (r.refusal == TriggerRefusal::Fault) {
+        EXPECT_EQ(r.fault_code, static_cast<std::uint16_t>(FaultCode::CameraMissing));
+      }
+    }
+  const std::vector<std::pair<TriggerRefusal, std::string>> expected{
+      {TriggerRefusal::Measuring, "TWICE"}, {TriggerRefusal::QueueFull, "FULL"}, {TriggerRefusal::Fault, "IN-FAULT"}};
+  EXPECT_EQ(events, expected);
+}
+
+// Map v2's registers from the published result and the device's settings: the load ID as
+// characters, the placement in mm and 0.1 degree, ms time, the legal-for-trade block.
+TEST_F(CycleTest, RegistersCarryTheLoadIdPlacementAndLegalBlock) {
+  LegalSettings legal;
+  legal.enabled = true;
+  legal.scale_interval_mm = 5;
+  legal.min_mm[0] = 200, legal.min_mm[1] = 150, legal.min_mm[2] = 50;
+  legal.max_mm[0] = 2400, legal.max_mm[1] = 1800, legal.max_mm[2] = 2000;
+  options.legal = legal;
+  make_cycle();
+  SoftwareTrigger software;
+  RegisterBoard board;
+  ASSERT_TRUE(board.open());
+  CycleRegisters registers(*cycle, software, board, legal, 0xDEADBEEF);
+  (void)cycle->trigger(0, id_of("AB-12345"));
+  run();
+  registers.publish();
+  InputImage r{};
+  board.fill_input(r);
+  const JournalRecord* p = cycle->published();
+  ASSERT_NE(p, nullptr);
+  EXPECT_EQ(r[reg::kTriggerCount], 1);
+  EXPECT_EQ(r[reg::kLoadId + 0], ('A' << 8) | 'B');
+  EXPECT_EQ(r[reg::kLoadId + 3], ('4' << 8) | '5');
+  EXPECT_EQ(r[reg::kLoadId + 4], 0);
+  EXPECT_EQ(r[reg::kSpeed], 0x8000);
+  const Measurement::Placement& pl = cycle->last_measurement().placement;
+  if (pl.known) {
+    EXPECT_EQ(static_cast<std::int16_t>(r[reg::kOffsetX]), std::lround(pl.offset_m.x() * 1000));
+    EXPECT_EQ(static_cast<std::int16_t>(r[reg::kOffsetY]), std::lround(pl.offset_m.y() * 1000));
+    EXPECT_EQ(static_cast<std::int16_t>(r[reg::kRotation]), std::lround(pl.rotation_rad * 1800 / M_PI));
+    for (int i = 0; i < 4; ++i) EXPECT_EQ(static_cast<std::int16_t>(r[reg::kOverhang + i]), std::lround(pl.overhang_m[i] * 1000));
+  } else {
+    for (int i = reg::kOffsetX; i < reg::kTimeMs; ++i) EXPECT_EQ(r[i], 0x8000) << i;
+  }
+  std::uint64_t ms = 0;
+  for (int i = 0; i < 4; ++i) ms = (ms << 16) | r[reg::kTimeMs + i];
+  EXPECT_EQ(ms, static_cast<std::uint64_t>(p->time_ns / 1'000'000));
+  EXPECT_EQ(ms / 1000, (static_cast<std::uint64_t>(r[reg::kTimeHi]) << 16) | r[reg::kTimeLo]);
+  EXPECT_EQ(r[reg::kLegal], p->legal);
+  EXPECT_EQ(r[reg::kLegalWhyNot], p->legal_why_not);
+  EXPECT_EQ((r[reg::kStatus] & kStatusLegal) != 0, p->legal == 1);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(r[reg::kRounded + i] % 5, 0) << "rounded to d = 5 mm";
+  EXPECT_LE(std::abs(static_cast<int>(r[reg::kRounded]) - static_cast<int>(r[reg::kLength])), 3);
+  EXPECT_EQ(r[reg::kScaleInterval], 5);
+  EXPECT_EQ(r[reg::kMinDims + 1], 150);
+  EXPECT_EQ(r[reg::kMaxDims + 2], 2000);
+  EXPECT_EQ(r[reg::kChecksumHi], 0xDEAD);
+  EXPECT_EQ(r[reg::kChecksumLo], 0xBEEF);
+  EXPECT_EQ(r[reg::kMapVersion], 2);
 }

@@ -79,8 +79,9 @@ TEST(Crc32, MatchesTheIeeeCheckValue) {
 }
 
 TEST(Journal, RecordRoundTripsAndRejectsAnyFlippedBit) {
-  RecordBytes b;
-  encode(result(7), b);
+  RecordPair pair;
+  ASSERT_EQ(encode(result(7), pair), 1u);  // not extended: one record
+  const RecordBytes& b = pair[0];
   JournalRecord r;
   ASSERT_TRUE(decode(b, r));
   EXPECT_EQ(r.sequence, 7u);

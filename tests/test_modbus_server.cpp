@@ -2,6 +2,7 @@
 // requests checked against hand-built frames of the Modbus specifications, and the CRC against
 // the specification's worked example.
 #include "modbus_frame.hpp"
+#include "modbus_ident.hpp"
 #include "modbus_server.hpp"
 #include "registers.hpp"
 
@@ -15,6 +16,7 @@
 
 #include <array>
 #include <chrono>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -24,9 +26,19 @@ using Bytes = std::vector<std::uint8_t>;
 
 namespace {
 
-// Input registers 0..22 read as 100 + address; commands and acks recorded.
+// Input registers read as 100 + address; commands, acks and load IDs recorded.
 class FakeRegisters : public RegisterHandler {
  public:
+  FakeRegisters() {
+    id.vendor = "V";
+    id.product_code = "P";
+    id.revision = "1.0";
+    id.vendor_url = "";
+    id.product_name = "Name";
+    id.model_name = "M";
+    id.application_name = "App";
+    id.checksum = "crc32=0badf00d";
+  }
   void fill_input(std::span<std::uint16_t, reg::kInputCount> r) override {
     for (int i = 0; i < reg::kInputCount; ++i) r[i] = static_cast<std::uint16_t>(100 + i);
   }
@@ -38,8 +50,18 @@ class FakeRegisters : public RegisterHandler {
     acks.push_back(sequence);
     return 0;
   }
+  void fill_load_id(std::span<std::uint16_t, reg::kLoadIdCount> r) override {
+    for (int i = 0; i < reg::kLoadIdCount; ++i) r[i] = static_cast<std::uint16_t>(200 + i);
+  }
+  std::uint8_t write_load_id(std::span<const std::uint16_t> r) override {
+    load_ids.emplace_back(r.begin(), r.end());
+    return 0;
+  }
+  const DeviceIdentity& identity() const override { return id; }
   std::vector<std::uint16_t> commands;
   std::vector<std::uint32_t> acks;
+  std::vector<std::vector<std::uint16_t>> load_ids;
+  DeviceIdentity id;
 };
 
 ModbusSettings tcp_settings() {
@@ -120,8 +142,15 @@ TEST(ModbusFrame, SizesByFunction) {
   const Bytes rtu_write = {1, 0x10, 0, 1, 0, 2, 4};
   EXPECT_EQ(frame::rtu_size(rtu_write.data(), 6), 0);
   EXPECT_EQ(frame::rtu_size(rtu_write.data(), 7), 13);
+  // Read device identification: function, MEI type 14, code, object id (4 bytes); other MEI types are not sized.
   const Bytes mei = {1, 0x2B, 0x0E};
-  EXPECT_EQ(frame::rtu_size(mei.data(), 3), frame::kUnsized);
+  EXPECT_EQ(frame::rtu_size(mei.data(), 3), 7);
+  const Bytes canopen = {1, 0x2B, 0x0D};
+  EXPECT_EQ(frame::rtu_size(canopen.data(), 3), frame::kUnsized);
+  const Bytes ident = mbap({0x2B, 0x0E, 1, 0});
+  EXPECT_TRUE(frame::tcp_consistent(ident.data(), 11));
+  const Bytes ident_long = mbap({0x2B, 0x0E, 1, 0, 0});
+  EXPECT_FALSE(frame::tcp_consistent(ident_long.data(), 12));
 }
 
 TEST(ModbusServer, AnswersReadsAndTakesWrites) {
@@ -206,12 +235,123 @@ TEST(ModbusServer, NotModbusAndOtherUnits) {
   send(other, mbap({0x04, 0, 0, 0, 1}, 0xFF));  // 255: "no sub-unit", answered
   s->serve_once(std::chrono::milliseconds(50));
   EXPECT_EQ(reply(other).size(), 11u);
-  send(other, mbap({0x2B, 0x0E, 1, 0}));  // device identification: not sized, refused with exception 1
+  send(other, mbap({0x08, 0, 0, 0x12, 0x34}));  // diagnostics, echo: not part of the map, exception 1
   s->serve_once(std::chrono::milliseconds(50));
-  EXPECT_EQ(reply(other), (Bytes{0, 7, 0, 0, 0, 3, 1, 0xAB, 1}));
+  EXPECT_EQ(reply(other), (Bytes{0, 7, 0, 0, 0, 3, 1, 0x88, 1}));
+  send(other, mbap({0x04, 0, 0, 0, 1}));  // and the client stays
+  s->serve_once(std::chrono::milliseconds(50));
+  EXPECT_EQ(reply(other).size(), 11u);
   const auto st = s->stats();
   EXPECT_EQ(st.other_unit, 1u);
   EXPECT_EQ(st.dropped_requests, 1u);
+}
+
+// Function 43 / MEI 14 against the Modbus Application Protocol v1.1b3, 6.21: basic stream, one
+// object, the regular stream from an object, refusals; the client stays connected throughout.
+TEST(ModbusServer, ReadDeviceIdentification) {
+  FakeRegisters regs;
+  auto s = ModbusServer::open(tcp_settings(), regs);
+  ASSERT_TRUE(s);
+  UniqueFd c = connect(*s);
+  const auto ask = [&](const Bytes& pdu) {
+    send(c, mbap(pdu));
+    s->serve_once(std::chrono::milliseconds(50));
+    return reply(c);
+  };
+  // Code 1 (basic): objects 0-2; conformity 0x83, no more, 3 objects.
+  EXPECT_EQ(ask({0x2B, 0x0E, 1, 0}),
+            (Bytes{0, 7, 0, 0, 0, 19, 1, 0x2B, 0x0E, 1, 0x83, 0, 0, 3, 0, 1, 'V', 1, 1, 'P', 2, 3, '1', '.', '0'}));
+  // Code 4: the private object 0x80 alone.
+  Bytes one = {0, 7, 0, 0, 0, 24, 1, 0x2B, 0x0E, 4, 0x83, 0, 0, 1, 0x80, 14};
+  for (const char ch : std::string("crc32=0badf00d")) one.push_back(static_cast<std::uint8_t>(ch));
+  EXPECT_EQ(ask({0x2B, 0x0E, 4, 0x80}), one);
+  // Code 2 from object 4: 4, 5, 6.
+  EXPECT_EQ(ask({0x2B, 0x0E, 2, 4}), (Bytes{0, 7, 0,   0,   0,   22,  1, 0x2B, 0x0E, 2, 0x83, 0,   0,   3,
+                                            4, 4, 'N', 'a', 'm', 'e', 5, 1,    'M',  6, 3,    'A', 'p', 'p'}));
+  // Code 1 naming a regular object: from the start, as if object 0 were named.
+  EXPECT_EQ(ask({0x2B, 0x0E, 1, 5}).size(), 25u);
+  EXPECT_EQ(ask({0x2B, 0x0E, 4, 0x42}), (Bytes{0, 7, 0, 0, 0, 3, 1, 0xAB, 2}));  // no such object
+  EXPECT_EQ(ask({0x2B, 0x0E, 5, 0}), (Bytes{0, 7, 0, 0, 0, 3, 1, 0xAB, 3}));     // no such code
+  EXPECT_EQ(ask({0x2B, 0x0D, 0, 0, 0}), (Bytes{0, 7, 0, 0, 0, 3, 1, 0xAB, 1}));  // CANopen: not this device's
+  EXPECT_EQ(ask({0x04, 0, 0, 0, 1}).size(), 11u);                                // still connected
+  EXPECT_EQ(s->stats().exceptions, 3u);
+}
+
+// Objects that do not fit one reply: "more follows" and the next object's id; asked from there,
+// the rest.
+TEST(ModbusIdent, LongObjectsAreStreamedInParts) {
+  DeviceIdentity d;
+  d.vendor = std::string(200, 'v');
+  d.product_code = std::string(100, 'p');
+  d.revision = "1";
+  std::array<std::uint8_t, ident::kMaxPdu> out{};
+  const std::array<std::uint8_t, 4> first{0x2B, 0x0E, 1, 0};
+  ASSERT_EQ(ident::reply(d, first, out), 7 + 2 + 200);
+  EXPECT_EQ(out[4], 0xFF);  // more follows
+  EXPECT_EQ(out[5], 1);     // from object 1
+  EXPECT_EQ(out[6], 1);
+  const std::array<std::uint8_t, 4> rest{0x2B, 0x0E, 1, 1};
+  ASSERT_EQ(ident::reply(d, rest, out), 7 + 2 + 100 + 2 + 1);
+  EXPECT_EQ(out[4], 0);
+  EXPECT_EQ(out[6], 2);
+}
+
+// The load ID's registers: 2 characters each, high byte first, NUL-padded; what is refused.
+TEST(LoadIdRegisters, PrintableAsciiHighByteFirst) {
+  LoadId id;
+  const std::array<std::uint16_t, 4> pal{0x5041, 0x4C2D, 0x3030, 0x3432};  // "PAL-0042"
+  ASSERT_TRUE(load_id_from_registers(pal, id));
+  EXPECT_EQ(std::string(id.data(), 8), "PAL-0042");
+  EXPECT_EQ(id[8], '\0');
+  std::array<std::uint16_t, reg::kLoadIdCount> back{};
+  load_id_to_registers(id, back);
+  EXPECT_EQ(back[0], 0x5041);
+  EXPECT_EQ(back[3], 0x3432);
+  EXPECT_EQ(back[4], 0);
+  const std::array<std::uint16_t, 2> odd{0x4142, 0x4300};  // "ABC": NUL-padded in the last register
+  ASSERT_TRUE(load_id_from_registers(odd, id));
+  EXPECT_EQ(std::string(id.data()), "ABC");
+  const std::array<std::uint16_t, 2> gap{0x4100, 0x4300};  // a character after the NUL
+  EXPECT_FALSE(load_id_from_registers(gap, id));
+  const std::array<std::uint16_t, 1> control{0x410A};  // a line feed
+  EXPECT_FALSE(load_id_from_registers(control, id));
+  const std::array<std::uint16_t, 1> high{0x41C4};  // not ASCII
+  EXPECT_FALSE(load_id_from_registers(high, id));
+  std::array<std::uint16_t, 11> too_long{};
+  EXPECT_FALSE(load_id_from_registers(too_long, id));
+  std::array<std::uint16_t, 10> full;
+  full.fill(0x7E20);  // "~ " ten times: 20 characters, the highest and lowest printable
+  ASSERT_TRUE(load_id_from_registers(full, id));
+  EXPECT_EQ(id[19], ' ');
+}
+
+// Holding registers 3-12 over the wire: a write starting at 3 replaces the ID, read back; other
+// starts and non-printable characters refused; the cycle takes it and it reads empty after.
+TEST(RegisterBoard, LoadIdWrittenReadBackAndTaken) {
+  RegisterBoard board;
+  ASSERT_TRUE(board.open());
+  auto s = ModbusServer::open(tcp_settings(), board);
+  ASSERT_TRUE(s);
+  UniqueFd c = connect(*s);
+  const auto ask = [&](const Bytes& pdu) {
+    send(c, mbap(pdu));
+    s->serve_once(std::chrono::milliseconds(50));
+    return reply(c);
+  };
+  EXPECT_EQ(ask({0x10, 0, 3, 0, 2, 4, 'A', 'B', 'C', 'D'}), (Bytes{0, 7, 0, 0, 0, 6, 1, 0x10, 0, 3, 0, 2}));
+  Bytes read = ask({0x03, 0, 3, 0, 3});
+  EXPECT_EQ(read, (Bytes{0, 7, 0, 0, 0, 9, 1, 0x03, 6, 'A', 'B', 'C', 'D', 0, 0}));
+  EXPECT_EQ(ask({0x06, 0, 3, 'X', 0}), (Bytes{0, 7, 0, 0, 0, 6, 1, 0x06, 0, 3, 'X', 0}));  // "X": replaces all of it
+  EXPECT_EQ(ask({0x03, 0, 3, 0, 2}), (Bytes{0, 7, 0, 0, 0, 7, 1, 0x03, 4, 'X', 0, 0, 0}));
+  EXPECT_EQ(ask({0x10, 0, 4, 0, 1, 2, 'A', 'B'}), (Bytes{0, 7, 0, 0, 0, 3, 1, 0x90, 2}));   // not at its start
+  EXPECT_EQ(ask({0x10, 0, 3, 0, 1, 2, 'A', 0x07}), (Bytes{0, 7, 0, 0, 0, 3, 1, 0x90, 3}));  // a bell
+  EXPECT_EQ(ask({0x10, 0,   3,   0,   11,  22,  'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H',
+                 'I',  'J', 'K', 'L', 'M', 'N', 'O', 'P', 'Q', 'R', 'S', 'T', 'U', 'V'}),
+            (Bytes{0, 7, 0, 0, 0, 3, 1, 0x90, 2}));  // 22 characters: past register 12
+  const LoadId taken = board.take_load_id();
+  EXPECT_EQ(std::string(taken.data()), "X");
+  EXPECT_EQ(std::string(board.take_load_id().data()), "");
+  EXPECT_EQ(ask({0x03, 0, 3, 0, 1}), (Bytes{0, 7, 0, 0, 0, 5, 1, 0x03, 2, 0, 0}));
 }
 
 TEST(RegisterBoard, WritesCheckedAgainstTheImageAndQueuedForTheCycle) {

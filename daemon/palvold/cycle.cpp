@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 namespace palvol::daemon {
 
@@ -67,6 +68,8 @@ std::uint16_t Cycle::status_word() const {
     if (queue_.front().valid) w |= kStatusResultValid;
   }
   if (overrun_) w |= kStatusOverrun;
+  if (refused_ != TriggerRefusal::None) w |= kStatusTriggerRefused;
+  if (!queue_.empty() && queue_.front().legal) w |= kStatusLegal;
   return w;
 }
 
@@ -76,9 +79,75 @@ bool Cycle::busy() const {
          (trigger_pending_ && (state_ == CycleState::Idle || state_ == CycleState::WaitingAck));
 }
 
+TriggerRefusal Cycle::trigger(std::int64_t timestamp_ns, const LoadId& load_id) {
+  ++triggers_;
+  if (state_ == CycleState::Fault) return refuse(TriggerRefusal::Fault, load_id);
+  if (trigger_pending_ || (state_ != CycleState::Idle && state_ != CycleState::WaitingAck))
+    return refuse(TriggerRefusal::Measuring, load_id);
+  if (queue_.size() >= static_cast<std::size_t>(options_.queue_depth)) return refuse(TriggerRefusal::QueueFull, load_id);
+  trigger_pending_ = true;
+  trigger_ns_ = timestamp_ns;
+  pallet_trigger_ = triggers_;
+  pallet_load_id_ = load_id;
+  refused_ = TriggerRefusal::None;
+  return TriggerRefusal::None;
+}
+
+TriggerRefusal Cycle::refuse(TriggerRefusal why, const LoadId& load_id) {
+  refused_ = why;
+  if (why == TriggerRefusal::QueueFull) {
+    // The pallet passes unmeasured: the PLC has not taken the queued results.
+    overrun_ = true;
+    ++overruns_;
+  }
+  const auto now = Clock::now();
+  if (now - refusal_window_ >= kRefusalWindow) {
+    if (refusals_unlogged_ > 0)
+      log(LogCategory::Cycle, LogLevel::Warning, "%u more refused triggers not logged in %lld s", refusals_unlogged_,
+          static_cast<long long>(std::chrono::duration_cast<std::chrono::seconds>(now - refusal_window_).count()));
+    refusal_window_ = now;
+    refusal_lines_ = 0;
+    refusals_unlogged_ = 0;
+  }
+  if (refusal_lines_ < kRefusalLines) {
+    ++refusal_lines_;
+    char id[kLoadIdChars + 1];
+    load_id_text(load_id, id);
+    if (why == TriggerRefusal::QueueFull)
+      log(LogCategory::Cycle, LogLevel::Warning,
+          "overrun %u: trigger %u refused (queue-full), load ID \"%s\": a pallet passed unmeasured, %zu results wait for the "
+          "PLC's "
+          "acknowledgement",
+          overruns_, triggers_, id, queue_.size());
+    else if (why == TriggerRefusal::Fault)
+      log(LogCategory::Cycle, LogLevel::Warning,
+          "trigger %u refused (fault), load ID \"%s\": fault %u (%s); the pallet is not measured", triggers_, id,
+          static_cast<unsigned>(fault_), fault_name(fault_));
+    else
+      log(LogCategory::Cycle, LogLevel::Warning, "trigger %u refused (%s), load ID \"%s\": %s%s", triggers_, refusal_name(why),
+          id, trigger_pending_ ? "a trigger waits to be taken" : "the cycle is in ", trigger_pending_ ? "" : state_name(state_));
+  } else {
+    ++refusals_unlogged_;
+  }
+  JournalRecord e;
+  e.kind = RecordKind::Event;
+  e.sequence = last_sequence_;
+  e.time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+  e.trigger_count = triggers_;
+  e.refusal = why;
+  e.fault_code = static_cast<std::uint16_t>(fault_);
+  e.load_id = load_id;
+  e.last_acked = last_acked_;
+  // Like an acknowledgement's, an event that does not reach the disk costs no result: not a fault
+  // (the journal logs its failure).
+  (void)journal_.append(e, queue_, last_sequence_, last_acked_);
+  return why;
+}
+
 void Cycle::enter_fault(FaultCode f, Clock::time_point now) {
   fault_ = f;
   state_ = CycleState::Fault;
+  trigger_pending_ = false;  // a pallet taken but not yet measured is gone by the time the fault clears
   next_retry_ = now + options_.fault_retry;
   if (f == FaultCode::CalibrationMissing) calibration_ok_ = false;
 }
@@ -127,6 +196,7 @@ CycleEvent Cycle::check_drift(Clock::time_point now) {
 
 void Cycle::clear_fault(Clock::time_point now) {
   overrun_ = false;
+  refused_ = TriggerRefusal::None;
   if (state_ == CycleState::Fault) next_retry_ = now;  // re-check the cause at the next step
   drift_cleared_ = drift_latched_;
 }
@@ -150,14 +220,32 @@ AckResult Cycle::ack(std::uint32_t sequence) {
   return AckResult::NotPublished;
 }
 
+// The result's extension: the load ID latched at its trigger, the load's placement on the pallet,
+// its legal-for-trade verdict.
+void Cycle::fill_extension() {
+  JournalRecord& p = pending_;
+  p.extended = true;
+  p.load_id = pallet_load_id_;
+  p.trigger_count = pallet_trigger_;
+  p.speed_mm_s = kNotKnown;  // the pallet stands under the arch: no speed is measured
+  const auto i16 = [](double v) { return static_cast<std::int16_t>(std::clamp(std::lround(v), -32767L, 32767L)); };
+  const Measurement::Placement& pl = measurement_.placement;
+  for (int i = 0; i < 2; ++i) p.offset_mm[i] = pl.known ? i16(pl.offset_m[i] * 1000.0) : kNotKnown;
+  p.rotation_01deg = pl.known ? i16(pl.rotation_rad * 1800.0 / std::numbers::pi) : kNotKnown;
+  for (int i = 0; i < 4; ++i) p.overhang_mm[i] = pl.known ? i16(pl.overhang_m[static_cast<std::size_t>(i)] * 1000.0) : kNotKnown;
+  const LegalVerdict v = legal_for_trade(measurement_, options_.reported, options_.legal, p.calibration_id);
+  p.legal = v.legal ? 1 : 0;
+  p.legal_why_not = v.why_not;
+  std::copy(std::begin(v.rounded_mm), std::end(v.rounded_mm), p.rounded_mm);
+}
+
 void Cycle::after_result() { state_ = queue_.empty() ? CycleState::Idle : CycleState::WaitingAck; }
 
 CycleEvent Cycle::step(Clock::time_point now) {
   fault_published_ = false;
   if (options_.pass_interval.count() > 0 && now >= next_pass_) {
-    if (!trigger_pending_) trigger_ns_ = 0;  // a pending barrier edge keeps its own time
-    trigger_pending_ = true;
     next_pass_ = now + options_.pass_interval;
+    if (!trigger_pending_) (void)trigger();  // a pending barrier edge is this pass
   }
   switch (state_) {
     case CycleState::Idle:
@@ -168,12 +256,9 @@ CycleEvent Cycle::step(Clock::time_point now) {
       // steady_clock is CLOCK_MONOTONIC, the clock every device timestamp is brought onto.
       capture_ns_ =
           trigger_ns_ != 0 ? trigger_ns_ : std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
+      // Checked when the trigger came; again here since a SIGHUP may have made the queue shorter.
       if (queue_.size() >= static_cast<std::size_t>(options_.queue_depth)) {
-        // The pallet passes unmeasured: the PLC has not taken the queued results.
-        overrun_ = true;
-        ++overruns_;
-        log(LogCategory::Cycle, LogLevel::Warning,
-            "overrun %u: a pallet passed unmeasured, %zu results wait for the PLC's acknowledgement", overruns_, queue_.size());
+        (void)refuse(TriggerRefusal::QueueFull, pallet_load_id_);
         return CycleEvent::None;
       }
       const FaultCode f = source_.check();
@@ -223,6 +308,7 @@ CycleEvent Cycle::step(Clock::time_point now) {
       pending_.calibration_id = source_.calibration_id();
       pending_.drift_camera = static_cast<std::uint8_t>(measurement_.drift_camera + 1);
       pending_.drift_100um = static_cast<std::uint16_t>(std::clamp(std::lround(measurement_.drift_mm * 10.0f), 0L, 65535L));
+      fill_extension();
       // Journaled and fsync'ed before anyone can read it: a published result is never lost.
       if (journal_.append(pending_, queue_, last_sequence_, last_acked_) != JournalStatus::Ok) {
         enter_fault(FaultCode::JournalFailed, now);
@@ -248,11 +334,6 @@ CycleEvent Cycle::step(Clock::time_point now) {
       state_ = CycleState::WaitingAck;
       return CycleEvent::Published;
     case CycleState::Fault: {
-      // A pallet that passes during a fault is not measured later.
-      if (trigger_pending_)
-        log(LogCategory::Cycle, LogLevel::Warning, "a pallet passed unmeasured during fault %u (%s)",
-            static_cast<unsigned>(fault_), fault_name(fault_));
-      trigger_pending_ = false;
       if (now < next_retry_) return CycleEvent::None;
       const FaultCode f = source_.check();
       calibration_ok_ = f != FaultCode::CalibrationMissing;

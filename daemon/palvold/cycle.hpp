@@ -9,6 +9,7 @@
 #pragma once
 
 #include "journal.hpp"
+#include "legal.hpp"
 
 #include "palvol/pipeline/pipeline.hpp"
 
@@ -66,6 +67,8 @@ enum StatusBit : std::uint16_t {
   kStatusPalletPresent = 1u << 5,
   kStatusResultAvailable = 1u << 6,  // a result is published and waits for its acknowledgement
   kStatusOverrun = 1u << 7,          // a pallet came while the queue was full (latched; clear fault)
+  kStatusTriggerRefused = 1u << 8,   // the last trigger was refused (reason in register 24; latched)
+  kStatusLegal = 1u << 9,            // the published result is legal for trade
 };
 
 enum class CycleEvent : std::uint8_t { None, Published, FaultRaised, Recovered };
@@ -82,6 +85,7 @@ struct CycleOptions {
   // fault; 0 = never.
   int drift_fault_after = 3;
   std::chrono::nanoseconds drift_check_interval = std::chrono::seconds(60);  // the pose check between pallets; 0 = none
+  LegalSettings legal;                                                       // [legal]: each result's legal-for-trade verdict
 };
 
 class Cycle {
@@ -93,11 +97,12 @@ class Cycle {
         Clock::time_point now);
 
   // A pallet is there (light barrier, Modbus command, automatic pass). `timestamp_ns`: when it was
-  // seen, CLOCK_MONOTONIC; 0 = now (when step() takes the trigger).
-  void trigger(std::int64_t timestamp_ns = 0) {
-    trigger_pending_ = true;
-    trigger_ns_ = timestamp_ns;
-  }
+  // seen, CLOCK_MONOTONIC; 0 = now (when step() takes the trigger). `load_id`: the PLC's, latched
+  // for this pallet. Counted, then taken, or refused: during a fault, while a pallet is measured
+  // (or a trigger waits), or with the queue full (an overrun). A refusal is logged (at most
+  // kRefusalLines a kRefusalWindow), journaled as an event and flagged until the next trigger
+  // taken or clear_fault(). Never blocks but for the event's write, never allocates.
+  TriggerRefusal trigger(std::int64_t timestamp_ns = 0, const LoadId& load_id = {});
   // Leaves a fault at once if its cause is gone; clears the overrun flag. A calibration-drift
   // fault goes only with a new calibration in force, or with this (a person has looked).
   void clear_fault(Clock::time_point now);
@@ -125,6 +130,8 @@ class Cycle {
   [[nodiscard]] const JournalRecord* published() const { return queue_.empty() ? nullptr : &queue_.front(); }
   [[nodiscard]] std::size_t queued() const { return queue_.size(); }
   [[nodiscard]] std::uint32_t overruns() const { return overruns_; }
+  [[nodiscard]] std::uint32_t triggers() const { return triggers_; }  // received, taken or not
+  [[nodiscard]] TriggerRefusal refused() const { return refused_; }   // latched; None after a trigger taken
   [[nodiscard]] std::uint32_t last_sequence() const { return last_sequence_; }
   [[nodiscard]] std::uint32_t last_acked() const { return last_acked_; }
   [[nodiscard]] const Measurement& last_measurement() const { return measurement_; }
@@ -138,7 +145,12 @@ class Cycle {
   void set_options(const CycleOptions& o);  // SIGHUP: queue depth can only grow (fixed memory)
 
  private:
+  static constexpr int kRefusalLines = 10;
+  static constexpr auto kRefusalWindow = std::chrono::seconds(10);
+
   void enter_fault(FaultCode f, Clock::time_point now);
+  TriggerRefusal refuse(TriggerRefusal why, const LoadId& load_id);
+  void fill_extension();
   void after_result();
   // One more flagged result or check (`flagged`), or a result without (a reset); true when that
   // makes the fault.
@@ -156,6 +168,13 @@ class Cycle {
   std::int64_t capture_ns_ = 0;  // of the pallet being measured
   bool overrun_ = false;
   std::uint32_t overruns_ = 0;
+  std::uint32_t triggers_ = 0;        // received
+  std::uint32_t pallet_trigger_ = 0;  // the count at the trigger of the pallet measured
+  LoadId pallet_load_id_{};           // ... its load ID
+  TriggerRefusal refused_ = TriggerRefusal::None;
+  int refusal_lines_ = 0;  // logged in this window
+  std::uint32_t refusals_unlogged_ = 0;
+  Clock::time_point refusal_window_{};
   int drifted_ = 0;                      // results in a row with kCalibrationDrift
   bool drift_latched_ = false;           // the drift fault came and has not been cleared
   std::uint32_t drift_calibration_ = 0;  // ... the calibration in force when it came

@@ -20,9 +20,17 @@ namespace palvol::daemon {
 
 namespace {
 // Record layout, little-endian (docs/modbus.md, "Journal"): offsets into the 64 bytes.
-constexpr std::size_t kOffMagic = 0, kOffKind = 4, kOffSeq = 8, kOffTime = 12, kOffVolume = 20, kOffLength = 24, kOffWidth = 26,
-                      kOffHeight = 28, kOffValid = 30, kOffMethod = 31, kOffReasons = 32, kOffCompute = 36, kOffCalibration = 40,
-                      kOffLastAcked = 44, kOffDriftCamera = 48, kOffDrift = 50, kOffCrc = 60;
+constexpr std::size_t kOffMagic = 0, kOffKind = 4, kOffFlags = 5, kOffSeq = 8, kOffTime = 12, kOffVolume = 20, kOffLength = 24,
+                      kOffWidth = 26, kOffHeight = 28, kOffValid = 30, kOffMethod = 31, kOffReasons = 32, kOffCompute = 36,
+                      kOffCalibration = 40, kOffLastAcked = 44, kOffDriftCamera = 48, kOffDrift = 50, kOffCrc = 60;
+static_assert(sizeof(RecordPair) == 2 * kJournalRecordSize);  // a pair is written from pair[0] in one write()
+// A result's flags: its extension follows it.
+constexpr std::uint8_t kFlagExtended = 1;
+// The extension (kind 4), under the same sequence number.
+constexpr std::size_t kOffExtLegal = 6, kOffExtLoadId = 12, kOffExtSpeed = 32, kOffExtOffset = 34, kOffExtRotation = 38,
+                      kOffExtOverhang = 40, kOffExtTriggers = 48, kOffExtWhyNot = 52, kOffExtRounded = 54;
+// The event (kind 5): a trigger refused.
+constexpr std::size_t kOffEvReason = 5, kOffEvFault = 6, kOffEvTriggers = 20, kOffEvLoadId = 24;
 
 template <typename T>
 void put(RecordBytes& b, std::size_t off, T v) {
@@ -33,6 +41,52 @@ T get(const RecordBytes& b, std::size_t off) {
   T v;
   std::memcpy(&v, b.data() + off, sizeof v);
   return v;
+}
+void put_id(RecordBytes& b, std::size_t off, const LoadId& id) { std::memcpy(b.data() + off, id.data(), id.size()); }
+void get_id(const RecordBytes& b, std::size_t off, LoadId& id) { std::memcpy(id.data(), b.data() + off, id.size()); }
+
+void merge_extension(const JournalRecord& ext, JournalRecord& result) {
+  result.extended = true;
+  result.load_id = ext.load_id;
+  result.speed_mm_s = ext.speed_mm_s;
+  std::copy(std::begin(ext.offset_mm), std::end(ext.offset_mm), result.offset_mm);
+  result.rotation_01deg = ext.rotation_01deg;
+  std::copy(std::begin(ext.overhang_mm), std::end(ext.overhang_mm), result.overhang_mm);
+  result.legal = ext.legal;
+  result.legal_why_not = ext.legal_why_not;
+  std::copy(std::begin(ext.rounded_mm), std::end(ext.rounded_mm), result.rounded_mm);
+  result.trigger_count = ext.trigger_count;
+}
+
+void seal(RecordBytes& b) { put(b, kOffCrc, crc32(std::span(b.data(), kOffCrc))); }
+
+void encode_extension(const JournalRecord& r, RecordBytes& b) {
+  b.fill(std::byte{0});
+  put(b, kOffMagic, kJournalMagic);
+  put(b, kOffKind, static_cast<std::uint8_t>(RecordKind::Extension));
+  put(b, kOffExtLegal, r.legal);
+  put(b, kOffSeq, r.sequence);
+  put_id(b, kOffExtLoadId, r.load_id);
+  put(b, kOffExtSpeed, r.speed_mm_s);
+  for (int i = 0; i < 2; ++i) put(b, kOffExtOffset + 2 * i, r.offset_mm[i]);
+  put(b, kOffExtRotation, r.rotation_01deg);
+  for (int i = 0; i < 4; ++i) put(b, kOffExtOverhang + 2 * i, r.overhang_mm[i]);
+  put(b, kOffExtTriggers, r.trigger_count);
+  put(b, kOffExtWhyNot, r.legal_why_not);
+  for (int i = 0; i < 3; ++i) put(b, kOffExtRounded + 2 * i, r.rounded_mm[i]);
+  seal(b);
+}
+
+void decode_extension(const RecordBytes& b, JournalRecord& r) {
+  r.legal = get<std::uint8_t>(b, kOffExtLegal);
+  get_id(b, kOffExtLoadId, r.load_id);
+  r.speed_mm_s = get<std::int16_t>(b, kOffExtSpeed);
+  for (int i = 0; i < 2; ++i) r.offset_mm[i] = get<std::int16_t>(b, kOffExtOffset + 2 * i);
+  r.rotation_01deg = get<std::int16_t>(b, kOffExtRotation);
+  for (int i = 0; i < 4; ++i) r.overhang_mm[i] = get<std::int16_t>(b, kOffExtOverhang + 2 * i);
+  r.trigger_count = get<std::uint32_t>(b, kOffExtTriggers);
+  r.legal_why_not = get<std::uint16_t>(b, kOffExtWhyNot);
+  for (int i = 0; i < 3; ++i) r.rounded_mm[i] = get<std::uint16_t>(b, kOffExtRounded + 2 * i);
 }
 
 // strerror() may format into a buffer it allocates; the description table does not.
@@ -55,12 +109,39 @@ bool write_all(int fd, const std::byte* p, std::size_t n) {
 }
 }  // namespace
 
-void encode(const JournalRecord& r, RecordBytes& b) {
+void load_id_text(const LoadId& id, char (&out)[kLoadIdChars + 1]) {
+  std::memcpy(out, id.data(), id.size());
+  out[kLoadIdChars] = '\0';
+}
+
+const char* refusal_name(TriggerRefusal r) {
+  switch (r) {
+    case TriggerRefusal::None: return "none";
+    case TriggerRefusal::Fault: return "fault";
+    case TriggerRefusal::Measuring: return "measuring";
+    case TriggerRefusal::QueueFull: return "queue-full";
+  }
+  return "?";
+}
+
+std::size_t encode(const JournalRecord& r, RecordPair& out) {
+  RecordBytes& b = out[0];
   b.fill(std::byte{0});
   put(b, kOffMagic, kJournalMagic);
   put(b, kOffKind, static_cast<std::uint8_t>(r.kind));
   put(b, kOffSeq, r.sequence);
   put(b, kOffTime, r.time_ns);
+  if (r.kind == RecordKind::Event) {
+    put(b, kOffEvReason, static_cast<std::uint8_t>(r.refusal));
+    put(b, kOffEvFault, r.fault_code);
+    put(b, kOffEvTriggers, r.trigger_count);
+    put_id(b, kOffEvLoadId, r.load_id);
+    put(b, kOffLastAcked, r.last_acked);
+    seal(b);
+    return 1;
+  }
+  const bool extended = r.kind == RecordKind::Result && r.extended;
+  put(b, kOffFlags, extended ? kFlagExtended : std::uint8_t{0});
   put(b, kOffVolume, r.volume_cm3);
   put(b, kOffLength, r.length_mm);
   put(b, kOffWidth, r.width_mm);
@@ -73,17 +154,34 @@ void encode(const JournalRecord& r, RecordBytes& b) {
   put(b, kOffLastAcked, r.last_acked);
   put(b, kOffDriftCamera, r.drift_camera);
   put(b, kOffDrift, r.drift_100um);
-  put(b, kOffCrc, crc32(std::span(b.data(), kOffCrc)));
+  seal(b);
+  if (!extended) return 1;
+  encode_extension(r, out[1]);
+  return 2;
 }
 
-bool decode(const RecordBytes& b, JournalRecord& r) {
+bool decode(const RecordBytes& b, JournalRecord& r, bool* follows) {
   if (get<std::uint32_t>(b, kOffMagic) != kJournalMagic) return false;
   if (get<std::uint32_t>(b, kOffCrc) != crc32(std::span(b.data(), kOffCrc))) return false;
   const auto kind = get<std::uint8_t>(b, kOffKind);
-  if (kind < 1 || kind > 3) return false;
+  if (kind < 1 || kind > 5) return false;
+  r = JournalRecord{};
   r.kind = static_cast<RecordKind>(kind);
   r.sequence = get<std::uint32_t>(b, kOffSeq);
+  if (follows) *follows = r.kind == RecordKind::Result && (get<std::uint8_t>(b, kOffFlags) & kFlagExtended) != 0;
+  if (r.kind == RecordKind::Extension) {
+    decode_extension(b, r);
+    return true;
+  }
   r.time_ns = get<std::int64_t>(b, kOffTime);
+  if (r.kind == RecordKind::Event) {
+    r.refusal = static_cast<TriggerRefusal>(get<std::uint8_t>(b, kOffEvReason));
+    r.fault_code = get<std::uint16_t>(b, kOffEvFault);
+    r.trigger_count = get<std::uint32_t>(b, kOffEvTriggers);
+    get_id(b, kOffEvLoadId, r.load_id);
+    r.last_acked = get<std::uint32_t>(b, kOffLastAcked);
+    return true;
+  }
   r.volume_cm3 = get<std::uint32_t>(b, kOffVolume);
   r.length_mm = get<std::uint16_t>(b, kOffLength);
   r.width_mm = get<std::uint16_t>(b, kOffWidth);
@@ -119,6 +217,10 @@ Result<> is_journal(int fd, const std::filesystem::path& path) {
 }
 }  // namespace
 
+// An extended result and its extension were written with one write() and fsync'ed together: a
+// result whose extension is cut off at the tail is a torn record as one alone would be, and the
+// file is cut back to before the result. In the middle, a result whose extension is damaged or
+// missing is kept without it, and the damage reported.
 Result<JournalScan> scan_journal(const std::filesystem::path& path) {
   JournalScan scan;
   const UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
@@ -129,6 +231,12 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
   RecordBytes b;
   std::uint64_t offset = 0;
   PALVOL_CHECK(is_journal(fd.get(), path));
+  bool awaiting = false;  // the last record is a result flagged as followed by its extension
+  const auto orphan = [&](std::uint64_t at) {
+    scan.issues.push_back({at, "result " + std::to_string(scan.records.back().sequence) +
+                                   ": its extension record is missing or damaged; the result is kept without it"});
+    awaiting = false;
+  };
   for (;;) {
     std::size_t got = 0;
     while (got < b.size()) {
@@ -137,6 +245,16 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
       if (n <= 0) break;
       got += static_cast<std::size_t>(n);
     }
+    if (got < b.size() && awaiting) {  // the pair's write torn (or ending after the result): never published
+      offset -= b.size();
+      scan.records.pop_back();
+      scan.good_bytes = offset;
+      scan.issues.push_back({offset,
+                             "torn record (" + std::to_string(b.size() + got) + " of " + std::to_string(2 * b.size()) +
+                                 " bytes: a result and its extension), skipped",
+                             true});
+      break;
+    }
     if (got == 0) break;
     if (got < b.size()) {
       scan.issues.push_back(
@@ -144,10 +262,23 @@ Result<JournalScan> scan_journal(const std::filesystem::path& path) {
       break;
     }
     JournalRecord r;
-    if (decode(b, r)) {
-      scan.records.push_back(r);
-    } else {
+    bool follows = false;
+    if (!decode(b, r, &follows)) {
+      if (awaiting) orphan(offset - b.size());
       scan.issues.push_back({offset, "bad checksum, record skipped"});
+    } else if (r.kind == RecordKind::Extension) {
+      if (awaiting && scan.records.back().sequence == r.sequence) {
+        merge_extension(r, scan.records.back());
+        awaiting = false;
+      } else {
+        if (awaiting) orphan(offset - b.size());
+        scan.issues.push_back(
+            {offset, "extension record of sequence " + std::to_string(r.sequence) + " without its result, skipped"});
+      }
+    } else {
+      if (awaiting) orphan(offset - b.size());
+      scan.records.push_back(r);
+      awaiting = follows;
     }
     offset += b.size();
     scan.good_bytes = offset;
@@ -189,6 +320,8 @@ JournalState replay(const JournalScan& scan, std::uint32_t mark) {
   JournalState s;
   for (const auto& r : scan.records) {
     switch (r.kind) {
+      case RecordKind::Extension:  // merged into its result by the scan
+      case RecordKind::Event: break;
       case RecordKind::Result: s.last_sequence = std::max(s.last_sequence, r.sequence); break;
       case RecordKind::Ack: s.last_acked = std::max(s.last_acked, r.sequence); break;
       case RecordKind::Checkpoint:
@@ -261,8 +394,8 @@ JournalStatus Journal::failure(JournalStatus status, int err, const char* fmt, .
 }
 
 JournalStatus Journal::write_one(const JournalRecord& r) {
-  RecordBytes b;
-  encode(r, b);
+  RecordPair pair;
+  const std::size_t bytes = encode(r, pair) * kJournalRecordSize;
   // A record that failed is cut off, so that the journal stays whole records, the next attempt
   // starts on a boundary and size_ stays the file's size: a partial one (disk full, file-size
   // limit) would misalign every record after it, and a whole one whose fsync failed was never
@@ -270,7 +403,7 @@ JournalStatus Journal::write_one(const JournalRecord& r) {
   const auto cut = [this] {
     if (::ftruncate(fd_.get(), static_cast<off_t>(size_)) == 0) (void)::lseek(fd_.get(), static_cast<off_t>(size_), SEEK_SET);
   };
-  if (!write_all(fd_.get(), b.data(), b.size())) {
+  if (!write_all(fd_.get(), pair[0].data(), bytes)) {
     const int e = errno;
     cut();
     return failure(JournalStatus::WriteFailed, e, "write failed");
@@ -281,7 +414,7 @@ JournalStatus Journal::write_one(const JournalRecord& r) {
     cut();
     return failure(JournalStatus::SyncFailed, e, "fsync failed");
   }
-  size_ += b.size();
+  size_ += bytes;
   if (failing_) log(LogCategory::Journal, LogLevel::Notice, "%s: records are written again", path_.c_str());
   failing_ = false;
   return JournalStatus::Ok;
@@ -299,12 +432,13 @@ JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint3
   cp.kind = RecordKind::Checkpoint;
   cp.sequence = last_sequence;
   cp.last_acked = last_acked;
-  RecordBytes b;
-  encode(cp, b);
-  bool written = write_all(fresh.get(), b.data(), b.size());
-  for (const auto& r : pending) {
-    encode(r, b);
-    written = written && write_all(fresh.get(), b.data(), b.size());
+  RecordPair pair;
+  std::size_t bytes = encode(cp, pair) * kJournalRecordSize;
+  bool written = write_all(fresh.get(), pair[0].data(), bytes);
+  for (const auto& r : pending) {  // each with its extension
+    const std::size_t n = encode(r, pair) * kJournalRecordSize;
+    written = written && write_all(fresh.get(), pair[0].data(), n);
+    bytes += n;
   }
   const auto undo = [&](JournalStatus st, int err, const char* what) {
     (void)::unlink(fresh_path_.c_str());
@@ -319,7 +453,7 @@ JournalStatus Journal::rotate(std::span<const JournalRecord> pending, std::uint3
   if (::rename(fresh_path_.c_str(), path_.c_str()) != 0)
     return undo(JournalStatus::RotateFailed, errno, "cannot put the new file in place");
   fd_ = std::move(fresh);
-  size_ = kJournalRecordSize * (1 + pending.size());
+  size_ = bytes;
   if (::fsync(dir_fd_.get()) != 0) return failure(JournalStatus::SyncFailed, errno, "rotation: fsync of the directory failed");
   log(LogCategory::Journal, LogLevel::Info, "%s: rotated, %zu unacknowledged results carried over", path_.c_str(),
       pending.size());
@@ -384,7 +518,7 @@ JournalStatus Journal::append(const JournalRecord& r, std::span<const JournalRec
   // A number is reserved in the mark before it is issued.
   if (r.kind == RecordKind::Result && r.sequence > reserved_)
     if (auto s = reserve(r.sequence + kSequenceBlock - 1); s != JournalStatus::Ok) return s;
-  const std::uint64_t needed = size_ + kJournalRecordSize;
+  const std::uint64_t needed = size_ + (r.kind == RecordKind::Result && r.extended ? 2 : 1) * kJournalRecordSize;
   if (needed > max_bytes_ && size_ > 0) {
     if (auto s = rotate(pending, last_sequence, last_acked); s != JournalStatus::Ok) return s;
   }

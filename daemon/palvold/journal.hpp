@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -21,7 +22,27 @@ namespace palvol::daemon {
 inline constexpr std::size_t kJournalRecordSize = 64;
 inline constexpr std::uint32_t kJournalMagic = 0x314A5650;  // "PVJ1" little-endian
 
-enum class RecordKind : std::uint8_t { Result = 1, Ack = 2, Checkpoint = 3 };
+// Extension: the second half of a result written with it (the load ID, the placement, the
+// legal-for-trade verdict); a reader merges it into its result. Event: a trigger refused.
+enum class RecordKind : std::uint8_t { Result = 1, Ack = 2, Checkpoint = 3, Extension = 4, Event = 5 };
+
+// The PLC's load ID (docs/modbus.md, holding registers 3-12): printable ASCII, NUL-padded.
+inline constexpr std::size_t kLoadIdChars = 20;
+using LoadId = std::array<char, kLoadIdChars>;
+// The ID as a C string (its characters up to the first NUL).
+void load_id_text(const LoadId& id, char (&out)[kLoadIdChars + 1]);
+
+// Why a trigger was not taken (input register 24; an Event record's reason).
+enum class TriggerRefusal : std::uint8_t {
+  None = 0,
+  Fault = 1,      // the cycle is in a fault: the pallet is gone by the time it clears
+  Measuring = 2,  // a pallet is being measured (or a trigger waits to be taken)
+  QueueFull = 3,  // an overrun: cycle.queue_depth results wait for their acknowledgement
+};
+[[nodiscard]] const char* refusal_name(TriggerRefusal r);
+
+// "Not measured" / "not known" in the signed fields below (and their registers).
+inline constexpr std::int16_t kNotKnown = std::numeric_limits<std::int16_t>::min();
 
 struct JournalRecord {
   RecordKind kind = RecordKind::Result;
@@ -39,12 +60,35 @@ struct JournalRecord {
   // measured; records older than the check hold 0), and that drift's effect on the load, 0.1 mm.
   std::uint8_t drift_camera = 0;
   std::uint16_t drift_100um = 0;
+  // Result: from its extension record (results older than it have none: extended false, the
+  // fields as below). Event: the load ID of the refused trigger.
+  bool extended = false;
+  LoadId load_id{};
+  std::int16_t speed_mm_s = kNotKnown;  // the load's speed under the arch (static measurement: not measured)
+  // The load on the pallet (Measurement::placement), kNotKnown when no pallet was found: centre
+  // offset x (along the pallet's length), y mm; rotation 0.1 degree; overhang +x, -x, +y, -y mm.
+  std::int16_t offset_mm[2]{kNotKnown, kNotKnown};
+  std::int16_t rotation_01deg = kNotKnown;
+  std::int16_t overhang_mm[4]{kNotKnown, kNotKnown, kNotKnown, kNotKnown};
+  std::uint8_t legal = 0;           // legal for trade (legal_for_trade())
+  std::uint16_t legal_why_not = 0;  // LegalWhyNot bits
+  std::uint16_t rounded_mm[3]{};    // L, W, H rounded to the scale interval d
+  // Result and Event: the trigger counter when its trigger came (input register 23).
+  std::uint32_t trigger_count = 0;
+  // Event: why the trigger was refused, and the fault in force.
+  TriggerRefusal refusal = TriggerRefusal::None;
+  std::uint16_t fault_code = 0;
 };
 
 using RecordBytes = std::array<std::byte, kJournalRecordSize>;
-void encode(const JournalRecord& r, RecordBytes& out);
-// False when the magic or the CRC does not match (the record is not trusted).
-[[nodiscard]] bool decode(const RecordBytes& in, JournalRecord& out);
+// A record as the file holds it: one 64-byte record, or two for an extended result (the result,
+// flagged, and its extension), written with one write(). Returns how many of `out` it filled.
+using RecordPair = std::array<RecordBytes, 2>;
+std::size_t encode(const JournalRecord& r, RecordPair& out);
+// One 64-byte record; false when the magic, the CRC or the kind does not match (not trusted). An
+// extension decodes as kind Extension with only its fields set; `follows` says whether a result
+// was flagged as followed by its extension.
+[[nodiscard]] bool decode(const RecordBytes& in, JournalRecord& out, bool* follows = nullptr);
 
 struct JournalIssue {
   std::uint64_t offset = 0;
@@ -53,7 +97,7 @@ struct JournalIssue {
 };
 
 struct JournalScan {
-  std::vector<JournalRecord> records;  // every trusted record, in file order
+  std::vector<JournalRecord> records;  // every trusted record, in file order (an extension merged into its result)
   std::vector<JournalIssue> issues;    // records skipped
   std::uint64_t good_bytes = 0;        // length of the file up to the end of the last whole record
 };

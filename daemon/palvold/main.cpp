@@ -59,6 +59,7 @@ CycleOptions cycle_options(const DaemonConfig& c) {
   o.fault_retry = seconds(c.cycle.fault_retry_s);
   // On the simulated arch the pallets' own arrivals are the passes (its barrier reports them).
   if (c.trigger.backend != TriggerBackend::Sim) o.pass_interval = seconds(c.camera.pass_interval_s);
+  o.legal = c.legal;
   return o;
 }
 
@@ -121,7 +122,7 @@ class Daemon {
         pipeline_(std::move(pipeline)),
         journal_(std::move(j.journal)),
         cycle_(pipeline_, *a_.source, journal_, cycle_options(a_.config), std::move(j.restored), Clock::now()),
-        registers_(cycle_, *a_.software, board_) {}
+        registers_(cycle_, *a_.software, board_, a_.config.legal, software_checksum()) {}
 
   Result<> start();
   void run();
@@ -163,6 +164,7 @@ class Daemon {
 Result<> Daemon::open_modbus() {
   const DaemonConfig& c = a_.config;
   PALVOL_CHECK(board_.open());
+  board_.set_identity(device_identity(a_.arch_name, software_checksum()));
   registers_.publish();
   PALVOL_TRY(server, ModbusServer::open(c.modbus, board_));
   server_.emplace(std::move(server));
@@ -251,7 +253,7 @@ void Daemon::take_trigger_events() {
       if (ev.speed_mps == ev.speed_mps)
         log(LogCategory::Trigger, LogLevel::Info, "pallet at %.2f m/s", static_cast<double>(ev.speed_mps));
       if (delay_ns == 0 || ev.source == TriggerEvent::Source::Software) {
-        cycle_.trigger(ev.timestamp_ns);
+        (void)cycle_.trigger(ev.timestamp_ns, board_.take_load_id());  // a refusal is logged and journaled
       } else if (due_count_ < due_.size()) {
         due_[(due_head_ + due_count_++) % due_.size()] = ev.timestamp_ns + delay_ns;
       } else {
@@ -369,7 +371,7 @@ void Daemon::run() {
       take_signals();
     }
     for (; due_count_ > 0 && monotonic_ns() >= due_[due_head_]; due_head_ = (due_head_ + 1) % due_.size(), --due_count_)
-      cycle_.trigger(due_[due_head_]);  // the moment the load is under the cameras
+      (void)cycle_.trigger(due_[due_head_], board_.take_load_id());  // the moment the load is under the cameras
     const auto t = Clock::now();
     bool second = false;
     if (t >= next_heartbeat) {
@@ -436,6 +438,12 @@ int run(const std::filesystem::path& config_path, std::optional<LogLevel> level)
   }
   set_log_level(level.value_or(config->log.level));
   log(LogCategory::Daemon, LogLevel::Info, "palvol %s (%s), %s", PALVOL_VERSION, PALVOL_BUILD_TYPE, config_path.c_str());
+  const auto crc = init_software_checksum();
+  if (!crc) {
+    log(LogCategory::Daemon, LogLevel::Error, "%s", crc.error().message.c_str());
+    return 1;
+  }
+  log(LogCategory::Daemon, LogLevel::Info, "software checksum %08x (CRC-32 of the executable)", *crc);
   auto a = assemble(std::move(*config));
   if (!a) {
     log(LogCategory::Daemon, LogLevel::Error, "%s", a.error().message.c_str());

@@ -28,7 +28,9 @@ int pdu_size(const std::uint8_t* pdu, int have) {
       return 7;
     case 0x17:  // read/write multiple registers: ..., write byte count at 9, values
       return have < 10 ? 0 : 10 + pdu[9];
-    default:  // diagnostics (0x08: its data depends on the sub-function), device identification...
+    case 0x2B:  // encapsulated interface: MEI type 14 (read device identification) is code and object id
+      return have < 2 ? 0 : pdu[1] == 0x0E ? 4 : kUnsized;
+    default:  // diagnostics (0x08: its data depends on the sub-function), other MEI types...
       return kUnsized;
   }
 }

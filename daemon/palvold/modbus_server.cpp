@@ -1,3 +1,4 @@
+#include "modbus_ident.hpp"
 #include "modbus_server_impl.hpp"
 
 #include "palvol/platform/log.hpp"
@@ -252,11 +253,46 @@ bool ModbusServer::Impl::handle(modbus_t* ctx, const std::uint8_t* req, int len,
     mapping->tab_registers[reg::kCommand] = 0;  // a command is an event, not a state: it reads 0
     mapping->tab_registers[reg::kAckHi] = input[reg::kLastAckedHi];
     mapping->tab_registers[reg::kAckLo] = input[reg::kLastAckedLo];
+    handler->fill_load_id(
+        std::span<std::uint16_t, reg::kLoadIdCount>(mapping->tab_registers + reg::kLoadIdHolding, reg::kLoadIdCount));
+    if (req[h] == ident::kFunction) return identify(ctx, req, len, reply);
     ex = precheck(ctx, req, len);
   }
   if (ex != 0) count([](ServerStats& s) { ++s.exceptions; });
   if (!reply) return true;
   return (ex != 0 ? modbus_reply_exception(ctx, req, ex) : modbus_reply(ctx, req, len, mapping)) >= 0;
+}
+
+// Function 43 / MEI 14, which libmodbus does not answer: the reply composed here (ident.hpp)
+// and framed as the request came, TCP (its transaction and unit id) or RTU (address, CRC).
+bool ModbusServer::Impl::identify(modbus_t* ctx, const std::uint8_t* req, int len, bool reply) {
+  const int h = modbus_get_header_length(ctx);
+  const bool is_tcp = ctx == tcp;
+  std::array<std::uint8_t, frame::kMaxTcpBytes> out{};
+  const int pdu_at = is_tcp ? frame::kMbapBytes : 1;
+  const int n = ident::reply(handler->identity(), std::span(req + h, static_cast<std::size_t>(len - h - (is_tcp ? 0 : 2))),
+                             std::span(out).subspan(static_cast<std::size_t>(pdu_at), ident::kMaxPdu));
+  if (n < 0) {
+    count([](ServerStats& s) { ++s.exceptions; });
+    return !reply || modbus_reply_exception(ctx, req, static_cast<unsigned>(-n)) >= 0;
+  }
+  if (!reply) return true;
+  int size = pdu_at + n;
+  if (is_tcp) {
+    std::memcpy(out.data(), req, 2);  // the transaction id; protocol id 0
+    out[4] = static_cast<std::uint8_t>((n + 1) >> 8);
+    out[5] = static_cast<std::uint8_t>((n + 1) & 0xFF);
+    out[6] = req[6];  // unit id
+  } else {
+    out[0] = req[0];
+    const std::uint16_t crc = frame::crc16(out.data(), size);
+    out[static_cast<std::size_t>(size++)] = static_cast<std::uint8_t>(crc & 0xFF);
+    out[static_cast<std::size_t>(size++)] = static_cast<std::uint8_t>(crc >> 8);
+  }
+  const int fd = modbus_get_socket(ctx);
+  const auto bytes = static_cast<std::size_t>(size);
+  const ssize_t sent = is_tcp ? ::send(fd, out.data(), bytes, MSG_NOSIGNAL) : ::write(fd, out.data(), bytes);
+  return sent == size;
 }
 
 // The request checked against the map before libmodbus composes the reply: its writes go to the
@@ -273,10 +309,13 @@ std::uint8_t ModbusServer::Impl::precheck(modbus_t* ctx, const std::uint8_t* req
     case MODBUS_FC_READ_DISCRETE_INPUTS: return count >= 1 && count <= MODBUS_MAX_READ_BITS ? 0 : kExIllegalValue;
     case MODBUS_FC_WRITE_SINGLE_COIL:
     case MODBUS_FC_WRITE_MULTIPLE_COILS: return kExIllegalAddress;  // the map has no coils
-    case MODBUS_FC_WRITE_SINGLE_REGISTER:
+    case MODBUS_FC_WRITE_SINGLE_REGISTER: {
       // Half of the 32-bit acknowledgement alone is meaningless: it has to come in one write.
+      const std::uint16_t v = be16(pdu + 3);
+      if (be16(pdu + 1) == reg::kLoadIdHolding) return handler->write_load_id(std::span(&v, 1));
       if (be16(pdu + 1) != reg::kCommand) return kExIllegalAddress;
-      return handler->command(be16(pdu + 3));
+      return handler->command(v);
+    }
     case MODBUS_FC_WRITE_MULTIPLE_REGISTERS: {
       const int addr = be16(pdu + 1);
       if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || pdu[5] != 2 * count) return kExIllegalValue;
@@ -284,10 +323,15 @@ std::uint8_t ModbusServer::Impl::precheck(modbus_t* ctx, const std::uint8_t* req
       if (addr == reg::kCommand && count == 1) return handler->command(be16(v));
       if (addr == reg::kAckHi && count == 2)
         return handler->acknowledge((static_cast<std::uint32_t>(be16(v)) << 16) | be16(v + 2));
+      if (addr == reg::kLoadIdHolding && count <= reg::kLoadIdCount) {
+        std::array<std::uint16_t, reg::kLoadIdCount> id{};
+        for (int i = 0; i < count; ++i) id[static_cast<std::size_t>(i)] = be16(v + 2 * i);
+        return handler->write_load_id(std::span(id.data(), static_cast<std::size_t>(count)));
+      }
       return kExIllegalAddress;
     }
     default:
-      // Read/write-multiple, mask-write, diagnostics, device identification...: not part of the map.
+      // Read/write-multiple, mask-write, diagnostics...: not part of the map.
       return kExIllegalFunction;
   }
 }

@@ -88,6 +88,7 @@ struct ModbusServer::Impl {
   void reopen_line(Clock::time_point now);
   [[nodiscard]] bool handle(modbus_t* ctx, const std::uint8_t* req, int len, Client* client, bool reply);
   [[nodiscard]] std::uint8_t precheck(modbus_t* ctx, const std::uint8_t* req, int len);
+  [[nodiscard]] bool identify(modbus_t* ctx, const std::uint8_t* req, int len, bool reply);
   void accept_client(Clock::time_point now);
   void add_client(UniqueFd fd, const sockaddr_in& peer, Clock::time_point now);
   void drop(std::size_t i, LogLevel level, const char* why);

@@ -1,5 +1,6 @@
 #include "registers.hpp"
 
+#include "palvol/base/version.hpp"
 #include "palvol/platform/clock.hpp"
 #include "palvol/platform/log.hpp"
 
@@ -8,6 +9,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <mutex>
 
@@ -18,6 +20,58 @@ std::uint16_t hi(std::uint32_t v) { return static_cast<std::uint16_t>(v >> 16); 
 std::uint16_t lo(std::uint32_t v) { return static_cast<std::uint16_t>(v & 0xFFFFu); }
 std::uint32_t u32(const InputImage& r, int at) { return (static_cast<std::uint32_t>(r[at]) << 16) | r[at + 1]; }
 }  // namespace
+
+bool load_id_from_registers(std::span<const std::uint16_t> regs, LoadId& out) {
+  if (regs.size() > static_cast<std::size_t>(reg::kLoadIdCount)) return false;
+  LoadId id{};
+  bool ended = false;
+  for (std::size_t i = 0; i < 2 * regs.size(); ++i) {
+    const auto c = static_cast<unsigned char>(i % 2 == 0 ? regs[i / 2] >> 8 : regs[i / 2] & 0xFFu);
+    if (c == 0) {
+      ended = true;
+      continue;
+    }
+    if (ended || c < 0x20 || c > 0x7E) return false;
+    id[i] = static_cast<char>(c);
+  }
+  out = id;
+  return true;
+}
+
+void load_id_to_registers(const LoadId& id, std::span<std::uint16_t> regs) {
+  for (std::size_t i = 0; i < regs.size() && 2 * i + 1 < id.size(); ++i)
+    regs[i] =
+        static_cast<std::uint16_t>((static_cast<unsigned char>(id[2 * i]) << 8) | static_cast<unsigned char>(id[2 * i + 1]));
+}
+
+const std::string* DeviceIdentity::object(int id) const {
+  switch (id) {
+    case 0x00: return &vendor;
+    case 0x01: return &product_code;
+    case 0x02: return &revision;
+    case 0x03: return &vendor_url;
+    case 0x04: return &product_name;
+    case 0x05: return &model_name;
+    case 0x06: return &application_name;
+    case 0x80: return &checksum;
+    default: return nullptr;
+  }
+}
+
+DeviceIdentity device_identity(const std::string& model, std::uint32_t software_checksum) {
+  DeviceIdentity d;
+  d.vendor = "palvol";
+  d.product_code = "palvold";
+  d.revision = kVersion;
+  d.vendor_url = "";  // no public site
+  d.product_name = "palvol pallet dimensioner";
+  d.model_name = model;
+  d.application_name = "palvold";
+  char text[96];
+  std::snprintf(text, sizeof text, "crc32=%08x commit=%s", software_checksum, kBuildCommit);
+  d.checksum = text;
+  return d;
+}
 
 Result<> RegisterBoard::open() {
   event_.reset(::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK));
@@ -41,6 +95,26 @@ bool RegisterBoard::take(RegisterWrite& w) {
   head_ = (head_ + 1) % mailbox_.size();
   --count_;
   return true;
+}
+
+LoadId RegisterBoard::take_load_id() {
+  std::lock_guard lock(mutex_);
+  const LoadId id = load_id_;
+  load_id_ = LoadId{};
+  return id;
+}
+
+void RegisterBoard::fill_load_id(std::span<std::uint16_t, reg::kLoadIdCount> regs) {
+  std::lock_guard lock(mutex_);
+  load_id_to_registers(load_id_, regs);
+}
+
+std::uint8_t RegisterBoard::write_load_id(std::span<const std::uint16_t> regs) {
+  LoadId id;
+  if (!load_id_from_registers(regs, id)) return kExIllegalValue;
+  std::lock_guard lock(mutex_);
+  load_id_ = id;
+  return 0;
 }
 
 void RegisterBoard::fill_input(std::span<std::uint16_t, reg::kInputCount> regs) {
@@ -78,8 +152,25 @@ std::uint8_t RegisterBoard::acknowledge(std::uint32_t sequence) {
   return published ? post({RegisterWrite::Kind::Ack, sequence, monotonic_ns()}) : kExIllegalValue;
 }
 
+CycleRegisters::CycleRegisters(Cycle& cycle, SoftwareTrigger& software, RegisterBoard& board, const LegalSettings& legal,
+                               std::uint32_t software_checksum)
+    : cycle_(cycle), software_(software), board_(board) {
+  InputImage& d = device_;
+  d[reg::kScaleInterval] = static_cast<std::uint16_t>(legal.enabled ? legal.scale_interval_mm : 0);
+  for (int i = 0; i < 3; ++i) {
+    d[reg::kMinDims + i] = static_cast<std::uint16_t>(legal.enabled ? legal.min_mm[i] : 0);
+    d[reg::kMaxDims + i] = static_cast<std::uint16_t>(legal.enabled ? legal.max_mm[i] : 0);
+  }
+  d[reg::kChecksumHi] = hi(software_checksum);
+  d[reg::kChecksumLo] = lo(software_checksum);
+  unsigned v[3]{};
+  (void)std::sscanf(kVersion, "%u.%u.%u", &v[0], &v[1], &v[2]);  // the project's version, "0.2.0"
+  for (int i = 0; i < 3; ++i) d[reg::kSoftwareVersion + i] = static_cast<std::uint16_t>(v[i]);
+  d[reg::kMapVersion] = reg::kMapRevision;
+}
+
 void CycleRegisters::publish() {
-  InputImage r{};
+  InputImage r = device_;
   r[reg::kStatus] = cycle_.status_word();
   r[reg::kFaultCode] = static_cast<std::uint16_t>(cycle_.fault());
   r[reg::kHeartbeat] = heartbeat;
@@ -88,6 +179,10 @@ void CycleRegisters::publish() {
   r[reg::kOverruns] = static_cast<std::uint16_t>(std::min<std::uint32_t>(cycle_.overruns(), 65535));
   r[reg::kLastAckedHi] = hi(cycle_.last_acked());
   r[reg::kLastAckedLo] = lo(cycle_.last_acked());
+  r[reg::kTriggerCount] = static_cast<std::uint16_t>(cycle_.triggers() & 0xFFFFu);
+  r[reg::kRefusal] = static_cast<std::uint16_t>(cycle_.refused());
+  const auto i16 = [](std::int16_t v) { return static_cast<std::uint16_t>(v); };  // two's complement; 0x8000 not known
+  for (int i = reg::kSpeed; i < reg::kTimeMs; ++i) r[i] = i16(kNotKnown);
   if (const JournalRecord* p = cycle_.published()) {
     r[reg::kSequenceHi] = hi(p->sequence);
     r[reg::kSequenceLo] = lo(p->sequence);
@@ -105,6 +200,17 @@ void CycleRegisters::publish() {
     r[reg::kTimeLo] = lo(secs);
     r[reg::kCalibrationHi] = hi(p->calibration_id);
     r[reg::kCalibrationLo] = lo(p->calibration_id);
+    load_id_to_registers(p->load_id, std::span(r).subspan(reg::kLoadId, reg::kLoadIdCount));
+    r[reg::kSpeed] = i16(p->speed_mm_s);
+    r[reg::kOffsetX] = i16(p->offset_mm[0]);
+    r[reg::kOffsetY] = i16(p->offset_mm[1]);
+    r[reg::kRotation] = i16(p->rotation_01deg);
+    for (int i = 0; i < 4; ++i) r[reg::kOverhang + i] = i16(p->overhang_mm[i]);
+    const auto ms = static_cast<std::uint64_t>(p->time_ns / 1'000'000);
+    for (int i = 0; i < 4; ++i) r[reg::kTimeMs + i] = static_cast<std::uint16_t>(ms >> (48 - 16 * i));
+    r[reg::kLegal] = p->legal;
+    r[reg::kLegalWhyNot] = p->legal_why_not;
+    for (int i = 0; i < 3; ++i) r[reg::kRounded + i] = p->rounded_mm[i];
   }
   board_.publish(r);
 }

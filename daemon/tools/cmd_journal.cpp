@@ -26,8 +26,41 @@ const char* kind_name(daemon::RecordKind k) {
     case daemon::RecordKind::Result: return "result";
     case daemon::RecordKind::Ack: return "ack";
     case daemon::RecordKind::Checkpoint: return "checkpoint";
+    case daemon::RecordKind::Extension: return "extension";
+    case daemon::RecordKind::Event: return "event";
   }
   return "?";
+}
+
+// A CSV field: quoted, a quote doubled (a load ID may hold both quotes and commas).
+std::string csv_text(const char* s) {
+  std::string out = "\"";
+  for (; *s; ++s) out += *s == '"' ? std::string("\"\"") : std::string(1, *s);
+  return out + "\"";
+}
+
+std::string known(std::int16_t v, double scale = 1.0) {
+  if (v == daemon::kNotKnown) return "";
+  char b[32];
+  std::snprintf(b, sizeof b, scale == 1.0 ? "%.0f" : "%.1f", v * scale);
+  return b;
+}
+
+// The columns after drift_mm (results before the extension record existed leave them empty).
+std::string extension_columns(const daemon::JournalRecord& r) {
+  if (!r.extended) return ",,,,,,,,,,,,,,,";
+  char id[daemon::kLoadIdChars + 1];
+  daemon::load_id_text(r.load_id, id);
+  std::string out = "," + csv_text(id) + "," + std::to_string(r.trigger_count);
+  for (const std::int16_t v : r.offset_mm) out += "," + known(v);
+  out += "," + known(r.rotation_01deg, 0.1);
+  for (const std::int16_t v : r.overhang_mm) out += "," + known(v);
+  out += "," + known(r.speed_mm_s) + "," + std::to_string(r.legal);
+  char why[16];
+  std::snprintf(why, sizeof why, "%04x", r.legal_why_not);
+  out += std::string(",") + why;
+  for (const std::uint16_t v : r.rounded_mm) out += "," + std::to_string(v);
+  return out;
 }
 
 }  // namespace
@@ -52,14 +85,16 @@ int cmd_journal(const std::vector<std::string>& argv) {
   if (pos[0] == "export") {
     std::printf(
         "sequence,time_utc,volume_cm3,length_mm,width_mm,height_mm,valid,quality,method,compute_ms,calibration_id,"
-        "acknowledged,drift_camera,drift_mm\n");
+        "acknowledged,drift_camera,drift_mm,load_id,trigger_count,offset_x_mm,offset_y_mm,rotation_deg,overhang_px_mm,"
+        "overhang_nx_mm,overhang_py_mm,overhang_ny_mm,speed_mm_s,legal,legal_why_not,rounded_length_mm,rounded_width_mm,"
+        "rounded_height_mm\n");
     for (const auto& r : scan->records) {
       if (r.kind != daemon::RecordKind::Result) continue;
       const std::string drift_camera = r.drift_camera > 0 ? std::to_string(r.drift_camera - 1) : "";
-      std::printf("%u,%s,%u,%u,%u,%u,%u,\"%s\",%s,%.1f,%08x,%d,%s,%.1f\n", r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3,
-                  r.length_mm, r.width_mm, r.height_mm, r.valid, quality_text(r.reasons, reasons),
+      std::printf("%u,%s,%u,%u,%u,%u,%u,\"%s\",%s,%.1f,%08x,%d,%s,%.1f%s\n", r.sequence, iso_time(r.time_ns).c_str(),
+                  r.volume_cm3, r.length_mm, r.width_mm, r.height_mm, r.valid, quality_text(r.reasons, reasons),
                   method_name(static_cast<VolumeMethod>(r.method)), r.compute_time_100us / 10.0, r.calibration_id,
-                  acked(r.sequence) ? 1 : 0, drift_camera.c_str(), r.drift_100um / 10.0);
+                  acked(r.sequence) ? 1 : 0, drift_camera.c_str(), r.drift_100um / 10.0, extension_columns(r).c_str());
     }
   } else {
     std::printf("journal %s: %zu records, last sequence %u, last acknowledged %u, %zu unacknowledged\n", pos[1].c_str(),
@@ -69,11 +104,20 @@ int cmd_journal(const std::vector<std::string>& argv) {
         char drift[48] = "drift -";
         if (r.drift_camera > 0)
           std::snprintf(drift, sizeof drift, "drift %.1f mm (camera %d)", r.drift_100um / 10.0, r.drift_camera - 1);
-        std::printf("  %-10s seq %6u  %s  %9u cm3  %4u x %4u x %4u mm  %s%s%s  %s  %.1f ms  cal %08x  %s%s\n", kind_name(r.kind),
-                    r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3, r.length_mm, r.width_mm, r.height_mm,
-                    r.valid ? "valid" : "NOT VALID", r.reasons ? ": " : "", quality_text(r.reasons, reasons),
+        char id[daemon::kLoadIdChars + 1] = "";
+        daemon::load_id_text(r.load_id, id);
+        std::string ext;
+        if (r.extended) ext = std::string("  id \"") + id + "\"" + (r.legal ? "  legal for trade" : "");
+        std::printf("  %-10s seq %6u  %s  %9u cm3  %4u x %4u x %4u mm  %s%s%s  %s  %.1f ms  cal %08x  %s%s%s\n",
+                    kind_name(r.kind), r.sequence, iso_time(r.time_ns).c_str(), r.volume_cm3, r.length_mm, r.width_mm,
+                    r.height_mm, r.valid ? "valid" : "NOT VALID", r.reasons ? ": " : "", quality_text(r.reasons, reasons),
                     method_name(static_cast<VolumeMethod>(r.method)), r.compute_time_100us / 10.0, r.calibration_id, drift,
-                    acked(r.sequence) ? "" : "  (unacknowledged)");
+                    ext.c_str(), acked(r.sequence) ? "" : "  (unacknowledged)");
+      } else if (r.kind == daemon::RecordKind::Event) {
+        char id[daemon::kLoadIdChars + 1];
+        daemon::load_id_text(r.load_id, id);
+        std::printf("  %-10s trigger %u refused (%s)  %s  fault %u  id \"%s\"  after seq %u\n", kind_name(r.kind),
+                    r.trigger_count, daemon::refusal_name(r.refusal), iso_time(r.time_ns).c_str(), r.fault_code, id, r.sequence);
       } else if (r.kind == daemon::RecordKind::Ack)
         std::printf("  %-10s seq %6u  %s\n", kind_name(r.kind), r.sequence, iso_time(r.time_ns).c_str());
       else

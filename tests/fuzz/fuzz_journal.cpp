@@ -5,8 +5,10 @@
 //   bit 1: write a sequence mark (FILE.seq) from the next 12 bytes; bit 2: make that mark's magic
 //          and CRC valid.
 // The rest is the journal. Checked: a refusal names the file; the scan accounts for every byte
-// (whole records trusted or skipped, at most one torn tail, last); a decoded record encodes to
-// the same fields; replay's unacknowledged results are unique and above the last acknowledged.
+// (whole records trusted, merged into their result as its extension, or skipped; at most one
+// torn tail, last, shorter than a result and its extension); a decoded record encodes to the
+// same fields, an extended result to its two records; replay's unacknowledged results are
+// unique and above the last acknowledged.
 #include "fuzz_support.hpp"
 
 #include "journal.hpp"
@@ -74,24 +76,38 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       ++torn;
       check(i + 1 == scan->issues.size(), "a torn record is the last issue");
       check(issue.offset == scan->good_bytes, "a torn record starts where the whole ones end");
-    } else {
-      ++skipped;
+    } else if (issue.what.find("its extension record is missing") == std::string::npos) {
+      ++skipped;  // a result that lost its extension is kept: it skips nothing
     }
   }
+  const auto extended = static_cast<std::size_t>(
+      std::count_if(scan->records.begin(), scan->records.end(), [](const pd::JournalRecord& r) { return r.extended; }));
   check(scan->good_bytes % kJournalRecordSize == 0, "whole records end on a record boundary");
-  check(scan->good_bytes == (scan->records.size() + skipped) * kJournalRecordSize, "every whole record is trusted or skipped");
+  check(scan->good_bytes == (scan->records.size() + extended + skipped) * kJournalRecordSize,
+        "every whole record is trusted, an extension or skipped");
   const std::size_t tail = rest.size() - scan->good_bytes;
-  check(torn == (tail > 0 ? 1u : 0u) && tail < kJournalRecordSize, "the torn tail is what is left, less than a record",
+  check(torn == (tail > 0 ? 1u : 0u) && tail < 2 * kJournalRecordSize, "the torn tail is what is left, less than a pair",
         std::to_string(tail) + " bytes left, " + std::to_string(torn) + " torn");
 
   for (const auto& r : scan->records) {
-    pd::RecordBytes bytes;
-    pd::encode(r, bytes);
+    check(r.kind != pd::RecordKind::Extension, "an extension is merged into its result, never a record of its own");
+    pd::RecordPair pair;
+    const std::size_t n = pd::encode(r, pair);
+    check(n == (r.extended ? 2u : 1u), "an extended result is two records, anything else one");
     pd::JournalRecord back;
-    check(pd::decode(bytes, back), "an encoded record decodes");
-    pd::RecordBytes again;
-    pd::encode(back, again);
-    check(bytes == again, "a decoded record encodes to the same bytes");
+    bool follows = false;
+    check(pd::decode(pair[0], back, &follows), "an encoded record decodes");
+    check(follows == r.extended, "the result's flag says whether its extension follows");
+    if (n == 2) {
+      pd::JournalRecord ext;
+      check(pd::decode(pair[1], ext) && ext.kind == pd::RecordKind::Extension && ext.sequence == r.sequence &&
+                ext.load_id == r.load_id && ext.trigger_count == r.trigger_count && ext.legal == r.legal,
+            "an extension decodes to its result's fields");
+    } else {
+      pd::RecordPair again;
+      (void)pd::encode(back, again);
+      check(pair[0] == again[0], "a decoded record encodes to the same bytes");
+    }
   }
 
   auto mark = pd::read_sequence_mark(path);

@@ -4,7 +4,8 @@
 // socketpair until it has dropped the client or the client's bytes are all answered.
 // Checked: every reply is a whole Modbus TCP frame (protocol id 0, its length field true, the
 // unit id of a request); no more replies than requests could have been;
-// every write that reached the board was a command 1 or 2 or an acknowledgement the image allows.
+// every write that reached the board was a command 1 or 2 or an acknowledgement the image allows;
+// a load ID the board took is printable ASCII, NUL-padded.
 #include "fuzz_support.hpp"
 
 #include "modbus_server.hpp"
@@ -30,6 +31,7 @@ struct World {
   World() {
     palvol::set_log_level(palvol::LogLevel::Error);
     palvol::fuzz::check(static_cast<bool>(board.open()), "the board opens");
+    board.set_identity(pd::device_identity("fuzz", 0x12345678));
     pd::InputImage image{};
     image[pd::reg::kStatus] = pd::kStatusResultAvailable | pd::kStatusReady;
     image[pd::reg::kSequenceLo] = 7;
@@ -95,5 +97,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (pd::RegisterWrite wr; w.board.take(wr);)
     check(wr.kind != pd::RegisterWrite::Kind::Ack || wr.sequence == 7 || (wr.sequence >= 1 && wr.sequence <= 6),
           "an acknowledgement the image allows", std::to_string(wr.sequence));
+  const pd::LoadId id = w.board.take_load_id();
+  bool ended = false;
+  for (const char ch : id) {
+    const auto c = static_cast<unsigned char>(ch);
+    check(c == 0 || (!ended && c >= 0x20 && c <= 0x7E), "a load ID is printable ASCII, NUL-padded");
+    ended = ended || c == 0;
+  }
   return 0;
 }
