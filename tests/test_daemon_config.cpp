@@ -1,5 +1,6 @@
 // palvold's configuration: the shipped example is valid, and each class of mistake is refused with
 // a message naming the file, the line, the field and what was expected.
+#include "assembly.hpp"
 #include "config.hpp"
 
 #include "palvol/platform/files.hpp"
@@ -11,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <tuple>
 
 using namespace palvol::daemon;
 
@@ -29,6 +31,13 @@ palvol::Result<DaemonConfig> load_text(const std::string& text) {
   auto r = load_config(p);
   std::filesystem::remove(p);
   return r;
+}
+
+// load_text() that must succeed.
+DaemonConfig example_config(const std::string& text) {
+  auto c = load_text(text);
+  EXPECT_TRUE(c) << c.error().message;
+  return c ? *c : DaemonConfig{};
 }
 
 std::string replaced(std::string s, const std::string& from, const std::string& to) {
@@ -125,6 +134,25 @@ TEST(DaemonConfig, ShippedSimulatedExampleIsValid) {
   EXPECT_EQ(c->modbus.tcp.port, 1502);
   EXPECT_FALSE(c->modbus.rtu.enabled);
   EXPECT_EQ(c->log.level, palvol::LogLevel::Info);  // no [log]: the default
+  EXPECT_TRUE(c->legal.enabled);
+  EXPECT_EQ(c->legal.scale_interval_mm, 5);
+  EXPECT_EQ(c->legal.max_mm[0], 1800);
+  EXPECT_FALSE(c->legal.sealed);
+}
+
+// [legal]'s maxima must fit the arch's working volume (the paper arch's: 1.9 x 1.5 x 2.0 m), which
+// is known only once the arch is loaded.
+TEST(DaemonConfig, LegalMaximaBeyondTheArchsWorkingVolumeAreRefusedWhenTheArchIsLoaded) {
+  auto fits = assemble(example_config(replaced(example(), "max_length_mm = 1800", "max_length_mm = 1900")));
+  EXPECT_TRUE(fits) << fits.error().message;
+  for (const auto& [from, to, field] :
+       {std::tuple{"max_length_mm = 1800", "max_length_mm = 1901", "max_length_mm: expected at most 1900 mm"},
+        std::tuple{"max_width_mm = 1400", "max_width_mm = 1501", "max_width_mm: expected at most 1500 mm"},
+        std::tuple{"max_height_mm = 1900", "max_height_mm = 2001", "max_height_mm: expected at most 2000 mm"}}) {
+    auto a = assemble(example_config(replaced(example(), from, to)));
+    ASSERT_FALSE(a) << to;
+    EXPECT_NE(a.error().message.find(std::string("legal.") + field), std::string::npos) << a.error().message;
+  }
 }
 
 TEST(DaemonConfig, EachMistakeNamesFileLineFieldAndExpectation) {

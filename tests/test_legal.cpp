@@ -51,7 +51,9 @@ Box3 paper_volume() { return PipelineConfig{}.working_volume; }  // 1.9 x 1.5 x 
 
 Result<LegalSettings> read(const std::string& legal_section) {
   PALVOL_TRY(root, ConfigNode::parse_string(legal_section, "legal.toml"));
-  return read_legal(root, paper_volume());
+  PALVOL_TRY(s, read_legal(root));
+  PALVOL_CHECK(check_legal_fits(s, paper_volume(), "legal.toml"));
+  return s;
 }
 
 void expect_refused(const std::string& text, const std::string& pattern) {

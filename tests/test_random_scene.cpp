@@ -11,6 +11,7 @@
 #include "test_support.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <iterator>
@@ -173,6 +174,11 @@ TEST(RandomScene, TruthFieldsSurviveTheCaptureFormat) {
   EXPECT_EQ(t.arch_class, arch_class_name(rs.draw.arch_class));
   EXPECT_EQ(t.scene, "random-" + std::to_string(seed));
   EXPECT_EQ(t.description, rs.scene.truth.description);
+  ASSERT_TRUE(t.placement);
+  ASSERT_TRUE(rs.scene.truth.placement);
+  EXPECT_NEAR((t.placement->offset_mm - rs.scene.truth.placement->offset_mm).norm(), 0.0, 1e-9);
+  EXPECT_DOUBLE_EQ(t.placement->rotation_deg, rs.scene.truth.placement->rotation_deg);
+  EXPECT_EQ(t.placement->overhang_mm, rs.scene.truth.placement->overhang_mm);
   ASSERT_EQ(t.boxes.size(), rs.scene.truth.boxes.size());
   int cylinders = 0;
   for (std::size_t i = 0; i < t.boxes.size(); ++i) {
@@ -196,6 +202,7 @@ TEST(RandomScene, TruthAgreesWithItsOwnGeometryFor50Seeds) {
     std::vector<Eigen::Vector2d> foot;
     int loads = 0, others = 0;
     bool upright = true;  // every solid stands on its base: the space under the upper surface is theirs
+    std::array<double, 4> reach{-1e9, -1e9, -1e9, -1e9};  // the goods' farthest +x, -x, +y, -y (pallet frame)
     const Eigen::Rotation2Dd to_pallet(-d.pallet_yaw_deg * kPi / 180.0);
     for (const Solid& s : sc.solids) {
       if (s.role != Solid::Role::Load) {
@@ -213,6 +220,7 @@ TEST(RandomScene, TruthAgreesWithItsOwnGeometryFor50Seeds) {
         const Eigen::Vector2d q = to_pallet * (Eigen::Vector2d(p.x(), p.y()) - d.pallet_center);
         EXPECT_LE(std::abs(q.x()), d.pallet_length_m / 2 + kOverhang + 1e-9);
         EXPECT_LE(std::abs(q.y()), d.pallet_width_m / 2 + kOverhang + 1e-9);
+        reach = {std::max(reach[0], q.x()), std::max(reach[1], -q.x()), std::max(reach[2], q.y()), std::max(reach[3], -q.y())};
       }
     }
     ASSERT_GT(loads, 0);
@@ -231,6 +239,14 @@ TEST(RandomScene, TruthAgreesWithItsOwnGeometryFor50Seeds) {
     EXPECT_NEAR(sc.truth.width_mm, w * 1000.0, 0.5);
     EXPECT_NEAR(sc.truth.height_mm, (top - sc.deck_height_m) * 1000.0, 0.5);
     EXPECT_NEAR(sc.deck_height_m, d.lift_m + d.pallet_height_m, 1e-12);
+    // The placement's overhang: how far the goods reach beyond each side of the drawn pallet, at
+    // most the draw's overhang (to the 2 mm sampling of a cylinder's rim).
+    ASSERT_TRUE(sc.truth.placement);
+    const double half[4] = {d.pallet_length_m / 2, d.pallet_length_m / 2, d.pallet_width_m / 2, d.pallet_width_m / 2};
+    for (std::size_t k = 0; k < 4; ++k) {
+      EXPECT_NEAR(sc.truth.placement->overhang_mm[k], 1000.0 * std::max(0.0, reach[k] - half[k]), 2.0) << "side " << k;
+      EXPECT_LE(sc.truth.placement->overhang_mm[k], 1000.0 * d.overhang_m + 2.0) << "side " << k;
+    }
     EXPECT_GE(lowest, sc.deck_height_m - 1e-9);  // on the deck (or on the slip sheet)
     // The goods alone: nothing beyond them counts (a truck's handle would lengthen L by a metre).
     EXPECT_LE(sc.truth.length_mm, 1000.0 * (std::hypot(d.pallet_length_m, d.pallet_width_m) + 2 * kOverhang) + 1e-6);

@@ -183,6 +183,7 @@ Result<Assembly> assemble(DaemonConfig config) {
     case CameraBackend::Devices: cams = device_arch(a); break;
   }
   if (!cams) return std::unexpected(cams.error());
+  PALVOL_CHECK(check_legal_fits(a.config.legal, a.working_volume, a.config.source.string()));
   switch (a.config.trigger.backend) {
     case TriggerBackend::Gpiod: a.barrier = make_gpiod_trigger(a.config.trigger.gpiod); break;
     case TriggerBackend::Sim:  // the simulated arch made it: it is the software trigger as well

@@ -554,7 +554,7 @@ Result<DaemonConfig> load_config(const std::filesystem::path& path) {
     c.evidence.keep = static_cast<int>(keep);
   }
   PALVOL_CHECK(read_modbus(root, base, c.modbus));
-  PALVOL_TRY(legal, read_legal(root, c.pipeline.working_volume));
+  PALVOL_TRY(legal, read_legal(root));
   c.legal = legal;
   return c;
 }

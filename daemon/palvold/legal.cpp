@@ -53,7 +53,7 @@ LegalVerdict legal_for_trade(const Measurement& m, VolumeMethod method, const Le
   return v;
 }
 
-Result<LegalSettings> read_legal(const ConfigNode& root, const Box3& wv) {
+Result<LegalSettings> read_legal(const ConfigNode& root) {
   LegalSettings s;
   const auto t = root.optional_table("legal");
   if (!t) return s;
@@ -64,23 +64,12 @@ Result<LegalSettings> read_legal(const ConfigNode& root, const Box3& wv) {
     return fail(t->where("scale_interval_mm") + "expected 1, 2 or 5 times a power of ten (1, 2, 5, 10, 20, 50, ...), got " +
                 std::to_string(d));
   s.scale_interval_mm = static_cast<int>(d);
-  // What the working volume can hold: L and W within its horizontal extent, H within its height.
-  const float ex = wv.max.x() - wv.min.x(), ey = wv.max.y() - wv.min.y();
-  const int hold_mm[3] = {static_cast<int>(std::floor(1000.0f * std::max(ex, ey))),
-                          static_cast<int>(std::floor(1000.0f * std::min(ex, ey))),
-                          static_cast<int>(std::floor(1000.0f * (wv.max.z() - wv.min.z())))};
   for (int i = 0; i < 3; ++i) {
     const std::string lo_key = std::string("min_") + kAxes[i] + "_mm", hi_key = std::string("max_") + kAxes[i] + "_mm";
     PALVOL_TRY(lo, t->integer(lo_key, 0, 65535));
     PALVOL_TRY(hi, t->integer(hi_key, 1, 65535));
     if (lo >= hi)
       return fail(t->where(lo_key) + "expected less than " + hi_key + " (" + std::to_string(hi) + "), got " + std::to_string(lo));
-    if (hi > hold_mm[i])
-      return fail(t->where(hi_key) + "expected at most " + std::to_string(hold_mm[i]) + " mm, what the working volume's " +
-                  (i == 2   ? "height"
-                   : i == 0 ? "longer horizontal side"
-                            : "shorter horizontal side") +
-                  " can hold, got " + std::to_string(hi));
     s.min_mm[i] = static_cast<int>(lo);
     s.max_mm[i] = static_cast<int>(hi);
   }
@@ -98,6 +87,20 @@ Result<LegalSettings> read_legal(const ConfigNode& root, const Box3& wv) {
   }
   s.enabled = true;
   return s;
+}
+
+Result<> check_legal_fits(const LegalSettings& s, const Box3& wv, const std::string& config_file) {
+  if (!s.enabled) return {};
+  const float ex = wv.max.x() - wv.min.x(), ey = wv.max.y() - wv.min.y();
+  const int hold_mm[3] = {static_cast<int>(std::floor(1000.0f * std::max(ex, ey))),
+                          static_cast<int>(std::floor(1000.0f * std::min(ex, ey))),
+                          static_cast<int>(std::floor(1000.0f * (wv.max.z() - wv.min.z())))};
+  static constexpr const char* kSide[3] = {"longer horizontal side", "shorter horizontal side", "height"};
+  for (int i = 0; i < 3; ++i)
+    if (s.max_mm[i] > hold_mm[i])
+      return fail(config_file + ": legal.max_" + kAxes[i] + "_mm: expected at most " + std::to_string(hold_mm[i]) +
+                  " mm, what the arch's working volume holds along its " + kSide[i] + ", got " + std::to_string(s.max_mm[i]));
+  return {};
 }
 
 Result<std::uint32_t> init_software_checksum() {

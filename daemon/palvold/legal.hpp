@@ -9,6 +9,7 @@
 #include "palvol/platform/config_reader.hpp"
 
 #include <cstdint>
+#include <string>
 
 namespace palvol::daemon {
 
@@ -49,9 +50,11 @@ struct LegalVerdict {
 // carries of a decimal millimetre value: 1.2025 m is 1202.49998 mm as a float).
 [[nodiscard]] double round_to_interval(double mm, int d);
 
-// Reads [legal] (absent: disabled). `working_volume` bounds the maxima: L and W within its
-// horizontal extent, H within its height.
-[[nodiscard]] Result<LegalSettings> read_legal(const ConfigNode& root, const Box3& working_volume);
+// Reads [legal] (absent: disabled).
+[[nodiscard]] Result<LegalSettings> read_legal(const ConfigNode& root);
+// The maxima against what the arch's working volume can hold (L and W within its horizontal
+// extent, H within its height), once the arch is known (assembly.cpp); `config_file` for the message.
+[[nodiscard]] Result<> check_legal_fits(const LegalSettings& s, const Box3& working_volume, const std::string& config_file);
 
 // Reads this executable (/proc/self/exe) and keeps its CRC-32 for software_checksum(). Called
 // once at start-up, never on the measuring cycle; an error names the file.

@@ -79,6 +79,14 @@ nlohmann::json to_json(const Measurement& m, const Capture& c, const Pipeline& p
                    {"centre_m", {m.pallet_centre.x(), m.pallet_centre.y()}},
                    {"yaw_deg", m.pallet_yaw_rad * 180.0 / std::numbers::pi}};
   }
+  if (const Measurement::Placement& pl = m.placement; pl.known)
+    j["placement"] = {{"offset_mm", {pl.offset_m.x() * 1000.0, pl.offset_m.y() * 1000.0}},
+                      {"rotation_deg", pl.rotation_rad * 180.0 / std::numbers::pi},
+                      {"overhang_mm",
+                       {{"+x", pl.overhang_m[0] * 1000.0},
+                        {"-x", pl.overhang_m[1] * 1000.0},
+                        {"+y", pl.overhang_m[2] * 1000.0},
+                        {"-y", pl.overhang_m[3] * 1000.0}}}};
   j["clusters"] = m.clusters;
   j["load_points"] = m.load_points;
   for (int k = 0; k < kMethodCount; ++k) {
@@ -98,8 +106,8 @@ nlohmann::json to_json(const Measurement& m, const Capture& c, const Pipeline& p
     j["methods"][method_name(static_cast<VolumeMethod>(k))] = mj;
   }
   j["times_ms"] = {{"deproject", m.times.deproject_ms}, {"pallet", m.times.pallet_ms}, {"reflection", m.times.reflection_ms},
-                   {"cluster", m.times.cluster_ms},     {"volume", m.times.volume_ms}, {"pose", m.times.pose_ms},
-                   {"total", m.times.total_ms}};
+                   {"cluster", m.times.cluster_ms},     {"volume", m.times.volume_ms}, {"placement", m.times.placement_ms},
+                   {"pose", m.times.pose_ms},           {"total", m.times.total_ms}};
   auto estimate = [](const PoseDrift::Estimate& e) {
     return nlohmann::json{{"points", e.points},
                           {"rms_mm", e.rms_mm},
