@@ -18,6 +18,9 @@ import struct
 import subprocess
 import sys
 import tempfile
+import time
+
+from pymodbus.mei_message import ReadDeviceInformationRequest  # Debian's 3.0: no read_device_information() yet
 
 sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -55,6 +58,19 @@ def read_all(plc):
     r = plc.c.read_input_registers(0, N_INPUT, slave=1)
     check(not r.isError(), "the whole input map, 65 registers, is one read")
     return r.registers
+
+
+def wait(plc, cond, timeout, what):
+    """The whole map once `cond` holds of it (the harness's Plc.wait reads map 1's 23 registers)."""
+    end = time.monotonic() + timeout
+    regs = None
+    while time.monotonic() < end:
+        r = plc.c.read_input_registers(0, N_INPUT, slave=1)
+        regs = None if r.isError() else r.registers
+        if regs is not None and cond(regs):
+            return regs
+        time.sleep(0.02)
+    raise AssertionError("timeout waiting for %s: %s" % (what, regs))
 
 
 def export_rows():
@@ -95,7 +111,7 @@ def load_id(d, plc):
 
     before = read_all(plc)
     check(plc.trigger(), "software trigger")
-    regs_in = plc.wait(lambda r: r[STATUS] & AVAILABLE, 20, "the result")
+    regs_in = wait(plc, lambda r: r[STATUS] & AVAILABLE, 20, "the result")
     check(regs_in[TRIGGERS] == (before[TRIGGERS] + 1) & 0xFFFF, "the trigger counted once")
     check(regs_in[LOAD_ID:LOAD_ID + 10] == regs, "the result carries the load ID (input 25-34)")
     check(plc.c.read_holding_registers(3, 10, slave=1).registers == [0] * 10, "the ID taken: holding 3-12 read empty")
@@ -107,7 +123,7 @@ def load_id(d, plc):
     check(regs_in[SOFTWARE_VERSION:SOFTWARE_VERSION + 3] == [major, minor, patch], "software version = kVersion")
     seq = u32(regs_in, SEQ)
     check(plc.ack(seq), "acknowledged")
-    plc.wait(lambda r: u32(r, 21) == seq, 10, "the acknowledgement applied")
+    wait(plc, lambda r: u32(r, 21) == seq, 10, "the acknowledgement applied")
 
     rows = export_rows()
     row = [r for r in rows if int(r["sequence"]) == seq]
@@ -117,12 +133,12 @@ def load_id(d, plc):
                                         "quality", "method", "compute_ms", "calibration_id", "acknowledged", "drift_camera",
                                         "drift_mm"], "the old columns first, where they were")
 
-    # Function 43: basic objects through pymodbus's own request, and the connection still usable.
-    info = plc.c.read_device_information(read_code=1, object_id=0, slave=1)
-    check(not info.isError(), "read device identification answered")
+    # Function 43: basic objects through pymodbus's own request (its decoder checks the framing), and the connection still usable.
+    info = plc.c.execute(ReadDeviceInformationRequest(read_code=1, object_id=0, unit=1))
+    check(not info.isError(), "read device identification answered: %s" % info)
     check(info.information.get(0) == b"palvol" and info.information.get(1) == b"palvold", "vendor and product code")
     check(info.information.get(2) == version().encode(), "MajorMinorRevision is kVersion: %s" % info.information.get(2))
-    ext = plc.c.read_device_information(read_code=4, object_id=0x80, slave=1)
+    ext = plc.c.execute(ReadDeviceInformationRequest(read_code=4, object_id=0x80, unit=1))
     check(not ext.isError() and re.match(rb"crc32=[0-9a-f]{8} commit=", ext.information.get(0x80, b"")),
           "object 0x80: the software checksum and commit: %s" % ext.information)
     crc = "%08x" % u32(read_all(plc), 59)
@@ -140,11 +156,11 @@ def load_id(d, plc):
 def refused(d, plc):
     cal = os.path.join(WORK, "calibration.toml")
     os.rename(cal, cal + ".away")
-    plc.wait(lambda r: r[STATUS] & FAULT_BIT and r[FAULT] == 3, 10, "fault 3 (calibration missing)")
+    wait(plc, lambda r: r[STATUS] & FAULT_BIT and r[FAULT] == 3, 10, "fault 3 (calibration missing)")
     check(not plc.c.write_registers(3, id_registers("GONE-7"), slave=1).isError(), "load ID written")
     before = read_all(plc)[TRIGGERS]
     check(plc.trigger(), "trigger during the fault: the write is answered")
-    r = plc.wait(lambda r: r[TRIGGERS] == before + 1, 10, "the trigger counted")
+    r = wait(plc, lambda r: r[TRIGGERS] == before + 1, 10, "the trigger counted")
     check(r[STATUS] & REFUSED and r[REFUSAL] == 1, "status bit 8 and reason 1 (fault)")
     d.wait_log(r'trigger %d refused \(fault\), load ID "GONE-7": fault 3 \(calibration-missing\)' % (before + 1), 5)
     check(True, "the refusal logged with its load ID")
@@ -152,19 +168,19 @@ def refused(d, plc):
     check(re.search(r'event\s+trigger %d refused \(fault\).*fault 3\s+id "GONE-7"' % (before + 1), show) is not None,
           "the refusal journaled as an event: %s" % show)
     os.rename(cal + ".away", cal)
-    plc.wait(lambda r: not r[STATUS] & FAULT_BIT, 10, "the fault cleared")
+    wait(plc, lambda r: not r[STATUS] & FAULT_BIT, 10, "the fault cleared")
     check(plc.trigger(), "trigger after the fault")
-    r = plc.wait(lambda r: r[STATUS] & AVAILABLE, 20, "the result")
+    r = wait(plc, lambda r: r[STATUS] & AVAILABLE, 20, "the result")
     check(not r[STATUS] & REFUSED and r[REFUSAL] == 0, "a trigger taken clears the refusal")
 
 
 def overrun(d, plc):
     check(plc.trigger(), "trigger 1")
-    plc.wait(lambda r: r[STATUS] & AVAILABLE, 20, "result 1, not acknowledged: the queue (depth 1) is full")
+    wait(plc, lambda r: r[STATUS] & AVAILABLE, 20, "result 1, not acknowledged: the queue (depth 1) is full")
     check(not plc.c.write_registers(3, id_registers("LATE"), slave=1).isError(), "load ID written")
     before = read_all(plc)[TRIGGERS]
     check(plc.trigger(), "trigger 2")
-    r = plc.wait(lambda r: r[TRIGGERS] == before + 1, 10, "trigger 2 counted")
+    r = wait(plc, lambda r: r[TRIGGERS] == before + 1, 10, "trigger 2 counted")
     check(r[STATUS] & REFUSED and r[REFUSAL] == 3, "refused: reason 3 (queue full)")
     check(r[STATUS] & OVERRUN and r[OVERRUNS] == 1, "overrun flag and count 1")
     d.wait_log(r'overrun 1: trigger %d refused \(queue-full\), load ID "LATE"' % (before + 1), 5)
@@ -172,7 +188,7 @@ def overrun(d, plc):
     check(re.search(r'event\s+trigger %d refused \(queue-full\).*id "LATE"' % (before + 1), journal_show()) is not None,
           "the overrun journaled as an event")
     check(not plc.c.write_register(0, 2, slave=1).isError(), "clear fault")
-    plc.wait(lambda r: not r[STATUS] & (REFUSED | OVERRUN), 10, "clear fault clears both flags")
+    wait(plc, lambda r: not r[STATUS] & (REFUSED | OVERRUN), 10, "clear fault clears both flags")
 
 
 def main():
