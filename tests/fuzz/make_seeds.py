@@ -12,11 +12,28 @@ MAGIC = 0x314A5650
 
 
 def record(kind, seq, time_ns=1_700_000_000_000_000_000, volume=67500, lwh=(775, 320, 400), valid=1, method=2,
-           reasons=0, compute=98, calibration=0xDEADBEEF, last_acked=0, drift_camera=0, drift=0):
-    body = struct.pack("<IB3xIqIHHHBBIHxxIIBxH", MAGIC, kind, seq, time_ns, volume, *lwh, valid, method, reasons, compute,
-                       calibration, last_acked, drift_camera, drift)
+           reasons=0, compute=98, calibration=0xDEADBEEF, last_acked=0, drift_camera=0, drift=0, flags=0):
+    body = struct.pack("<IBB2xIqIHHHBBIHxxIIBxH", MAGIC, kind, flags, seq, time_ns, volume, *lwh, valid, method, reasons,
+                       compute, calibration, last_acked, drift_camera, drift)
+    return sealed(body)
+
+
+def sealed(body):
     body = body.ljust(60, b"\0")
     return body + struct.pack("<I", zlib.crc32(body))
+
+
+def extended(seq, load_id):
+    """A result flagged as followed by its extension (kind 4: load ID, placement, legal verdict), as palvold writes them."""
+    ext = struct.pack("<IBxBxI20shhhhhhhhIHHHH", MAGIC, 4, 1, seq, load_id.encode(), -32768, 12, -7, 35, 0, 25, 0, 3,
+                      40 + seq, 0, 775, 320, 400)
+    return record(1, seq, flags=1) + sealed(ext)
+
+
+def event(seq, reason, fault, triggers, load_id):
+    """A refused trigger (kind 5)."""
+    return sealed(struct.pack("<IBBHIqI20sI", MAGIC, 5, reason, fault, seq, 1_700_000_000_000_000_000, triggers,
+                              load_id.encode(), seq))
 
 
 def mark(reserved):
@@ -38,6 +55,11 @@ def journals():
     (out / "bad-checksum.bin").write_bytes(b"\x00" + results[0] + bytes(bad) + results[2])
     (out / "with-mark.bin").write_bytes(b"\x06" + mark(1000) + b"".join(results))
     (out / "mark-above-corrupt.bin").write_bytes(b"\x06" + mark(2000) + results[0] + bytes(bad))
+    pairs = [extended(s, "PAL-%04d" % s) for s in range(1, 4)]
+    (out / "extended-events.bin").write_bytes(b"\x00" + pairs[0] + ack + event(2, 1, 3, 7, "GONE") + pairs[1] + pairs[2] +
+                                              event(3, 3, 0, 9, "LATE"))
+    (out / "torn-pair.bin").write_bytes(b"\x00" + pairs[0] + pairs[1][:64 + 20])
+    (out / "old-then-extended.bin").write_bytes(b"\x00" + results[0] + pairs[1])
     (out / "empty.bin").write_bytes(b"\x00")
     (out / "not-a-journal.bin").write_bytes(b"\x00" + b"[journal]\npath = 1\n")
 
