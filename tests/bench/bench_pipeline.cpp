@@ -95,6 +95,7 @@ void set_stage_counters(benchmark::State& state, const StageTimes& sum, const st
   state.counters["reflection_ms"] = avg(sum.reflection_ms);
   state.counters["cluster_ms"] = avg(sum.cluster_ms);
   state.counters["volume_ms"] = avg(sum.volume_ms);
+  state.counters["placement_ms"] = avg(sum.placement_ms);
   state.counters["pose_ms"] = avg(sum.pose_ms);
   state.counters["total_ms"] = avg(sum.total_ms);
   for (int k = 0; k < kMethodCount; ++k)
@@ -109,6 +110,7 @@ void accumulate(StageTimes& sum, const StageTimes& t) {
   sum.reflection_ms += t.reflection_ms;
   sum.cluster_ms += t.cluster_ms;
   sum.volume_ms += t.volume_ms;
+  sum.placement_ms += t.placement_ms;
   sum.pose_ms += t.pose_ms;
   sum.total_ms += t.total_ms;
 }
