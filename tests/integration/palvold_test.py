@@ -246,9 +246,10 @@ def scenario_tcp():
         check(not ack(c, 2).isError() and not read(c)[STATUS] & AVAILABLE, "ack 2: nothing left to publish")
 
         # Bad addresses and values.
-        check(exception_code(c.read_input_registers(20, 10, slave=1)) == 2, "read past the input registers: exception 2")
-        check(exception_code(c.read_holding_registers(3, 1, slave=1)) == 2, "read an unknown holding register: exception 2")
-        check(exception_code(c.write_register(7, 1, slave=1)) == 2, "write an unknown register: exception 2")
+        check(exception_code(c.read_input_registers(60, 10, slave=1)) == 2, "read past the input registers (65): exception 2")
+        check(exception_code(c.read_holding_registers(13, 1, slave=1)) == 2, "read an unknown holding register: exception 2")
+        check(exception_code(c.write_register(14, 1, slave=1)) == 2, "write an unknown register: exception 2")
+        check(exception_code(c.write_register(7, 0x4142, slave=1)) == 2, "write into the load ID's middle: exception 2")
         check(exception_code(c.write_register(1, 5, slave=1)) == 2, "write half of the 32-bit ack: exception 2")
         check(exception_code(c.write_register(0, 99, slave=1)) == 3, "unknown command value: exception 3")
         check(exception_code(c.write_coil(0, True, slave=1)) == 2, "write a coil (there are none): exception 2")
@@ -283,16 +284,19 @@ def scenario_tcp():
                 dropped = False
             h.close()
             check(dropped, "%s: no answer, the client dropped" % what)
-        # A function libmodbus does not size (0x2B, read device identification, as SCADA tools
-        # probe): exception 1, and the client stays.
+        # Read device identification (0x2B/0x0E, as SCADA tools probe) is answered; a function
+        # the map does not know (0x08, diagnostics) gets exception 1; the client stays.
         p = socket.create_connection(("127.0.0.1", d.port), timeout=2)
         p.sendall(bytes([0, 5, 0, 0, 0, 5, 1, 0x2B, 0x0E, 0x01, 0x00]))
-        answer = p.recv(64)
-        p.sendall(bytes([0, 6, 0, 0, 0, 6, 1, 4, 0, 0, 0, 1]))
+        answer = p.recv(256)
+        p.sendall(bytes([0, 6, 0, 0, 0, 6, 1, 0x08, 0, 0, 0x12, 0x34]))
+        diag = p.recv(64)
+        p.sendall(bytes([0, 7, 0, 0, 0, 6, 1, 4, 0, 0, 0, 1]))
         again = p.recv(64)
         p.close()
-        check(answer == bytes([0, 5, 0, 0, 0, 3, 1, 0xAB, 1]) and len(again) == 11,
-              "function 0x2B: exception 1 (illegal function), and the client is served on")
+        check(answer[:2] == bytes([0, 5]) and answer[7:11] == bytes([0x2B, 0x0E, 1, 0x83]) and
+              diag == bytes([0, 6, 0, 0, 0, 3, 1, 0x88, 1]) and len(again) == 11,
+              "function 0x2B answered, 0x08 exception 1 (illegal function), and the client is served on")
         # Another unit id gets no answer; 255 and the configured 1 do.
         for unit, answered in ((99, False), (0, False), (255, True), (1, True)):
             u = socket.create_connection(("127.0.0.1", d.port), timeout=2)
@@ -414,15 +418,16 @@ def scenario_restart():
     rows = list(csv.reader(out.stdout.strip().split("\n")))
     acked = rows[0].index("acknowledged") if rows and "acknowledged" in rows[0] else -1
     check(out.returncode == 0 and rows[0][0] == "sequence" and len(rows) == 4 and rows[1][0] == "1" and acked > 0
-          and rows[3][acked] == "0" and rows[0][-2:] == ["drift_camera", "drift_mm"],
-          "palvol journal export --csv: header and 3 rows, the last unacknowledged, the drift columns")
+          and rows[3][acked] == "0" and rows[0][12:15] == ["drift_camera", "drift_mm", "load_id"],
+          "palvol journal export --csv: header and 3 rows, the last unacknowledged, the drift and map-2 columns")
 
     # A power cut mid-write: the last record is torn.
     size = os.path.getsize(journal)
     with open(journal, "r+b") as f:
         f.truncate(size - 20)
     out = subprocess.run([PALVOL, "journal", "show", journal], capture_output=True, text=True, timeout=10)
-    check(out.returncode == 3 and "torn record (44 of 64 bytes)" in out.stderr, "journal show reports the torn record")
+    check(out.returncode == 3 and "torn record (108 of 128 bytes: a result and its extension)" in out.stderr,
+          "journal show reports the torn record (the last result and its extension, one write)")
     d = Daemon(cfg)
     check(re.search(r"journal: .*: offset \d+: torn record", d.text()) is not None, "palvold reports the torn record")
     c = client(d.port)
@@ -436,9 +441,10 @@ def scenario_restart():
     check(os.path.getsize(journal) % 64 == 0, "the journal is whole records again")
 
     # A whole record corrupted after it was published (its number 3 is on the PLC's side): the
-    # restart must not issue 3 again; numbering goes on above the sequence mark.
+    # restart must not issue 3 again; numbering goes on above the sequence mark. The last result
+    # is followed by its extension: the result's own record is hit.
     with open(journal, "r+b") as f:
-        f.seek(os.path.getsize(journal) - 64 + 30)
+        f.seek(os.path.getsize(journal) - 128 + 30)
         f.write(b"\x07")
     d = Daemon(cfg)
     d.wait_log(r"numbering goes on above the sequence mark 1000", 5)
@@ -480,11 +486,11 @@ def scenario_restart():
     c.close()
     d.stop()
 
-    # The journal cannot be written (a file-size limit of 1.5 records): fault 4, nothing published
-    # that is not on disk, and the daemon carries on.
+    # The journal cannot be written (a file-size limit of 2.5 records: one result and its
+    # extension fit): fault 4, nothing published that is not on disk, and the daemon carries on.
     import resource
     cfg = write_config("full.toml", journal=os.path.join(WORK, "full.bin"))
-    d = Daemon(cfg, preexec=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (96, 96)))
+    d = Daemon(cfg, preexec=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (160, 160)))
     c = client(d.port)
     trigger(c)
     wait_regs(c, lambda r: u32(r, SEQ) == 1, 10, "result 1")
@@ -497,7 +503,7 @@ def scenario_restart():
     check(regs[STATUS] & READY and d.proc.poll() is None, "the fault clears by itself; the daemon is ready for the next pallet")
     c.close()
     d.stop()
-    check(os.path.getsize(os.path.join(WORK, "full.bin")) == 64, "the journal holds whole records only")
+    check(os.path.getsize(os.path.join(WORK, "full.bin")) == 128, "the journal holds whole records only")
 
 
 def scenario_config():
