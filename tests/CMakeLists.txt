@@ -66,7 +66,7 @@ palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_p
 palvol_unit_test(test_json_reader SOURCES test_json_reader.cpp LIBS palvol_platform)
 
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
-# The placement's hand geometry and a few simulated scenes (a second each with every sensor effect).
+# The placement: hand geometry, two crafted and 16 random simulated scenes (about 10 s).
 palvol_unit_test(test_placement SOURCES test_placement.cpp LIBS palvol_sim palvol_capture palvol_pipeline LABEL integration)
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
   LABEL integration)

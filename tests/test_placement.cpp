@@ -10,9 +10,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace palvol {
@@ -192,13 +194,82 @@ TEST(Placement, SimulatedOffsetTurnedAndOverhangingLoadsAgainstTheirTruth) {
   }
 }
 
-// Goods on the floor with no pallet under them: no pallet found, the placement unknown.
+// The errors of a placement against the truth: the offset's (mm, its length), the rotation's (°)
+// and the worst side's overhang (mm).
+struct Errors {
+  double offset = 0, rotation = 0, overhang = 0;
+};
+Errors errors(const Measurement::Placement& p, const PlacementTruth& t) {
+  Errors e;
+  e.offset = (1000.0 * p.offset_m.cast<double>() - t.offset_mm).norm();
+  e.rotation = std::abs(std::remainder(p.rotation_rad / kDeg - t.rotation_deg, 180.0));
+  for (std::size_t k = 0; k < 4; ++k) e.overhang = std::max(e.overhang, std::abs(1000.0 * p.overhang_m[k] - t.overhang_mm[k]));
+  return e;
+}
+
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+// Random scenes (docs/simulator.md): every arch class, pallet kind and kind of goods. Where the
+// result is valid and the pallet found is the drawn one's size, the placement against the truth,
+// as medians over the scenes: today's level (seeds 20000-20015: 11 scenes; on the scene's own
+// pallet 11.9 mm, 0.53°, 7.3 mm; on the pallet found 48 mm, 2.1°, 5.4 mm), not a target.
+TEST(Placement, RandomScenesHoldTodaysLevel) {
+  std::vector<double> offset[2], rotation[2], overhang[2];  // [0]: on the scene's pallet, [1]: on the one found
+  for (std::uint64_t seed = 20000; seed < 20016; ++seed) {
+    const sim::RandomScene rs = sim::draw_random_scene(seed);
+    Capture c;
+    sim::ArchRenderer(rs.arch).render(rs.scene, rs.seed, c);
+    auto g = rs.arch.geometry();
+    ASSERT_TRUE(g);
+    PipelineConfig cfg;
+    cfg.working_volume = rs.arch.working_volume;
+    auto p = Pipeline::create(*g, cfg);
+    ASSERT_TRUE(p);
+    std::vector<FrameView> frames;
+    for (const auto& cam : c.cameras) frames.push_back(cam.view());
+    Measurement m;
+    p->measure(frames, kAllMethods, m);
+    ASSERT_TRUE(rs.scene.pallet && rs.scene.truth.placement);
+    const PalletType* t = m.pallet_type >= 0 ? &cfg.pallet_types[static_cast<std::size_t>(m.pallet_type)] : nullptr;
+    EXPECT_EQ(m.placement.known, t && t->height_m >= kSlipSheetMaxHeight && m.result(m.best).computed);
+    if (!m.placement.known || !m.valid() || !rs.scene.truth.expect_valid.value_or(true) ||
+        std::abs(t->length_m - rs.draw.pallet_length_m) > 1e-3 || std::abs(t->width_m - rs.draw.pallet_width_m) > 1e-3)
+      continue;
+    const sim::PalletOutline& po = *rs.scene.pallet;
+    const Errors own =
+        errors(place_load(m.result(m.best).dims, p->footprint(), p->grid_origin(), cfg.heightmap_cell_m, po.center.cast<float>(),
+                          static_cast<float>(po.yaw_rad), static_cast<float>(po.length_m), static_cast<float>(po.width_m)),
+               *rs.scene.truth.placement);
+    const Errors found = errors(m.placement, *rs.scene.truth.placement);
+    for (const auto& [k, e] : {std::pair{0, own}, std::pair{1, found}}) {
+      offset[k].push_back(e.offset);
+      rotation[k].push_back(e.rotation);
+      overhang[k].push_back(e.overhang);
+    }
+  }
+  ASSERT_GE(offset[0].size(), 9u);
+  EXPECT_LE(median(offset[0]), 20.0);
+  EXPECT_LE(median(rotation[0]), 1.0);
+  EXPECT_LE(median(overhang[0]), 15.0);
+  EXPECT_LE(median(offset[1]), 70.0);
+  EXPECT_LE(median(rotation[1]), 3.0);
+  EXPECT_LE(median(overhang[1]), 30.0);
+}
+
+// Goods on the floor with no pallet under them: the outline found is a slip sheet's (the goods' own;
+// no camera sees a 2 mm sheet), and the placement is unknown.
 TEST(Placement, UnknownWithoutAPallet) {
   const sim::Scene s = scene_of(R"({"format": "palvol-scene/1", "name": "floor",
     "pallet": {"type": "none", "lift_m": 0}, "boxes": [{"at": [0, 0, 0], "size": [0.5, 0.4, 0.4]}]})");
   EXPECT_FALSE(s.truth.placement);
   const Measured r = measure(s, paper_arch(), 1);
-  EXPECT_EQ(r.m.placement.known, r.m.pallet_type >= 0);
+  ASSERT_TRUE(r.m.pallet_type < 0 ||
+              PipelineConfig{}.pallet_types[static_cast<std::size_t>(r.m.pallet_type)].height_m < kSlipSheetMaxHeight);
+  EXPECT_FALSE(r.m.placement.known);
+  EXPECT_EQ(r.m.placement.overhang_m, (std::array<float, 4>{}));
 }
 
 }  // namespace

@@ -80,6 +80,8 @@ void place_on_pallet(const PipelineConfig& cfg, const Pipeline::Workspace& ws, M
   const MethodResult& best = out.result(out.best);
   if (!ws.pallet.found || !best.computed) return;
   const PalletType& t = cfg.pallet_types[static_cast<std::size_t>(ws.pallet.type)];
+  // A slip sheet's outline is the goods' own (no camera sees a 2 mm sheet): nothing to place them on.
+  if (t.height_m < kSlipSheetMaxHeight) return;
   // The height map's footprint where its last measurement wrote (hm_dirty); none without it.
   imgproc::ConstMask mask;
   Eigen::Vector2f origin = ws.hmap.origin;

@@ -79,7 +79,7 @@ std::size_t fill_shadows(const PipelineConfig& cfg, const ArchGeometry& geo, Pip
 
 // Step 6d (placement.cpp, ours): the load's placement on the pallet found (place_load(), from the
 // best method's rectangle and the height map's footprint) into out.placement; unknown without a
-// pallet or a result.
+// pallet (a slip sheet is none) or a result.
 void place_on_pallet(const PipelineConfig& cfg, const Pipeline::Workspace& ws, Measurement& out);
 
 // Step 7 (pose_check.cpp, ours, extending §3.1 and §4): each camera's floor pixels against the

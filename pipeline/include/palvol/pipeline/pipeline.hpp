@@ -237,7 +237,7 @@ struct Measurement {
   // The load on the pallet found (ours, place_load(): placement.cpp), in the pallet's frame: x along
   // its length (pallet_yaw_rad), y across it, origin at its centre.
   struct Placement {
-    bool known = false;                                  // a pallet was found (pallet_type >= 0) and a load measured
+    bool known = false;                                  // a pallet (not a slip sheet) was found and a load measured
     Eigen::Vector2f offset_m = Eigen::Vector2f::Zero();  // load centre minus pallet centre
     float rotation_rad = 0;                              // the load's long side against the pallet's length, in (-pi/2, pi/2]
     std::array<float, 4> overhang_m{};                   // how far the load reaches beyond the outline: +x, -x, +y, -y (0 inside)
