@@ -35,7 +35,7 @@ LegalVerdict legal_for_trade(const Measurement& m, VolumeMethod method, const Le
   LegalVerdict v;
   const MethodResult& r = m.result(method);
   const float dims_m[3] = {r.dims.length_m, r.dims.width_m, r.dims.height_m};
-  const int d = s.enabled ? s.scale_interval_mm : 1;
+  const int d = s.enabled && s.scale_interval_mm > 0 ? s.scale_interval_mm : 1;
   std::uint16_t why = s.enabled ? 0 : kLegalDisabled;
   for (int i = 0; i < 3; ++i) {
     const double mm = std::clamp(round_to_interval(static_cast<double>(dims_m[i]) * 1000.0, d), 0.0, 65535.0);
