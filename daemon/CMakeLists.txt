@@ -4,6 +4,7 @@ add_library(palvold_core STATIC
   palvold/config.cpp
   palvold/cycle.cpp
   palvold/journal.cpp
+  palvold/journal_record.cpp
   palvold/legal.cpp
   palvold/modbus_frame.cpp
   palvold/modbus_ident.cpp
