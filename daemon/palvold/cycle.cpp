@@ -115,9 +115,8 @@ TriggerRefusal Cycle::refuse(TriggerRefusal why, const LoadId& load_id) {
     load_id_text(load_id, id);
     if (why == TriggerRefusal::QueueFull)
       log(LogCategory::Cycle, LogLevel::Warning,
-          "overrun %u: trigger %u refused (queue-full), load ID \"%s\": a pallet passed unmeasured, %zu results wait for the "
-          "PLC's "
-          "acknowledgement",
+          "overrun %u: trigger %u refused (queue-full), load ID \"%s\": a pallet passed unmeasured, %zu results wait for "
+          "the PLC's acknowledgement",
           overruns_, triggers_, id, queue_.size());
     else if (why == TriggerRefusal::Fault)
       log(LogCategory::Cycle, LogLevel::Warning,

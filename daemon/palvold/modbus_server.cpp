@@ -263,7 +263,7 @@ bool ModbusServer::Impl::handle(modbus_t* ctx, const std::uint8_t* req, int len,
   return (ex != 0 ? modbus_reply_exception(ctx, req, ex) : modbus_reply(ctx, req, len, mapping)) >= 0;
 }
 
-// Function 43 / MEI 14, which libmodbus does not answer: the reply composed here (ident.hpp)
+// Function 43 / MEI 14, which libmodbus does not answer: the reply composed here (modbus_ident.hpp)
 // and framed as the request came, TCP (its transaction and unit id) or RTU (address, CRC).
 bool ModbusServer::Impl::identify(modbus_t* ctx, const std::uint8_t* req, int len, bool reply) {
   const int h = modbus_get_header_length(ctx);

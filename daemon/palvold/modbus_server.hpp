@@ -7,7 +7,7 @@
 // socket, the clients and the serial line: a request must arrive whole within
 // modbus.request_timeout_s of its first byte (RTU: and each byte within byte_timeout_s of the
 // one before), so a slow or stalled client costs the others nothing. libmodbus composes the
-// replies.
+// replies, but function 43's (Read Device Identification, modbus_ident.hpp).
 #pragma once
 
 #include "config.hpp"
