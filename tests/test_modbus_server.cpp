@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include <poll.h>
+#include <pty.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -412,4 +413,37 @@ TEST(ModbusServer, ServesWithoutAllocating) {
   }
   EXPECT_EQ(count.count(), 0) << "allocations in 100 requests answered";
   EXPECT_EQ(answered, 100);
+}
+
+// Function 43 over a serial line (a pty pair): the reply framed as RTU, the unit's address first
+// and the CRC-16 last, low byte first (Modbus over Serial Line v1.02, 2.5.1).
+TEST(ModbusServer, ReadDeviceIdentificationOverRtu) {
+  int master = -1, slave = -1;
+  char name[64];
+  ASSERT_EQ(::openpty(&master, &slave, name, nullptr, nullptr), 0);
+  const UniqueFd m(master), keep(slave);
+  FakeRegisters regs;
+  ModbusSettings settings;
+  settings.rtu.enabled = true;
+  settings.rtu.device = name;
+  settings.rtu.unit_id = 7;
+  settings.byte_timeout_s = 0.02;
+  auto s = ModbusServer::open(settings, regs);
+  ASSERT_TRUE(s) << s.error().message;
+  Bytes req = {7, 0x2B, 0x0E, 1, 0};
+  const std::uint16_t crc = frame::crc16(req.data(), static_cast<int>(req.size()));
+  req.push_back(static_cast<std::uint8_t>(crc & 0xFF));
+  req.push_back(static_cast<std::uint8_t>(crc >> 8));
+  send(m, req);
+  Bytes got;
+  for (int pass = 0; pass < 20 && got.size() < 21; ++pass) {
+    s->serve_once(std::chrono::milliseconds(30));
+    const Bytes part = reply(m);
+    got.insert(got.end(), part.begin(), part.end());
+  }
+  const Bytes pdu = {0x2B, 0x0E, 1, 0x83, 0, 0, 3, 0, 1, 'V', 1, 1, 'P', 2, 3, '1', '.', '0'};
+  ASSERT_EQ(got.size(), 1 + pdu.size() + 2);
+  EXPECT_EQ(got[0], 7);
+  EXPECT_EQ(Bytes(got.begin() + 1, got.end() - 2), pdu);
+  EXPECT_TRUE(frame::rtu_crc_ok(got.data(), static_cast<int>(got.size())));
 }
