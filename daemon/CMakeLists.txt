@@ -5,7 +5,10 @@ add_library(palvold_core STATIC
   palvold/cycle.cpp
   palvold/journal.cpp
   palvold/journal_lock.cpp
+  palvold/journal_record.cpp
+  palvold/legal.cpp
   palvold/modbus_frame.cpp
+  palvold/modbus_ident.cpp
   palvold/modbus_server.cpp
   palvold/modbus_rtu.cpp
   palvold/registers.cpp

@@ -66,6 +66,8 @@ palvol_unit_test(test_config_reader SOURCES test_config_reader.cpp LIBS palvol_p
 palvol_unit_test(test_json_reader SOURCES test_json_reader.cpp LIBS palvol_platform)
 
 # Integration: simulate -> measure for every shipped scene; the tool as a user runs it.
+# The placement: hand geometry, two crafted and 16 random simulated scenes (about 10 s).
+palvol_unit_test(test_placement SOURCES test_placement.cpp LIBS palvol_sim palvol_capture palvol_pipeline LABEL integration)
 palvol_unit_test(test_end_to_end SOURCES integration/test_end_to_end.cpp LIBS palvol_sim palvol_capture palvol_pipeline
   LABEL integration)
 palvol_unit_test(test_goods_apart SOURCES integration/test_goods_apart.cpp LIBS palvol_sim palvol_capture palvol_pipeline
@@ -79,8 +81,10 @@ palvol_unit_test(test_random_accuracy SOURCES integration/test_random_accuracy.c
 palvol_unit_test(test_sim_camera SOURCES test_sim_camera.cpp LIBS palvol_sim palvol_sync palvol_pipeline LABEL host)
 palvol_unit_test(test_journal SOURCES test_journal.cpp LIBS palvold_core)
 palvol_unit_test(test_journal_lock SOURCES test_journal_lock.cpp LIBS palvold_core)
+palvol_unit_test(test_journal_extension SOURCES test_journal_extension.cpp LIBS palvold_core)
 palvol_unit_test(test_cycle SOURCES test_cycle.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_daemon_config SOURCES test_daemon_config.cpp LIBS palvold_core)
+palvol_unit_test(test_legal SOURCES test_legal.cpp LIBS palvold_core)
 palvol_unit_test(test_modbus_server SOURCES test_modbus_server.cpp LIBS palvold_core palvol_alloc_counter)
 palvol_unit_test(test_sd_notify SOURCES test_sd_notify.cpp LIBS palvol_platform)
 palvol_unit_test(test_log SOURCES test_log.cpp LIBS palvol_platform)
@@ -117,6 +121,12 @@ if(NOT CMAKE_CROSSCOMPILING)
     set_tests_properties(palvold_${scenario} PROPERTIES TIMEOUT 90 LABELS integration)
   endforeach()
   set_tests_properties(palvold_rtu PROPERTIES RESOURCE_LOCK socat_pty)
+  # Map v2: the load ID, function 43, a refused trigger, an overrun (tests/integration/modbus_v2.py).
+  foreach(scenario load-id refused overrun)
+    add_test(NAME palvold_modbus_${scenario}
+      COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/modbus_v2.py ${scenario} ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+    set_tests_properties(palvold_modbus_${scenario} PROPERTIES TIMEOUT 90 LABELS integration)
+  endforeach()
   add_test(NAME palvold_service_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/service_unit.sh $<TARGET_FILE:palvold> ${PROJECT_SOURCE_DIR})
   set_tests_properties(palvold_service_unit PROPERTIES TIMEOUT 30 LABELS integration)
 
