@@ -28,7 +28,6 @@ add_executable(palvold palvold/main.cpp)
 # No palvol_report: the box draws no pictures (its evidence is the frames; docs/config.md), so
 # palvold loads no OpenCV.
 target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
-target_compile_definitions(palvold PRIVATE PALVOL_VERSION="${PROJECT_VERSION}" PALVOL_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 
 # The tools' libraries: the sensor study, the pictures (the only OpenCV user), commissioning in
 # the simulator (host only: PCL).
@@ -41,6 +40,7 @@ add_subdirectory(commissioning)
 add_executable(palvol
   tools/main.cpp
   tools/cli.cpp
+  tools/progress.cpp
   tools/cmd_measure.cpp
   tools/cmd_bench.cpp
   tools/random_bench.cpp

@@ -11,6 +11,7 @@
 #include "modbus_server.hpp"
 #include "registers.hpp"
 
+#include "palvol/base/version.hpp"
 #include "palvol/platform/clock.hpp"
 #include "palvol/platform/files.hpp"
 #include "palvol/platform/log.hpp"
@@ -32,18 +33,24 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <variant>
 
 namespace palvol::daemon {
 namespace {
 
 using Clock = Cycle::Clock;
 
-void usage(std::FILE* to) {
-  std::fputs(
-      "usage: palvold [--log-level LEVEL] --config FILE   run the appliance\n"
-      "       palvold --check-config FILE                   validate FILE (and the arch, scenes and pipeline it names) and exit\n"
-      "  LEVEL: error, warning, notice, info or debug (overrides the file's [log] level)\n",
-      to);
+constexpr const char* kUsage =
+    "usage: palvold [--log-level LEVEL] --config FILE   run the appliance\n"
+    "       palvold --check-config FILE                   validate FILE (and the arch, scenes and pipeline it names) and exit\n"
+    "       palvold --help | --version\n"
+    "  LEVEL: error, warning, notice, info or debug (overrides the file's [log] level)\n"
+    "exit status: 0 stopped by SIGTERM or SIGINT (or FILE valid), 1 failed to start or run, 2 bad usage or\n"
+    "configuration (the message names the file, line and field); docs/config.md, docs/cli.md\n";
+
+// "palvold 0.2.0 (commit 5be3a2e, RelWithDebInfo, x86_64)": --version and the start line.
+std::string version_line() {
+  return std::string("palvold ") + kVersion + " (commit " + kBuildCommit + ", " + kBuildType + ", " + kTargetArch + ")";
 }
 
 std::chrono::nanoseconds seconds(double s) { return std::chrono::nanoseconds(static_cast<std::int64_t>(s * 1e9)); }
@@ -339,7 +346,7 @@ void Daemon::after_step(CycleEvent event, FaultCode before) {
     max_compute_ms_ = std::max(max_compute_ms_, cycle_.last_compute_ms());
     log_result();
     if (!a_.config.evidence.dir.empty())
-      write_evidence(a_.config.evidence, cycle_.last_result(), a_.source->last_capture(), cycle_.last_measurement());
+      write_evidence(a_.config.evidence, cycle_.last_result(), a_.source->last_capture(), pipeline_, cycle_.last_measurement());
   }
   if (event == CycleEvent::FaultRaised) {
     log_fault();
@@ -435,7 +442,7 @@ int run(const std::filesystem::path& config_path, std::optional<LogLevel> level)
     return 2;
   }
   set_log_level(level.value_or(config->log.level));
-  log(LogCategory::Daemon, LogLevel::Info, "palvol %s (%s), %s", PALVOL_VERSION, PALVOL_BUILD_TYPE, config_path.c_str());
+  log(LogCategory::Daemon, LogLevel::Info, "%s, configuration %s", version_line().c_str(), config_path.c_str());
   auto a = assemble(std::move(*config));
   if (!a) {
     log(LogCategory::Daemon, LogLevel::Error, "%s", a.error().message.c_str());
@@ -482,28 +489,56 @@ int check_config(const std::filesystem::path& path) {
   return 0;
 }
 
+// The command line: one of --config and --check-config, and --log-level.
+struct Options {
+  std::optional<std::string> config, check;
+  std::optional<palvol::LogLevel> level;
+};
+
+// The options, or the exit code when there is nothing to run (--help, --version: 0; a usage
+// error, printed with the usage to stderr: 2).
+std::variant<Options, int> parse_options(int argc, char** argv) {
+  Options o;
+  const auto usage_error = [](const std::string& message) {
+    std::fprintf(stderr, "palvold: %s\n%s", message.c_str(), kUsage);
+    return 2;
+  };
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (a == "--version") {
+      std::printf("%s\n", version_line().c_str());
+      return 0;
+    }
+    if (a != "--config" && a != "--check-config" && a != "--log-level") return usage_error("unknown argument \"" + a + "\"");
+    if (i + 1 >= argc) return usage_error("option " + a + " needs a value");
+    const std::string v = argv[++i];
+    if (a == "--log-level") {
+      o.level = palvol::parse_log_level(v);
+      if (!o.level) return usage_error("option --log-level: expected error, warning, notice, info or debug, got \"" + v + "\"");
+    } else {
+      (a == "--config" ? o.config : o.check) = v;
+    }
+  }
+  if (o.config.has_value() == o.check.has_value()) return usage_error("give one of --config FILE and --check-config FILE");
+  return o;
+}
+
 }  // namespace
 }  // namespace palvol::daemon
 
 int main(int argc, char** argv) {
   using namespace palvol::daemon;
   palvol::set_log_identity("palvold");
-  if (argc == 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
-    usage(stdout);
-    return 0;
+  const auto parsed = parse_options(argc, argv);
+  if (const int* code = std::get_if<int>(&parsed)) return *code;
+  const Options& o = std::get<Options>(parsed);
+  if (o.check) {
+    if (o.level) palvol::set_log_level(*o.level);
+    return check_config(*o.check);
   }
-  std::optional<palvol::LogLevel> level;
-  if (argc >= 3 && !std::strcmp(argv[1], "--log-level")) {
-    level = palvol::parse_log_level(argv[2]);
-    if (!level) {
-      std::fprintf(stderr, "palvold: --log-level: expected error, warning, notice, info or debug, got \"%s\"\n", argv[2]);
-      return 2;
-    }
-    argc -= 2;
-    argv += 2;
-  }
-  if (argc == 3 && !std::strcmp(argv[1], "--check-config")) return check_config(argv[2]);
-  if (argc == 3 && !std::strcmp(argv[1], "--config")) return run(argv[2], level);
-  usage(stderr);
-  return 2;
+  return run(*o.config, o.level);
 }

@@ -16,23 +16,70 @@
 
 namespace palvol::cli {
 
-// "--name value" and "--flag" options plus positional arguments; anything not declared is an error.
+// What a command declares: its name as the user types it ("palvol measure", "palvol calibrate
+// ground"), its usage (the text --help prints to stdout and a usage error to stderr; it ends in a
+// newline) and its options.
+struct Command {
+  const char* name;
+  std::string usage;
+  std::vector<std::string> value_options = {};
+  std::vector<std::string> flags = {};
+};
+
+// "--name value", "--name=value" and "--flag" options plus positional arguments, by a Command's
+// declaration; --help and -h anywhere; anything not declared is an error.
 class Args {
  public:
-  Args(std::vector<std::string> argv, std::vector<std::string> value_options, std::vector<std::string> flags);
-  [[nodiscard]] const std::optional<Error>& error() const { return error_; }
+  Args(const Command& command, std::vector<std::string> argv);
+  // Whether the command is to stop before it runs, having printed why: 0 for --help or -h (the
+  // usage to stdout), 2 for a parse error (the error and the usage to stderr); nullopt to run.
+  [[nodiscard]] std::optional<int> exit_now() const;
+  // A usage error the command finds (a missing argument, options that do not go together):
+  // "NAME: MESSAGE" and the usage to stderr. Returns 2.
+  int usage_error(const std::string& message) const;
+  // Bad input (a file, a value): "NAME: MESSAGE" to stderr. Returns 2.
+  int bad(const std::string& message) const;
+  int bad(const Error& e) const { return bad(e.message); }
+  // A failure while running (a report that cannot be written, a device that stops): "NAME:
+  // MESSAGE" to stderr. Returns 1.
+  int failed(const std::string& message) const;
+
   [[nodiscard]] const std::vector<std::string>& positional() const { return positional_; }
   [[nodiscard]] std::optional<std::string> value(const std::string& name) const;
   [[nodiscard]] bool flag(const std::string& name) const;
   // Integer option in [lo, hi]; the error names the option.
   [[nodiscard]] Result<long> integer(const std::string& name, long fallback, long lo, long hi) const;
+  // Number option in [lo, hi]; the error names the option.
+  [[nodiscard]] Result<double> number(const std::string& name, double fallback, double lo, double hi) const;
 
  private:
+  const Command* command_;
   std::vector<std::string> positional_;
   std::map<std::string, std::string> values_;
   std::vector<std::string> flags_set_;
+  bool help_ = false;
   std::optional<Error> error_;
 };
+
+// A command made of subcommands ("palvol calibrate ground ..."): nullopt when argv starts with
+// one of `subcommands` (the caller runs it on the rest). Else prints as Args does and returns the
+// exit code: for --help or -h the group's usage to stdout, 0; for none or an unknown one the
+// error and the usage to stderr, 2.
+[[nodiscard]] std::optional<int> no_subcommand(const Command& group, const std::vector<std::string>& argv,
+                                               const std::vector<std::string>& subcommands);
+
+// The arguments after a subcommand's name.
+[[nodiscard]] inline std::vector<std::string> after_first(const std::vector<std::string>& argv) {
+  return {argv.begin() + (argv.empty() ? 0 : 1), argv.end()};
+}
+
+// An output directory (--report, --out) made ready before any work: created if missing; refused,
+// naming the option and the path, when it cannot be created or written.
+[[nodiscard]] Result<> prepare_output_dir(const std::string& path, const std::string& option);
+
+// An output file (--out FILE, --plot FILE): not a directory, in a directory that exists and can
+// be written; refused, naming the option and the path. Checked before any work.
+[[nodiscard]] Result<> check_output_file(const std::string& path, const std::string& option);
 
 // Where shipped data lives: $PALVOL_DATA_DIR, else the source tree's etc/ (set at build time).
 [[nodiscard]] std::filesystem::path data_dir();
@@ -42,6 +89,9 @@ class Args {
 
 // The arch named by --arch, else the paper's arch.
 [[nodiscard]] Result<Arch> arch_from(const Args& args);
+
+// --effects all|none (default all): true for none, the simulated sensors without their effects.
+[[nodiscard]] Result<bool> effects_off(const Args& args);
 
 // Error of a measurement against a capture's truth.
 struct TruthError {

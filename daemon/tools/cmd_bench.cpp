@@ -1,5 +1,6 @@
 // palvol bench accuracy (the paper's Table 2 on the simulated arch) and palvol demo.
 #include "cli.hpp"
+#include "progress.hpp"
 #include "random_bench.hpp"
 #if PALVOL_WITH_CALIBRATION
 #include "palvol/commissioning/commissioning.hpp"
@@ -22,12 +23,14 @@ namespace {
 Result<std::vector<std::filesystem::path>> scene_files(const Args& args) {
   const std::filesystem::path dir = args.value("scenes").value_or((data_dir() / "scenes").string());
   std::error_code ec;
-  if (!std::filesystem::is_directory(dir, ec)) return fail(dir.string() + ": not a directory of scene files");
+  if (!std::filesystem::exists(dir, ec)) return fail("option --scenes: " + dir.string() + ": no such directory");
+  if (!std::filesystem::is_directory(dir, ec))
+    return fail("option --scenes: " + dir.string() + ": not a directory (expected a directory of *.json scene files)");
   std::vector<std::filesystem::path> files;
   for (const auto& e : std::filesystem::directory_iterator(dir, ec))
     if (e.path().extension() == ".json") files.push_back(e.path());
   std::sort(files.begin(), files.end());
-  if (files.empty()) return fail(dir.string() + ": no *.json scene files");
+  if (files.empty()) return fail("option --scenes: " + dir.string() + ": no *.json scene files in it");
   return files;
 }
 
@@ -38,6 +41,26 @@ struct Sample {
   double total_ms = 0;
 };
 
+const Command kBench{"palvol bench",
+                     "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none]\n"
+                     "                             [--calibration true|manual|auto|all]\n"
+                     "       palvol bench accuracy --random N [--seed S] [--json] [--knock] [--effects all|none]\n"};
+const Command kAccuracy{"palvol bench accuracy",
+                        "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none]\n"
+                        "                             [--calibration true|manual|auto|all]\n"
+                        "       palvol bench accuracy --random N [--seed S] [--json] [--knock] [--effects all|none]\n"
+                        "  the shipped scenes (or DIR's *.json) rendered on the simulated arch with seeds 1..N (3) and measured\n"
+                        "  with all three methods: per case and summed up, the error against the truth (the paper's Table 2)\n"
+                        "  --calibration  also with the poses a simulated commissioning (manual, auto or all) recovered\n"
+                        "  --random N     N random scenes and arches from seed S (1) on, in two threads (docs/simulator.md);\n"
+                        "                 --json the summary as JSON, --knock a camera knocked in some (the pose check)\n",
+                        {"scenes", "seeds", "arch", "effects", "calibration", "random", "seed"},
+                        {"json", "knock"}};
+const Command kDemo{"palvol demo",
+                    "usage: palvol demo [--count N] [--scenes DIR] [--arch FILE]\n"
+                    "  N (5) simulated pallet passes measured in-process (no daemon), each against its truth\n",
+                    {"scenes", "arch", "count"}};
+
 // One pipeline for every frame set the simulated arch renders.
 Result<Pipeline> sim_pipeline(const Arch& arch) {
   PALVOL_TRY(geometry, arch.geometry());
@@ -47,39 +70,28 @@ Result<Pipeline> sim_pipeline(const Arch& arch) {
 }  // namespace
 
 int cmd_bench(const std::vector<std::string>& argv) {
-  if (argv.empty() || argv[0] != "accuracy") {
-    std::cerr << "usage: palvol bench accuracy [--scenes DIR] [--seeds N] [--arch FILE] [--effects all|none] [--calibration "
-                 "true|manual|auto|all]\n"
-                 "       palvol bench accuracy --random N [--seed S] [--json] [--knock] [--effects all|none]\n";
-    return 2;
-  }
-  Args args(std::vector<std::string>(argv.begin() + 1, argv.end()),
-            {"scenes", "seeds", "arch", "effects", "calibration", "random", "seed"}, {"json", "knock"});
-  if (args.error()) {
-    std::cerr << "palvol bench accuracy: " << args.error()->message << "\n";
-    return 2;
-  }
+  if (auto code = no_subcommand(kBench, argv, {"accuracy"})) return *code;
+  const Args args(kAccuracy, after_first(argv));
+  if (auto code = args.exit_now()) return *code;
+  if (!args.positional().empty()) return args.usage_error("unexpected argument \"" + args.positional()[0] + "\"");
   if (args.value("random")) return bench_random(args);  // random scenes and arches (random_bench.cpp)
-  if (args.value("seed") || args.flag("json") || args.flag("knock")) {
-    std::cerr << "palvol bench accuracy: --seed, --json and --knock go with --random N\n";
-    return 2;
-  }
+  if (args.value("seed") || args.flag("json") || args.flag("knock"))
+    return args.usage_error("--seed, --json and --knock go with --random N");
   auto seeds = args.integer("seeds", 3, 1, 1000);
   auto arch = arch_from(args);
   auto files = scene_files(args);
-  for (const Error* e : {seeds ? nullptr : &seeds.error(), arch ? nullptr : &arch.error(), files ? nullptr : &files.error()})
-    if (e) {
-      std::cerr << "palvol bench accuracy: " << e->message << "\n";
-      return 2;
-    }
-  if (auto e = args.value("effects"); e && *e == "none") arch->effects = SensorEffects::none();
+  auto off = effects_off(args);
+  for (const Error* e : {seeds ? nullptr : &seeds.error(), arch ? nullptr : &arch.error(), files ? nullptr : &files.error(),
+                         off ? nullptr : &off.error()})
+    if (e) return args.bad(*e);
+  if (*off) arch->effects = SensorEffects::none();
+  const std::string cal_opt = args.value("calibration").value_or("true");
+  if (cal_opt != "true" && cal_opt != "manual" && cal_opt != "auto" && cal_opt != "all")
+    return args.bad("option --calibration: expected true, manual, auto or all, got \"" + cal_opt + "\"");
 
   sim::ArchRenderer renderer(*arch);
   auto pipeline = sim_pipeline(*arch);
-  if (!pipeline) {
-    std::cerr << "palvol bench accuracy: " << pipeline.error().message << "\n";
-    return 2;
-  }
+  if (!pipeline) return args.bad(pipeline.error());
   std::printf("palvol bench accuracy: arch %s, %zu scenes x %ld seeds, effects %s\n\n", arch->name.c_str(), files->size(), *seeds,
               args.value("effects").value_or("all").c_str());
   // --calibration: the same measurements with the poses and floor a commissioning run recovered
@@ -91,11 +103,6 @@ int cmd_bench(const std::vector<std::string>& argv) {
     double row = 0;
   };
   std::vector<Calibrated> calibrated;
-  const std::string cal_opt = args.value("calibration").value_or("true");
-  if (cal_opt != "true" && cal_opt != "manual" && cal_opt != "auto" && cal_opt != "all") {
-    std::cerr << "palvol bench accuracy: option --calibration: expected true, manual, auto or all, got \"" << cal_opt << "\"\n";
-    return 2;
-  }
 #if PALVOL_WITH_CALIBRATION
   for (const char* method : {"manual", "auto"}) {
     if (cal_opt != "all" && cal_opt != method) continue;
@@ -105,32 +112,20 @@ int cmd_bench(const std::vector<std::string>& argv) {
       return 3;
     }
     auto base = arch->geometry();
-    if (!base) {
-      std::cerr << "palvol bench accuracy: " << base.error().message << "\n";
-      return 2;
-    }
+    if (!base) return args.bad(base.error());
     ArchGeometry g = *base;
     std::vector<CameraModel> models(g.cameras.begin(), g.cameras.begin() + g.camera_count);
-    if (auto r = calib::apply(sc->calibration, models, g.ground); !r) {
-      std::cerr << "palvol bench accuracy: " << r.error().message << "\n";
-      return 2;
-    }
+    if (auto r = calib::apply(sc->calibration, models, g.ground); !r) return args.bad(r.error());
     for (std::size_t i = 0; i < models.size(); ++i) g.cameras[i] = models[i];
     auto p = Pipeline::create(g, pipeline_config_for(&*arch));
-    if (!p) {
-      std::cerr << "palvol bench accuracy: " << p.error().message << "\n";
-      return 2;
-    }
+    if (!p) return args.bad(p.error());
     std::printf("calibration %s: worst camera pose error %.2f mm, %.3f deg against the true poses\n", method, sc->max_mm,
                 sc->max_deg);
     calibrated.push_back({method, std::move(*p), {}, {}, 0});
   }
 #else
-  if (cal_opt != "true") {
-    std::cerr
-        << "palvol bench accuracy: option --calibration: this build has no commissioning (PCL is host-only, docs/building.md)\n";
-    return 2;
-  }
+  if (cal_opt != "true")
+    return args.bad("option --calibration: this build has no commissioning (PCL is host-only, docs/building.md)");
 #endif
   if (!calibrated.empty()) std::printf("\n");
   std::printf("%-18s %9s | %8s %7s | %8s %7s | %8s %7s %6s %6s %6s | %7s", "case", "true dm3", "voxel %", "ms", "planes %", "ms",
@@ -144,12 +139,10 @@ int cmd_bench(const std::vector<std::string>& argv) {
   } paper, hard;
   Capture capture;
   std::vector<FrameView> frames;
+  Progress progress("palvol bench accuracy", files->size() * static_cast<std::size_t>(*seeds), "measurements");
   for (const auto& file : *files) {
     auto scene = sim::load_scene(file);
-    if (!scene) {
-      std::cerr << "palvol bench accuracy: " << scene.error().message << "\n";
-      return 2;
-    }
+    if (!scene) return args.bad(scene.error());
     Group& grp = file.filename().string().rfind("case", 0) == 0 ? paper : hard;
     Sample mean;
     for (auto& c : calibrated) c.row = 0;
@@ -187,6 +180,7 @@ int cmd_bench(const std::vector<std::string>& argv) {
         c.row += e / static_cast<double>(*seeds);
       }
       mean.total_ms += m.times.total_ms / static_cast<double>(*seeds);
+      progress.step();
     }
     std::printf("%-18s %9.1f | %+8.2f %7.2f | %+8.2f %7.2f | %+8.2f %7.2f %+6.1f %+6.1f %+6.1f | %7.2f",
                 file.stem().string().c_str(), scene->truth.volume_m3 * 1000.0, mean.volume_pct[0], mean.time_ms[0],
@@ -231,38 +225,28 @@ int cmd_bench(const std::vector<std::string>& argv) {
 }
 
 int cmd_demo(const std::vector<std::string>& argv) {
-  Args args(argv, {"scenes", "arch", "count"}, {});
-  if (args.error()) {
-    std::cerr << "palvol demo: " << args.error()->message << "\n";
-    return 2;
-  }
+  const Args args(kDemo, argv);
+  if (auto code = args.exit_now()) return *code;
+  if (!args.positional().empty()) return args.usage_error("unexpected argument \"" + args.positional()[0] + "\"");
   auto arch = arch_from(args);
   auto files = scene_files(args);
   auto count = args.integer("count", 5, 1, 1000);
   for (const Error* e : {arch ? nullptr : &arch.error(), files ? nullptr : &files.error(), count ? nullptr : &count.error()})
-    if (e) {
-      std::cerr << "palvol demo: " << e->message << "\n";
-      return 2;
-    }
+    if (e) return args.bad(*e);
   sim::ArchRenderer renderer(*arch);
   auto pipeline = sim_pipeline(*arch);
-  if (!pipeline) {
-    std::cerr << "palvol demo: " << pipeline.error().message << "\n";
-    return 2;
-  }
+  if (!pipeline) return args.bad(pipeline.error());
   std::printf("palvol demo: %ld simulated pallet passes under arch \"%s\" (heightmap method)\n\n", *count, arch->name.c_str());
   std::printf("%-4s %-18s %10s %22s | %10s %22s | %8s %7s %7s %7s | %s\n", "pass", "scene", "volume m3", "L x W x H mm",
               "true m3", "true L x W x H mm", "vol err%", "dL mm", "dW mm", "dH mm", "quality");
   Capture capture;
   std::vector<FrameView> frames;
+  Progress progress("palvol demo", static_cast<std::size_t>(*count), "passes");
   const std::size_t stride = std::max<std::size_t>(1, files->size() / static_cast<std::size_t>(*count));
   for (long pass = 0; pass < *count; ++pass) {
     const auto& file = (*files)[(static_cast<std::size_t>(pass) * stride) % files->size()];
     auto scene = sim::load_scene(file);
-    if (!scene) {
-      std::cerr << "palvol demo: " << scene.error().message << "\n";
-      return 2;
-    }
+    if (!scene) return args.bad(scene.error());
     renderer.render(*scene, static_cast<std::uint64_t>(pass + 1), capture);
     frames.clear();
     for (const auto& c : capture.cameras) frames.push_back(c.view());
@@ -278,6 +262,7 @@ int cmd_demo(const std::vector<std::string>& argv) {
                 file.stem().string().c_str(), r.volume_m3, dims, scene->truth.volume_m3, tdims, e.volume_pct, e.length_mm,
                 e.width_mm, e.height_mm, m.valid() ? "valid" : "NOT VALID", m.reasons ? ": " : "",
                 quality_text(m.reasons, reasons), m.times.total_ms);
+    progress.step();
   }
   return 0;
 }

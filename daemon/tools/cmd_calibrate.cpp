@@ -16,20 +16,58 @@ namespace palvol::cli {
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: palvol calibrate ground EMPTY_CAPTURE [--out FILE] [--reference CAMERA] [--min-inlier-ratio R]\n"
-    "       palvol calibrate extrinsics CAPTURE --points FILE [--out FILE] [--ground FILE] [--reference CAMERA] "
-    "[--max-residual-mm X]\n"
-    "                                   [--max-icp-change-mm X] [--max-icp-change-deg X] [--no-icp]\n"
-    "       palvol calibrate auto CAPTURE --target FILE [--out FILE] [--ground FILE] [--reference CAMERA] [--no-icp]\n"
-    "       palvol calibrate check CAPTURE [--calibration FILE] [--max-residual-mm X] [--report OUTDIR]\n"
-    "       palvol calibrate relevel CAPTURE --calibration FILE [--arch FILE] [--out FILE]\n"
-    "       palvol calibrate demo [--effects all|none] [--seed N] [--out DIR] [--no-icp]\n";
+// Each subcommand's synopsis: its usage, and a line of the group's.
+const std::string kGroundSynopsis =
+    "palvol calibrate ground EMPTY_CAPTURE [--out FILE] [--reference CAMERA] [--min-inlier-ratio R]\n";
+const std::string kExtrinsicsSynopsis =
+    "palvol calibrate extrinsics CAPTURE --points FILE [--out FILE] [--ground FILE] [--reference CAMERA]\n"
+    "                                   [--max-residual-mm X] [--max-icp-change-mm X] [--max-icp-change-deg X] [--no-icp]\n";
+const std::string kAutoSynopsis =
+    "palvol calibrate auto CAPTURE --target FILE [--out FILE] [--ground FILE] [--reference CAMERA]\n"
+    "                             [--max-icp-change-mm X] [--max-icp-change-deg X] [--no-icp]\n";
+const std::string kCheckSynopsis =
+    "palvol calibrate check CAPTURE [--calibration FILE] [--max-residual-mm X] [--report OUTDIR]\n";
+const std::string kRelevelSynopsis = "palvol calibrate relevel CAPTURE --calibration FILE [--arch FILE] [--out FILE]\n";
+const std::string kDemoSynopsis = "palvol calibrate demo [--effects all|none] [--seed N] [--out DIR] [--no-icp] [--arch FILE]\n";
 
-int bad(const std::string& msg) {
-  std::cerr << "palvol calibrate: " << msg << "\n";
-  return 2;
-}
+const Command kCalibrate{"palvol calibrate",
+                         "usage: " + kGroundSynopsis + "       " + kExtrinsicsSynopsis + "       " + kAutoSynopsis + "       " +
+                             kCheckSynopsis + "       " + kRelevelSynopsis + "       " + kDemoSynopsis +
+                             "  commissioning an arch (docs/calibration.md); exit 0 done, 2 bad input, 3 refused or drift\n"};
+const Command kGround{"palvol calibrate ground",
+                      "usage: " + kGroundSynopsis +
+                          "  the floor per camera (RANSAC) in a capture of the empty arch; --out: a calibration with\n"
+                          "  the capture's poses and the reference camera's floor\n",
+                      {"out", "reference", "min-inlier-ratio"}};
+const Command kExtrinsics{"palvol calibrate extrinsics",
+                          "usage: " + kExtrinsicsSynopsis +
+                              "  each camera's pose from keypoints (ID CAMERA U V lines) marked in the capture: Arun's SVD,\n"
+                              "  then ICP on the overlap; --ground: the floor from `calibrate ground --out`\n",
+                          {"points", "out", "ground", "reference", "max-residual-mm", "max-icp-change-mm", "max-icp-change-deg"},
+                          {"no-icp"}};
+const Command kAuto{"palvol calibrate auto",
+                    "usage: " + kAutoSynopsis +
+                        "  each camera's pose from one reference box of known size (the TOML target: size_m = [L, W, H])\n"
+                        "  standing in the arch, then ICP on the overlap\n",
+                    {"target", "out", "ground", "reference", "max-icp-change-mm", "max-icp-change-deg"},
+                    {"no-icp"}};
+const Command kCheck{"palvol calibrate check",
+                     "usage: " + kCheckSynopsis +
+                         "  how far the cameras disagree where they overlap, through the capture's poses or FILE's;\n"
+                         "  a median above X mm (6) is drift: exit 3\n",
+                     {"calibration", "max-residual-mm", "report"}};
+const Command kRelevel{"palvol calibrate relevel",
+                       "usage: " + kRelevelSynopsis +
+                           "  a knocked camera's tilt and height put right from the floor it sees in CAPTURE (best empty);\n"
+                           "  --out: the new calibration\n",
+                       {"calibration", "arch", "out"}};
+const Command kDemo{"palvol calibrate demo",
+                    "usage: " + kDemoSynopsis +
+                        "  commissioning in the simulator: poses perturbed by 30 mm and 2 deg, both methods, each camera's\n"
+                        "  pose error; --out DIR writes the inputs (empty/capture, manual/capture, manual/keypoints.txt,\n"
+                        "  auto/capture, auto/target.toml) for the commands above\n",
+                    {"effects", "seed", "out", "arch"},
+                    {"no-icp"}};
 
 Result<double> number(const Args& a, const std::string& name, double fallback) {
   auto v = a.value(name);
@@ -112,13 +150,13 @@ Result<> write_check_report(const std::filesystem::path& dir, const std::vector<
 // palvol calibrate relevel: the calibration's cameras re-levelled from their floor in CAPTURE.
 int cmd_relevel(const Args& a, const std::string& dir, const std::vector<calib::CameraView>& views) {
   auto file = a.value("calibration");
-  if (!file) return bad("relevel needs --calibration FILE, the calibration in force (docs/calibration.md)");
+  if (!file) return a.usage_error("needs --calibration FILE, the calibration in force (docs/calibration.md)");
   auto cal = calib::read_calibration(*file);
-  if (!cal) return bad(cal.error().message);
+  if (!cal) return a.bad(cal.error().message);
   calib::RelevelOptions o;
   if (auto arch_file = a.value("arch")) {
     auto arch = load_arch(*arch_file);
-    if (!arch) return bad(arch.error().message);
+    if (!arch) return a.bad(arch.error().message);
     o.pipeline = pipeline_config_for(&*arch);
   }
   auto r = calib::relevel(views, *cal, o);
@@ -136,10 +174,12 @@ int cmd_relevel(const Args& a, const std::string& dir, const std::vector<calib::
 
 int cmd_demo_calibration(const Args& a) {
   auto arch = arch_from(a);
-  if (!arch) return bad(arch.error().message);
-  if (auto e = a.value("effects"); e && *e == "none") arch->effects = SensorEffects::none();
+  if (!arch) return a.bad(arch.error().message);
+  auto off = effects_off(a);
+  if (!off) return a.bad(off.error().message);
+  if (*off) arch->effects = SensorEffects::none();
   auto seed = a.integer("seed", 1, 0, 1'000'000);
-  if (!seed) return bad(seed.error().message);
+  if (!seed) return a.bad(seed.error().message);
   std::printf("palvol calibrate demo: arch %s, effects %s, poses perturbed by 30 mm and 2 deg (reference keeps its pose)\n",
               arch->name.c_str(), a.value("effects").value_or("all").c_str());
   {
@@ -154,7 +194,7 @@ int cmd_demo_calibration(const Args& a) {
     }
     if (auto out = a.value("out")) {
       const std::filesystem::path dir = std::filesystem::path(*out) / "empty" / "capture";
-      if (auto w = write_capture(empty, dir); !w) return bad(w.error().message);
+      if (auto w = write_capture(empty, dir); !w) return a.failed(w.error().message);
       std::printf("  empty arch written to %s\n", dir.c_str());
     }
   }
@@ -162,7 +202,7 @@ int cmd_demo_calibration(const Args& a) {
     calib::ExtrinsicsOptions o;
     o.icp.enabled = !a.flag("no-icp");
     auto in = commissioning::simulated_inputs(*arch, method, static_cast<std::uint64_t>(*seed));
-    if (!in) return bad(in.error().message);
+    if (!in) return a.bad(in.error().message);
     auto r = commissioning::calibrate(*in, o);
     if (!r) {
       std::printf("\n%s: refused: %s\n", method, r.error().message.c_str());
@@ -178,7 +218,7 @@ int cmd_demo_calibration(const Args& a) {
     if (auto out = a.value("out")) {
       // The inputs, so the real commands can be run on them.
       const std::filesystem::path dir = std::filesystem::path(*out) / method;
-      if (auto w = commissioning::write_inputs(*in, dir); !w) return bad(w.error().message);
+      if (auto w = commissioning::write_inputs(*in, dir); !w) return a.failed(w.error().message);
       std::printf("  inputs written to %s\n", dir.c_str());
     }
   }
@@ -188,28 +228,34 @@ int cmd_demo_calibration(const Args& a) {
 }  // namespace
 
 int cmd_calibrate(const std::vector<std::string>& argv) {
-  if (argv.empty()) {
-    std::cerr << kUsage;
-    return 2;
-  }
+  if (auto code = no_subcommand(kCalibrate, argv, {"ground", "extrinsics", "auto", "check", "relevel", "demo"})) return *code;
   const std::string sub = argv[0];
-  Args a(std::vector<std::string>(argv.begin() + 1, argv.end()),
-         {"out", "ground", "reference", "points", "target", "calibration", "report", "max-residual-mm", "max-icp-change-mm",
-          "max-icp-change-deg", "min-inlier-ratio", "effects", "seed", "arch"},
-         {"no-icp"});
-  if (a.error()) return bad(a.error()->message);
-  if (sub == "demo") return cmd_demo_calibration(a);
-  if (sub != "ground" && sub != "extrinsics" && sub != "auto" && sub != "check" && sub != "relevel") {
-    std::cerr << kUsage;
-    return 2;
+  const Command& command = sub == "ground"       ? kGround
+                           : sub == "extrinsics" ? kExtrinsics
+                           : sub == "auto"       ? kAuto
+                           : sub == "check"      ? kCheck
+                           : sub == "relevel"    ? kRelevel
+                                                 : kDemo;
+  const Args a(command, after_first(argv));
+  if (auto code = a.exit_now()) return *code;
+  if (sub == "demo") {
+    if (!a.positional().empty()) return a.usage_error("unexpected argument \"" + a.positional()[0] + "\"");
+    if (auto out = a.value("out")) {
+      if (auto ok = prepare_output_dir(*out, "out"); !ok) return a.bad(ok.error());
+    }
+    return cmd_demo_calibration(a);
   }
-  if (a.positional().size() != 1) {
-    std::cerr << kUsage;
-    return 2;
+  if (a.positional().size() != 1)
+    return a.usage_error(a.positional().empty() ? "no CAPTURE" : "one CAPTURE, got " + std::to_string(a.positional().size()));
+  if (auto out = a.value("out")) {
+    if (auto ok = check_output_file(*out, "out"); !ok) return a.bad(ok.error());
+  }
+  if (auto report = a.value("report")) {
+    if (auto ok = prepare_output_dir(*report, "report"); !ok) return a.bad(ok.error());
   }
   const std::string dir = a.positional()[0];
   auto capture = read_capture(dir);
-  if (!capture) return bad(capture.error().message);
+  if (!capture) return a.bad(capture.error().message);
   const auto views = commissioning::views_of(*capture);
 
   if (sub == "relevel") return cmd_relevel(a, dir, views);
@@ -218,12 +264,12 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
     calib::GroundOptions o;
     auto ref = reference_of(a, views);
     auto ratio = number(a, "min-inlier-ratio", o.min_inlier_ratio);
-    if (!ref) return bad(ref.error().message);
-    if (!ratio) return bad(ratio.error().message);
+    if (!ref) return a.bad(ref.error().message);
+    if (!ratio) return a.bad(ratio.error().message);
     o.reference = *ref;
     o.min_inlier_ratio = *ratio;
     auto g = calib::calibrate_ground(views, o);
-    if (!g) return bad(g.error().message);
+    if (!g) return a.bad(g.error().message);
     std::printf("ground plane (RANSAC, inliers within max(%.0f mm, 2.5 sigma of the depth noise)), capture %s\n",
                 o.distance_m * 1000, dir.c_str());
     std::printf("  %-8s %8s %8s %8s %9s %9s\n", "camera", "points", "inliers", "RMS mm", "tilt deg", "height m");
@@ -248,19 +294,19 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
 
   if (sub == "extrinsics" || sub == "auto") {
     auto o = options(a, views);
-    if (!o) return bad(o.error().message);
+    if (!o) return a.bad(o.error().message);
     Result<calib::Calibration> cal = fail("");
     if (sub == "extrinsics") {
       auto file = a.value("points");
-      if (!file) return bad("extrinsics needs --points FILE (docs/calibration.md)");
+      if (!file) return a.usage_error("needs --points FILE (docs/calibration.md)");
       auto kp = calib::read_keypoints(*file);
-      if (!kp) return bad(kp.error().message);
+      if (!kp) return a.bad(kp.error().message);
       cal = calib::calibrate_extrinsics(views, *kp, *o);
     } else {
       auto file = a.value("target");
-      if (!file) return bad("auto needs --target FILE (docs/calibration.md)");
+      if (!file) return a.usage_error("needs --target FILE (docs/calibration.md)");
       auto t = calib::read_target(*file);
-      if (!t) return bad(t.error().message);
+      if (!t) return a.bad(t.error().message);
       cal = calib::calibrate_auto(views, *t, *o);
     }
     if (!cal) {
@@ -272,10 +318,10 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
       // The floor from `calibrate ground` on the empty arch (§3.1: the floor is calibrated with
       // nothing else in view), instead of the reference camera's floor in this capture.
       auto g = calib::read_calibration(*gf);
-      if (!g) return bad(g.error().message);
+      if (!g) return a.bad(g.error().message);
       if (g->reference != cal->reference)
-        return bad(*gf + ": reference_camera: \"" + g->reference + "\", but this calibration's reference is \"" + cal->reference +
-                   "\"");
+        return a.bad(*gf + ": reference_camera: \"" + g->reference + "\", but this calibration's reference is \"" +
+                     cal->reference + "\"");
       cal->ground = g->ground;
       print_calibration(*cal);
       return write_out(a, *cal, {dir, *gf});
@@ -288,15 +334,15 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
   for (const auto& v : views) poses.push_back(v.model.camera_to_world);
   if (auto f = a.value("calibration")) {
     auto cal = calib::read_calibration(*f);
-    if (!cal) return bad(cal.error().message);
+    if (!cal) return a.bad(cal.error().message);
     std::vector<CameraModel> models;
     for (const auto& v : views) models.push_back(v.model);
     GroundPlane g;
-    if (auto r = calib::apply(*cal, models, g); !r) return bad(*f + ": " + r.error().message);
+    if (auto r = calib::apply(*cal, models, g); !r) return a.bad(*f + ": " + r.error().message);
     for (std::size_t i = 0; i < models.size(); ++i) poses[i] = models[i].camera_to_world;
   }
   auto bound = number(a, "max-residual-mm", 6.0);
-  if (!bound) return bad(bound.error().message);
+  if (!bound) return a.bad(bound.error().message);
   const auto pairs = calib::overlap_residuals(views, poses);
   std::printf("overlap residuals (point to plane, 1 cm voxels), capture %s\n", dir.c_str());
   std::printf("  %-16s %9s %10s %8s\n", "pair", "overlap", "median mm", "RMS mm");
@@ -309,7 +355,7 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
     std::printf("  %-16s %9d %10.2f %8.2f%s\n", name.c_str(), p.overlap_points, p.median_mm, p.rms_mm, off ? "  DRIFT" : "");
   }
   if (auto r = a.value("report")) {
-    if (auto w = write_check_report(*r, views, poses); !w) return bad(w.error().message);
+    if (auto w = write_check_report(*r, views, poses); !w) return a.failed(w.error().message);
     std::printf("  report written to %s (fused-top.png, fused-side.png)\n", r->c_str());
   }
   if (drift) {

@@ -6,37 +6,45 @@
 #include "palvol/hal/usb_devices.hpp"
 
 #include <cstdio>
-#include <iostream>
+#include <filesystem>
 
 namespace palvol::cli {
 
+namespace {
+const Command kDevices{"palvol devices",
+                       "usage: palvol devices [--sysfs DIR] [--config FILE] [--all]\n"
+                       "  the USB cameras attached: VID:PID, port path, serial, names, V4L2 nodes (docs/hardware.md)\n"
+                       "  --config FILE  palvold's configuration: the role each camera is bound to, and the bound roles\n"
+                       "                 not attached (exit 3); bindings that cannot hold are refused (exit 2)\n"
+                       "  --all          every USB device, not only cameras\n"
+                       "  --sysfs DIR    another sysfs tree than /sys\n",
+                       {"sysfs", "config"},
+                       {"all"}};
+}  // namespace
+
 int cmd_devices(const std::vector<std::string>& argv) {
-  Args args(argv, {"sysfs", "config"}, {"all"});
-  if (args.error() || !args.positional().empty()) {
-    if (args.error()) std::cerr << "palvol devices: " << args.error()->message << "\n";
-    std::cerr << "usage: palvol devices [--sysfs DIR] [--config FILE] [--all]\n";
-    return 2;
-  }
+  const Args args(kDevices, argv);
+  if (auto code = args.exit_now()) return *code;
+  if (!args.positional().empty()) return args.usage_error("unexpected argument \"" + args.positional()[0] + "\"");
   UsbEnvironment env;
-  if (auto s = args.value("sysfs")) env.sysfs_root = *s;
+  if (auto s = args.value("sysfs")) {
+    std::error_code ec;
+    if (!std::filesystem::is_directory(*s, ec))
+      return args.bad("option --sysfs: " + *s + ": not a directory (expected a sysfs tree)");
+    env.sysfs_root = *s;
+  }
 
   std::vector<UsbBinding> bindings;
   if (auto path = args.value("config")) {
     // The bindings as palvold reads them ([[camera.device]], docs/config.md).
     auto config = daemon::load_config(*path);
-    if (!config) {
-      std::cerr << "palvol devices: " << config.error().message << "\n";
-      return 2;
-    }
+    if (!config) return args.bad(config.error());
     for (const daemon::DeviceSettings& d : config->camera.devices)
       if (!d.usb.serial.empty() || !d.usb.port_path.empty()) bindings.push_back(d.usb);
   }
 
   auto devices = args.flag("all") ? list_usb_devices(env) : list_usb_cameras(env);
-  if (!devices) {
-    std::cerr << "palvol devices: " << devices.error().message << "\n";
-    return 2;
-  }
+  if (!devices) return args.bad(devices.error());
   const auto where = match_bindings(bindings, *devices);
 
   std::printf("%-9s  %-8s  %-16s  %-40s  %-24s  %s\n", "VID:PID", "PORT", "SERIAL", "MANUFACTURER / PRODUCT", "VIDEO NODES",
@@ -69,10 +77,7 @@ int cmd_devices(const std::vector<std::string>& argv) {
       std::printf("role %s: %s %s not attached\n", bindings[j].role.c_str(), bindings[j].serial.empty() ? "port" : "serial",
                   bindings[j].serial.empty() ? bindings[j].port_path.c_str() : bindings[j].serial.c_str());
     }
-  if (auto ok = check_bindings(bindings, *devices); !ok) {
-    std::cerr << "palvol devices: " << ok.error().message << "\n";
-    return 2;
-  }
+  if (auto ok = check_bindings(bindings, *devices); !ok) return args.bad(ok.error());
   return missing ? 3 : 0;
 }
 

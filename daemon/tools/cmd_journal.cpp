@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <ctime>
+#include <filesystem>
 #include <iostream>
 
 namespace palvol::cli {
@@ -30,26 +31,49 @@ const char* kind_name(daemon::RecordKind k) {
   return "?";
 }
 
+const Command kJournal{"palvol journal",
+                       "usage: palvol journal show FILE\n"
+                       "       palvol journal export --csv FILE\n"
+                       "  palvold's measurement journal FILE (its journal.path) read without changing it: every\n"
+                       "  record, or the results as CSV. Exit 0, 3 when a damaged record was skipped (on stderr).\n"};
+const Command kShow{"palvol journal show",
+                    "usage: palvol journal show FILE\n"
+                    "  every record of palvold's journal FILE, then how many, the last sequence and acknowledgement\n"};
+const Command kExport{"palvol journal export",
+                      "usage: palvol journal export --csv FILE\n"
+                      "  the results of palvold's journal FILE as CSV, one line per result, with a header line\n",
+                      {},
+                      {"csv"}};
+
+// FILE must be there and a file: palvold starts a missing journal afresh, the tool has nothing to read.
+Result<> journal_file(const std::string& path) {
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(st))
+    return fail(path + ": no such file (expected palvold's journal, the journal.path of its configuration)");
+  if (!std::filesystem::is_regular_file(st)) return fail(path + ": not a file (expected palvold's journal)");
+  return {};
+}
+
 }  // namespace
 
 int cmd_journal(const std::vector<std::string>& argv) {
-  Args args(argv, {}, {"csv"});
+  if (auto code = no_subcommand(kJournal, argv, {"show", "export"})) return *code;
+  const bool csv = argv[0] == "export";
+  const Args args(csv ? kExport : kShow, after_first(argv));
+  if (auto code = args.exit_now()) return *code;
   const auto& pos = args.positional();
-  if (args.error() || pos.size() != 2 || (pos[0] != "show" && pos[0] != "export") || (pos[0] == "show" && args.flag("csv")) ||
-      (pos[0] == "export" && !args.flag("csv"))) {
-    if (args.error()) std::cerr << "palvol journal: " << args.error()->message << "\n";
-    std::cerr << "usage: palvol journal show FILE\n       palvol journal export --csv FILE\n";
-    return 2;
-  }
-  auto scan = daemon::scan_journal(pos[1]);
-  if (!scan) {
-    std::cerr << "palvol journal: " << scan.error().message << "\n";
-    return 2;
-  }
+  if (csv && !args.flag("csv")) return args.usage_error("export needs --csv (the only format)");
+  if (pos.size() != 1)
+    return args.usage_error(pos.empty() ? "no journal FILE" : "one journal FILE, got " + std::to_string(pos.size()));
+  const std::string& file = pos[0];
+  if (auto ok = journal_file(file); !ok) return args.bad(ok.error());
+  auto scan = daemon::scan_journal(file);
+  if (!scan) return args.bad(scan.error());
   const auto state = daemon::replay(*scan);
   const auto acked = [&](std::uint32_t seq) { return seq <= state.last_acked; };
   char reasons[256];
-  if (pos[0] == "export") {
+  if (csv) {
     std::printf(
         "sequence,time_utc,volume_cm3,length_mm,width_mm,height_mm,valid,quality,method,compute_ms,calibration_id,"
         "acknowledged,drift_camera,drift_mm\n");
@@ -62,7 +86,7 @@ int cmd_journal(const std::vector<std::string>& argv) {
                   acked(r.sequence) ? 1 : 0, drift_camera.c_str(), r.drift_100um / 10.0);
     }
   } else {
-    std::printf("journal %s: %zu records, last sequence %u, last acknowledged %u, %zu unacknowledged\n", pos[1].c_str(),
+    std::printf("journal %s: %zu records, last sequence %u, last acknowledged %u, %zu unacknowledged\n", file.c_str(),
                 scan->records.size(), state.last_sequence, state.last_acked, state.unacked.size());
     for (const auto& r : scan->records) {
       if (r.kind == daemon::RecordKind::Result) {
@@ -81,7 +105,7 @@ int cmd_journal(const std::vector<std::string>& argv) {
     }
   }
   for (const auto& issue : scan->issues)
-    std::fprintf(stderr, "palvol journal: %s: offset %llu: %s\n", pos[1].c_str(), static_cast<unsigned long long>(issue.offset),
+    std::fprintf(stderr, "palvol journal: %s: offset %llu: %s\n", file.c_str(), static_cast<unsigned long long>(issue.offset),
                  issue.what.c_str());
   return scan->issues.empty() ? 0 : 3;
 }

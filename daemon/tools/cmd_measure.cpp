@@ -15,48 +15,49 @@
 
 namespace palvol::cli {
 
+namespace {
+
+const Command kSimulate{"palvol simulate",
+                        "usage: palvol simulate --scene FILE [--seed N] [--arch FILE] [--effects all|none] --out DIR\n"
+                        "       palvol simulate --random SEED [--effects all|none] --out DIR\n"
+                        "  renders what the simulated arch's cameras see of a scene (docs/scene-format.md) into the\n"
+                        "  capture DIR (docs/capture-format.md), with the scene's truth; --random draws the scene and\n"
+                        "  the arch (DIR/arch.toml) from SEED (docs/simulator.md)\n",
+                        {"scene", "seed", "out", "arch", "effects", "random"}};
+
+const Command kMeasure{"palvol measure",
+                       "usage: palvol measure DIR [--method voxel|planes|heightmap|all] [--json] [--report OUTDIR]\n"
+                       "                          [--arch FILE] [--calibration FILE]\n"
+                       "  measures the capture DIR with the pipeline; with the capture's truth, the error against it\n"
+                       "  --report OUTDIR     PNGs: depth, segmentation, top view\n"
+                       "  --arch FILE         the arch's working volume (default: the capture's own)\n"
+                       "  --calibration FILE  poses and floor from `palvol calibrate` instead of the capture's\n"
+                       "  exit 0 valid, 3 flagged not valid (the reasons are printed), 2 bad input\n",
+                       {"method", "report", "arch", "calibration"},
+                       {"json"}};
+
+}  // namespace
+
 int cmd_simulate(const std::vector<std::string>& argv) {
-  Args args(argv, {"scene", "seed", "out", "arch", "effects", "random"}, {});
-  if (args.error()) {
-    std::cerr << "palvol simulate: " << args.error()->message << "\n";
-    return 2;
-  }
+  const Args args(kSimulate, argv);
+  if (auto code = args.exit_now()) return *code;
+  if (!args.positional().empty()) return args.usage_error("unexpected argument \"" + args.positional()[0] + "\"");
   if (args.value("random")) return simulate_random(args);  // a random scene and arch (random_bench.cpp)
   auto scene_path = args.value("scene");
   auto out = args.value("out");
-  if (!scene_path || !out) {
-    std::cerr << "usage: palvol simulate --scene FILE [--seed N] [--arch FILE] [--effects all|none] --out DIR\n"
-                 "       palvol simulate --random SEED [--effects all|none] --out DIR\n";
-    return 2;
-  }
+  if (!scene_path || !out) return args.usage_error("needs --scene FILE (or --random SEED) and --out DIR");
   auto seed = args.integer("seed", 1, 0, 1'000'000'000);
-  if (!seed) {
-    std::cerr << "palvol simulate: " << seed.error().message << "\n";
-    return 2;
-  }
+  if (!seed) return args.bad(seed.error());
   auto arch = arch_from(args);
-  if (!arch) {
-    std::cerr << "palvol simulate: " << arch.error().message << "\n";
-    return 2;
-  }
-  if (auto e = args.value("effects")) {
-    if (*e == "none") {
-      arch->effects = SensorEffects::none();
-    } else if (*e != "all") {
-      std::cerr << "palvol simulate: option --effects: expected all or none, got \"" << *e << "\"\n";
-      return 2;
-    }
-  }
+  if (!arch) return args.bad(arch.error());
+  auto off = effects_off(args);
+  if (!off) return args.bad(off.error());
+  if (*off) arch->effects = SensorEffects::none();
   auto scene = sim::load_scene(*scene_path);
-  if (!scene) {
-    std::cerr << "palvol simulate: " << scene.error().message << "\n";
-    return 2;
-  }
+  if (!scene) return args.bad(scene.error());
+  if (auto ok = prepare_output_dir(*out, "out"); !ok) return args.bad(ok.error());
   const Capture c = sim::simulate(*arch, *scene, static_cast<std::uint64_t>(*seed));
-  if (auto w = write_capture(c, *out); !w) {
-    std::cerr << "palvol simulate: " << w.error().message << "\n";
-    return 1;
-  }
+  if (auto w = write_capture(c, *out); !w) return args.failed(w.error().message);
   std::printf("%s: %s, seed %ld -> %s (truth: %.4f m3, %.0f x %.0f x %.0f mm)\n", scene_path->c_str(), scene->name.c_str(), *seed,
               out->c_str(), scene->truth.volume_m3, scene->truth.length_mm, scene->truth.width_mm, scene->truth.height_mm);
   return 0;
@@ -198,62 +199,39 @@ void print_text(const std::string& dir, const Measurement& m, const Capture& c, 
 }  // namespace
 
 int cmd_measure(const std::vector<std::string>& argv) {
-  Args args(argv, {"method", "report", "arch", "calibration"}, {"json"});
-  if (args.error()) {
-    std::cerr << "palvol measure: " << args.error()->message << "\n";
-    return 2;
-  }
-  if (args.positional().size() != 1) {
-    std::cerr << "usage: palvol measure DIR [--method voxel|planes|heightmap|all] [--json] [--report OUTDIR] [--arch FILE] "
-                 "[--calibration FILE]\n";
-    return 2;
-  }
+  const Args args(kMeasure, argv);
+  if (auto code = args.exit_now()) return *code;
+  if (args.positional().size() != 1)
+    return args.usage_error(args.positional().empty() ? "no capture DIR"
+                                                      : "one capture DIR, got " + std::to_string(args.positional().size()));
   auto methods = parse_methods(args.value("method").value_or("all"));
-  if (!methods) {
-    std::cerr << "palvol measure: " << methods.error().message << "\n";
-    return 2;
-  }
+  if (!methods) return args.bad(methods.error());
   std::optional<Arch> arch;
   if (args.value("arch")) {
     auto a = arch_from(args);
-    if (!a) {
-      std::cerr << "palvol measure: " << a.error().message << "\n";
-      return 2;
-    }
+    if (!a) return args.bad(a.error());
     arch = *a;
   }
   const std::string dir = args.positional()[0];
   auto capture = read_capture(dir);
-  if (!capture) {
-    std::cerr << "palvol measure: " << capture.error().message << "\n";
-    return 2;
-  }
+  if (!capture) return args.bad(capture.error());
   if (auto f = args.value("calibration")) {
     // The commissioning result overrides the poses and floor the capture carries (docs/calibration.md).
     auto cal = calib::read_calibration(*f);
-    if (!cal) {
-      std::cerr << "palvol measure: " << cal.error().message << "\n";
-      return 2;
-    }
+    if (!cal) return args.bad(cal.error());
     std::vector<CameraModel> models;
     for (const auto& c : capture->cameras) models.push_back(c.model);
     GroundPlane g;
-    if (auto r = calib::apply(*cal, models, g); !r) {
-      std::cerr << "palvol measure: " << *f << ": " << r.error().message << "\n";
-      return 2;
-    }
+    if (auto r = calib::apply(*cal, models, g); !r) return args.bad(*f + ": " + r.error().message);
     for (std::size_t i = 0; i < models.size(); ++i) capture->cameras[i].model.camera_to_world = models[i].camera_to_world;
     capture->ground_plane = g;
   }
   auto geometry = capture->geometry();
-  if (!geometry) {
-    std::cerr << "palvol measure: " << geometry.error().message << "\n";
-    return 2;
-  }
+  if (!geometry) return args.bad(geometry.error());
   auto pipeline = Pipeline::create(*geometry, pipeline_config_for(arch ? &*arch : nullptr));
-  if (!pipeline) {
-    std::cerr << "palvol measure: " << pipeline.error().message << "\n";
-    return 2;
+  if (!pipeline) return args.bad(pipeline.error());
+  if (auto r = args.value("report")) {
+    if (auto ok = prepare_output_dir(*r, "report"); !ok) return args.bad(ok.error());
   }
   std::vector<FrameView> frames;
   for (const auto& cam : capture->cameras) frames.push_back(cam.view());
@@ -265,10 +243,7 @@ int cmd_measure(const std::vector<std::string>& argv) {
     print_text(dir, m, *capture, *pipeline);
   }
   if (auto r = args.value("report")) {
-    if (auto w = report::write_measurement_report(*r, *capture, *pipeline, m); !w) {
-      std::cerr << "palvol measure: " << w.error().message << "\n";
-      return 1;
-    }
+    if (auto w = report::write_measurement_report(*r, *capture, *pipeline, m); !w) return args.failed(w.error().message);
     if (!args.flag("json")) std::printf("  report written to %s\n", r->c_str());
   }
   return m.valid() ? 0 : 3;

@@ -39,26 +39,28 @@ std::int64_t triggered(SoftwareTrigger& trigger) {
   return trigger.wait(ev, std::chrono::seconds(10)) == TriggerWait::Event ? ev.timestamp_ns : 0;
 }
 
+const Command kRecord{"palvol record",
+                      "usage: palvol record --config FILE --out DIR [--count N] [--interval-ms MS]\n"
+                      "  writes DIR/seq-0001 ... one capture per frame set, from the cameras FILE (palvold's) names\n"
+                      "  --count N         frame sets to take (1)\n"
+                      "  --interval-ms MS  pause between sets (1000)\n",
+                      {"config", "out", "count", "interval-ms"}};
+
 }  // namespace
 
 int cmd_record(const std::vector<std::string>& argv) {
-  Args args(argv, {"config", "out", "count", "interval-ms"}, {});
+  const Args args(kRecord, argv);
+  if (auto code = args.exit_now()) return *code;
+  if (!args.positional().empty()) return args.usage_error("unexpected argument \"" + args.positional()[0] + "\"");
+  if (!args.value("config") || !args.value("out")) return args.usage_error("needs --config FILE and --out DIR");
   auto count = args.integer("count", 1, 1, 100000);
+  if (!count) return args.bad(count.error());
   auto interval = args.integer("interval-ms", 1000, 0, 3'600'000);
-  if (args.error() || !args.positional().empty() || !args.value("config") || !args.value("out") || !count || !interval) {
-    if (args.error()) std::cerr << "palvol record: " << args.error()->message << "\n";
-    if (!count) std::cerr << "palvol record: " << count.error().message << "\n";
-    if (!interval) std::cerr << "palvol record: " << interval.error().message << "\n";
-    std::cerr << "usage: palvol record --config FILE --out DIR [--count N] [--interval-ms MS]\n"
-                 "  writes DIR/seq-0001 ... one capture per frame set, from the cameras FILE (palvold's) names\n";
-    return 2;
-  }
+  if (!interval) return args.bad(interval.error());
   const std::filesystem::path out = *args.value("out");
   auto a = daemon::assemble(std::filesystem::path(*args.value("config")));
-  if (!a) {
-    std::cerr << "palvol record: " << a.error().message << "\n";
-    return 2;
-  }
+  if (!a) return args.bad(a.error());
+  if (auto ok = prepare_output_dir(out.string(), "out"); !ok) return args.bad(ok.error());
   daemon::ArchFrameSource& source = *a->source;
   if (auto r = a->software->start(); !r) {
     std::cerr << "palvol record: " << r.error().message << "\n";

@@ -1,5 +1,6 @@
 // palvol study precision | interference | sweep: the paper's §2 camera study (Figs. 4-11).
 #include "cli.hpp"
+#include "progress.hpp"
 
 #include "palvol/report/study_pictures.hpp"
 #include "palvol/study/study.hpp"
@@ -13,24 +14,33 @@ namespace palvol::cli {
 
 namespace {
 
-constexpr const char* kUsage =
+const Command kStudy{"palvol study",
+                     "usage: palvol study precision|interference|sweep ...   (the paper's §2; docs/sensors.md)\n"
+                     "       palvol study precision CAPTURES... [--camera NAME] [--target-distance M | --target-plane a,b,c,d]\n"
+                     "                              [--target-tolerance PCT] [--report OUTDIR]\n"
+                     "       palvol study interference --alone CAPTURES... --together CAPTURES... [--camera NAME]\n"
+                     "                              [--target-distance M | --target-plane a,b,c,d] [--report OUTDIR]\n"
+                     "       palvol study sweep [--frames N] [--distances M,M,...] [--plot FILE.svg]\n"};
+const Command kPrecision{
+    "palvol study precision",
     "usage: palvol study precision CAPTURES... [--camera NAME] [--target-distance M | --target-plane a,b,c,d]\n"
     "                              [--target-tolerance PCT] [--report OUTDIR]\n"
-    "       palvol study interference --alone CAPTURES... --together CAPTURES... [--camera NAME]\n"
-    "                              [--target-distance M | --target-plane a,b,c,d] [--report OUTDIR]\n"
-    "       palvol study sweep [--frames N] [--distances M,M,...] [--plot FILE.svg]\n";
+    "  one camera's per-pixel σ of depth over 2 or more captures of a static scene, its dropout and, with a\n"
+    "  flat target at a known distance or plane, its error (the paper's Figs. 4-7)\n",
+    {"camera", "target-distance", "target-plane", "target-tolerance", "report"}};
+const Command kInterference{"palvol study interference",
+                            "usage: palvol study interference --alone CAPTURES... --together CAPTURES... [--camera NAME]\n"
+                            "                              [--target-distance M | --target-plane a,b,c,d] [--report OUTDIR]\n"
+                            "  the same camera alone and with a second device running: σ, dropout and depth change, and where\n"
+                            "  in the image it is affected (the paper's Figs. 8-11)\n",
+                            {"camera", "target-distance", "target-plane", "target-tolerance", "report"}};
+const Command kSweep{"palvol study sweep",
+                     "usage: palvol study sweep [--frames N] [--distances M,M,...] [--plot FILE.svg]\n"
+                     "  a flat target facing one simulated camera of each technology, four materials, at each\n"
+                     "  distance (0.8 ... 4 m): σ and error against the sensor model (the paper's Figs. 4 and 6)\n",
+                     {"frames", "distances", "plot"}};
 
 const char* tech_name(Technology t) { return t == Technology::StructuredLight ? "structured light" : "ToF"; }
-
-Result<double> positive_number(const Args& args, const std::string& name, double lo, double hi) {
-  const std::string v = *args.value(name);
-  char* end = nullptr;
-  const double x = std::strtod(v.c_str(), &end);
-  if (v.empty() || *end != '\0' || !std::isfinite(x) || x < lo || x > hi)
-    return fail("option --" + name + ": expected a number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got \"" +
-                v + "\"");
-  return x;
-}
 
 Result<std::optional<study::Target>> target_from(const Args& args) {
   const bool dist = args.value("target-distance").has_value(), plane = args.value("target-plane").has_value();
@@ -41,14 +51,14 @@ Result<std::optional<study::Target>> target_from(const Args& args) {
   }
   study::Target t;
   if (dist) {
-    PALVOL_TRY(d, positive_number(args, "target-distance", 0.01, 100.0));
+    PALVOL_TRY(d, args.number("target-distance", 0, 0.01, 100.0));
     t.distance_m = d;
   } else {
     PALVOL_TRY(p, study::parse_plane(*args.value("target-plane")));
     t.world_plane = p;
   }
   if (args.value("target-tolerance")) {
-    PALVOL_TRY(tol, positive_number(args, "target-tolerance", 0.1, 100.0));
+    PALVOL_TRY(tol, args.number("target-tolerance", 0, 0.1, 100.0));
     t.tolerance = tol / 100.0;
   }
   return std::optional<study::Target>{t};
@@ -72,27 +82,21 @@ void print_precision(const study::Precision& p) {
   if (!p.amplitude.empty()) std::printf("  mean ToF amplitude: %.0f counts\n", p.mean_amplitude);
 }
 
-int bad(const char* cmd, const Error& e) {
-  std::cerr << "palvol study " << cmd << ": " << e.message << "\n";
-  return 2;
-}
-
 int cmd_precision(const std::vector<std::string>& argv) {
-  Args args(argv, {"camera", "target-distance", "target-plane", "target-tolerance", "report"}, {});
-  if (args.error()) return bad("precision", *args.error());
+  const Args args(kPrecision, argv);
+  if (auto code = args.exit_now()) return *code;
   if (args.positional().size() < 2)
-    return bad("precision", Error{"needs at least 2 captures of a static scene, got " + std::to_string(args.positional().size()) +
-                                  "\n" + kUsage});
+    return args.usage_error("needs at least 2 captures of a static scene, got " + std::to_string(args.positional().size()));
   auto target = target_from(args);
-  if (!target) return bad("precision", target.error());
+  if (!target) return args.bad(target.error());
+  if (auto dir = args.value("report")) {
+    if (auto ok = prepare_output_dir(*dir, "report"); !ok) return args.bad(ok.error());
+  }
   auto p = study::precision_of(args.positional(), args.value("camera").value_or(""), *target);
-  if (!p) return bad("precision", p.error());
+  if (!p) return args.bad(p.error());
   print_precision(*p);
   if (auto dir = args.value("report")) {
-    if (auto w = report::write_precision_maps(*dir, *p); !w) {
-      std::cerr << "palvol study precision: " << w.error().message << "\n";
-      return 1;
-    }
+    if (auto w = report::write_precision_maps(*dir, *p); !w) return args.failed(w.error().message);
     std::printf("  maps: %s/%s.{depth,sigma%s}.png\n", dir->c_str(), p->camera.c_str(), p->has_target ? ",error" : "");
   }
   return 0;
@@ -106,6 +110,8 @@ int cmd_interference(const std::vector<std::string>& argv) {
     const std::string& a = argv[i];
     if (a == "--alone" || a == "--together") {
       list = a == "--alone" ? &alone : &together;
+    } else if (a == "--help" || a == "-h") {
+      rest.push_back(a);
     } else if (a.rfind("--", 0) == 0) {
       list = nullptr;
       rest.push_back(a);
@@ -116,23 +122,24 @@ int cmd_interference(const std::vector<std::string>& argv) {
       rest.push_back(a);
     }
   }
-  Args args(rest, {"camera", "target-distance", "target-plane", "target-tolerance", "report"}, {});
-  if (args.error()) return bad("interference", *args.error());
-  if (!args.positional().empty())
-    return bad("interference", Error{"unexpected argument \"" + args.positional()[0] + "\"\n" + kUsage});
+  const Args args(kInterference, rest);
+  if (auto code = args.exit_now()) return *code;
+  if (!args.positional().empty()) return args.usage_error("unexpected argument \"" + args.positional()[0] + "\"");
   for (const auto& [name, l] : {std::pair{"--alone", &alone}, std::pair{"--together", &together}})
     if (l->size() < 2)
-      return bad("interference",
-                 Error{std::string(name) + " needs at least 2 captures, got " + std::to_string(l->size()) + "\n" + kUsage});
+      return args.usage_error(std::string(name) + " needs at least 2 captures, got " + std::to_string(l->size()));
   auto target = target_from(args);
-  if (!target) return bad("interference", target.error());
+  if (!target) return args.bad(target.error());
+  if (auto dir = args.value("report")) {
+    if (auto ok = prepare_output_dir(*dir, "report"); !ok) return args.bad(ok.error());
+  }
   const std::string camera = args.value("camera").value_or("");
   auto a = study::precision_of(alone, camera, *target);
-  if (!a) return bad("interference", Error{"--alone: " + a.error().message});
+  if (!a) return args.bad("--alone: " + a.error().message);
   auto t = study::precision_of(together, camera, *target);
-  if (!t) return bad("interference", Error{"--together: " + t.error().message});
+  if (!t) return args.bad("--together: " + t.error().message);
   auto r = study::compare(std::move(*a), std::move(*t));
-  if (!r) return bad("interference", r.error());
+  if (!r) return args.bad(r.error());
   std::printf("alone:    ");
   print_precision(r->alone);
   std::printf("together: ");
@@ -151,20 +158,21 @@ int cmd_interference(const std::vector<std::string>& argv) {
   else
     std::printf("  none found: no block's σ rose by more than 10 %% nor its holes by 5 points beyond chance\n");
   if (auto dir = args.value("report")) {
-    if (auto w = report::write_interference_maps(*dir, *r); !w) {
-      std::cerr << "palvol study interference: " << w.error().message << "\n";
-      return 1;
-    }
+    if (auto w = report::write_interference_maps(*dir, *r); !w) return args.failed(w.error().message);
     std::printf("  maps: %s/sigma-{alone,together,change}.png\n", dir->c_str());
   }
   return 0;
 }
 
 int cmd_sweep(const std::vector<std::string>& argv) {
-  Args args(argv, {"frames", "distances", "plot"}, {});
-  if (args.error()) return bad("sweep", *args.error());
+  const Args args(kSweep, argv);
+  if (auto code = args.exit_now()) return *code;
+  if (!args.positional().empty()) return args.usage_error("unexpected argument \"" + args.positional()[0] + "\"");
   auto frames = args.integer("frames", 20, 2, 1000);
-  if (!frames) return bad("sweep", frames.error());
+  if (!frames) return args.bad(frames.error());
+  if (auto plot = args.value("plot")) {
+    if (auto ok = check_output_file(*plot, "plot"); !ok) return args.bad(ok.error());
+  }
   std::vector<double> distances = {0.8, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0};
   if (auto d = args.value("distances")) {
     distances.clear();
@@ -175,7 +183,7 @@ int cmd_sweep(const std::vector<std::string>& argv) {
       char* stop = nullptr;
       const double x = std::strtod(item.c_str(), &stop);
       if (item.empty() || *stop != '\0' || !(x >= 0.3 && x <= 10))
-        return bad("sweep", Error{"option --distances: expected numbers in [0.3, 10] m separated by commas, got \"" + *d + "\""});
+        return args.bad("option --distances: expected numbers in [0.3, 10] m separated by commas, got \"" + *d + "\"");
       distances.push_back(x);
       pos = end + 1;
     }
@@ -183,6 +191,7 @@ int cmd_sweep(const std::vector<std::string>& argv) {
   const sim::MaterialId materials[] = {sim::MaterialId::Cardboard, sim::MaterialId::WhitePlastic, sim::MaterialId::BlackPlastic,
                                        sim::MaterialId::Paper};
   std::vector<study::SweepPoint> points;
+  Progress progress("palvol study sweep", 2 * std::size(materials) * distances.size(), "points");
   std::printf("palvol study sweep: a flat target facing one simulated camera, %ld frames per point (paper: 100)\n", *frames);
   std::printf("  %-16s %-13s %6s %7s %9s %9s %9s %9s %6s %9s %7s\n", "technology", "material", "dist m", "pixels", "σ mm",
               "median", "interior", "model σ", "ratio", "error mm", "drop %");
@@ -193,6 +202,7 @@ int cmd_sweep(const std::vector<std::string>& argv) {
         const auto first_seed = 1 + 1000 * static_cast<std::uint64_t>(points.size());
         points.push_back(study::sweep_point(tech, mat, d, static_cast<int>(*frames), first_seed));
         const auto& p = points.back();
+        progress.step();
         if (!p.seen) {
           std::printf("  %-16s %-13s %6.2f %7s   no data: out of range or too dark\n", tech_name(tech), sim::material(mat).name,
                       d, "0");
@@ -224,10 +234,7 @@ int cmd_sweep(const std::vector<std::string>& argv) {
     }
   }
   if (auto plot = args.value("plot")) {
-    if (auto w = report::write_sweep_svg(*plot, points); !w) {
-      std::cerr << "palvol study sweep: " << w.error().message << "\n";
-      return 1;
-    }
+    if (auto w = report::write_sweep_svg(*plot, points); !w) return args.failed(w.error().message);
     std::printf("\nplot: %s\n", plot->c_str());
   }
   return 0;
@@ -236,13 +243,11 @@ int cmd_sweep(const std::vector<std::string>& argv) {
 }  // namespace
 
 int cmd_study(const std::vector<std::string>& argv) {
-  const std::string sub = argv.empty() ? "" : argv[0];
-  const std::vector<std::string> rest(argv.begin() + (argv.empty() ? 0 : 1), argv.end());
-  if (sub == "precision") return cmd_precision(rest);
-  if (sub == "interference") return cmd_interference(rest);
-  if (sub == "sweep") return cmd_sweep(rest);
-  std::cerr << kUsage;
-  return 2;
+  if (auto code = no_subcommand(kStudy, argv, {"precision", "interference", "sweep"})) return *code;
+  const std::vector<std::string> rest = after_first(argv);
+  if (argv[0] == "precision") return cmd_precision(rest);
+  if (argv[0] == "interference") return cmd_interference(rest);
+  return cmd_sweep(rest);
 }
 
 }  // namespace palvol::cli

@@ -1,5 +1,6 @@
 // palvol simulate --random and palvol bench accuracy --random (docs/simulator.md, "Random scenes").
 #include "random_bench.hpp"
+#include "progress.hpp"
 
 #include "palvol/base/numeric.hpp"
 #include "palvol/hal/sim/random_scene.hpp"
@@ -50,12 +51,6 @@ std::string arch_toml(const Arch& a) {
     if (sl) s += "baseline_m = " + num(c.baseline_m) + "\n";
   }
   return s;
-}
-
-Result<bool> effects_off(const Args& args) {
-  const std::string e = args.value("effects").value_or("all");
-  if (e != "all" && e != "none") return fail("option --effects: expected all or none, got \"" + e + "\"");
-  return e == "none";
 }
 
 // One random scene measured with all three methods.
@@ -364,28 +359,21 @@ void print_table(const char* title, std::span<const SceneResult* const> rs) {
 }  // namespace
 
 int simulate_random(const Args& args) {
-  auto seed = args.integer("random", 1, 0, 1'000'000'000);
-  auto off = effects_off(args);
+  if (args.value("scene") || args.value("arch") || args.value("seed"))
+    return args.usage_error("--random SEED draws its own scene and arch (no --scene, --arch or --seed)");
   auto out = args.value("out");
-  if (!seed || !off || !out || args.value("scene") || args.value("arch") || args.value("seed")) {
-    if (!seed) std::cerr << "palvol simulate: " << seed.error().message << "\n";
-    if (!off) std::cerr << "palvol simulate: " << off.error().message << "\n";
-    if (seed && off)
-      std::cerr << "usage: palvol simulate --random SEED [--effects all|none] --out DIR (no --scene, --arch or --seed)\n";
-    return 2;
-  }
+  if (!out) return args.usage_error("needs --out DIR");
+  auto seed = args.integer("random", 1, 0, 1'000'000'000);
+  if (!seed) return args.bad(seed.error());
+  auto off = effects_off(args);
+  if (!off) return args.bad(off.error());
+  if (auto ok = prepare_output_dir(*out, "out"); !ok) return args.bad(ok.error());
   sim::RandomScene rs = sim::draw_random_scene(static_cast<std::uint64_t>(*seed));
   if (*off) rs.arch.effects = SensorEffects::none();
   const Capture c = sim::simulate(rs.arch, rs.scene, static_cast<std::uint64_t>(*seed));
-  if (auto w = write_capture(c, *out); !w) {
-    std::cerr << "palvol simulate: " << w.error().message << "\n";
-    return 1;
-  }
+  if (auto w = write_capture(c, *out); !w) return args.failed(w.error().message);
   const std::filesystem::path arch_file = std::filesystem::path(*out) / "arch.toml";
-  if (auto w = write_file_atomic(arch_file, arch_toml(rs.arch)); !w) {
-    std::cerr << "palvol simulate: " << w.error().message << "\n";
-    return 1;
-  }
+  if (auto w = write_file_atomic(arch_file, arch_toml(rs.arch)); !w) return args.failed(w.error().message);
   const Truth& t = rs.scene.truth;
   std::string reasons;
   for (const auto& r : t.expect_reasons) reasons += (reasons.empty() ? "" : ", ") + r;
@@ -397,28 +385,26 @@ int simulate_random(const Args& args) {
 }
 
 int bench_random(const Args& args) {
+  if (args.value("scenes") || args.value("seeds") || args.value("arch") || args.value("calibration"))
+    return args.usage_error("--random draws its own scenes and arches (no --scenes, --seeds, --arch or --calibration)");
   auto n = args.integer("random", 100, 1, 100000);
   auto first = args.integer("seed", 1, 0, 1'000'000'000);
   auto off = effects_off(args);
   for (const Error* e : {n ? nullptr : &n.error(), first ? nullptr : &first.error(), off ? nullptr : &off.error()})
-    if (e) {
-      std::cerr << "palvol bench accuracy: " << e->message << "\n";
-      return 2;
-    }
-  if (args.value("scenes") || args.value("seeds") || args.value("arch") || args.value("calibration")) {
-    std::cerr
-        << "palvol bench accuracy: --random draws its own scenes and arches (no --scenes, --seeds, --arch or --calibration)\n";
-    return 2;
-  }
+    if (e) return args.bad(*e);
   const bool json = args.flag("json");
   const bool knock = args.flag("knock");
   const auto count = static_cast<std::size_t>(*n);
   std::vector<SceneResult> results(count);
   std::atomic<std::size_t> next{0};
   const auto t0 = std::chrono::steady_clock::now();
+  Progress progress("palvol bench accuracy", count, "scenes");
   // Two workers (the box's two cores); each renders and measures whole scenes.
   auto work = [&] {
-    for (std::size_t i = next++; i < count; i = next++) results[i] = run_one(static_cast<std::uint64_t>(*first) + i, *off, knock);
+    for (std::size_t i = next++; i < count; i = next++) {
+      results[i] = run_one(static_cast<std::uint64_t>(*first) + i, *off, knock);
+      progress.step();
+    }
   };
   std::thread other(work);
   work();

@@ -50,10 +50,37 @@ std::string to_json(const Calibration& c) {
   return j.dump(2) + "\n";
 }
 
+namespace {
+
+// What a file given as a calibration is when it is none (a TOML file, a capture manifest, a
+// scene): said with what a calibration file is, before any field is read.
+std::unexpected<Error> not_a_calibration(const std::string& src, const std::string& what) {
+  return fail(src + ": not a calibration file (" + what + "; a calibration is the JSON file with \"format\": \"" +
+              kCalibrationFormat + "\" that `palvol calibrate ... --out FILE` writes, docs/calibration.md)");
+}
+
+Result<> is_calibration(const Result<nlohmann::json>& doc, const std::string& src) {
+  if (!doc) {
+    std::string why = doc.error().message;
+    if (why.rfind(src + ": ", 0) == 0) why.erase(0, src.size() + 2);
+    return not_a_calibration(src, "not JSON: " + why);
+  }
+  if (!doc->is_object()) return not_a_calibration(src, "JSON, but not an object");
+  const auto format = doc->find("format");
+  if (format == doc->end() || !format->is_string()) return not_a_calibration(src, "it has no \"format\"");
+  const std::string f = format->get_ref<const std::string&>().substr(0, 60);
+  // Another version of the calibration format is a calibration still: its field says so below.
+  if (f.rfind("palvol-calibration/", 0) != 0) return not_a_calibration(src, "its format is \"" + f + "\"");
+  return {};
+}
+
+}  // namespace
+
 Result<Calibration> parse_calibration(const std::string& text, const std::string& src) {
-  PALVOL_TRY(doc, parse_json(text, src));
+  auto parsed = parse_json(text, src);
+  PALVOL_CHECK(is_calibration(parsed, src));
+  const nlohmann::json& doc = *parsed;
   const JsonReader root(doc, src);
-  PALVOL_CHECK(root.require_object("a JSON object"));
   PALVOL_CHECK(root.choice("format", {kCalibrationFormat}));
   Calibration c;
   PALVOL_TRY(created, root.string("created"));

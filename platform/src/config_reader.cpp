@@ -1,5 +1,7 @@
 #include "palvol/platform/config_reader.hpp"
 
+#include "palvol/platform/files.hpp"
+
 #include <toml++/toml.h>
 
 #include <cmath>
@@ -45,21 +47,9 @@ std::string range_text(double lo, double hi) {
 }  // namespace
 
 Result<ConfigNode> ConfigNode::parse_file(const std::filesystem::path& path) {
-  auto doc = std::make_shared<Document>();
-  doc->source = path.string();
-  try {
-    doc->root = toml::parse_file(path.string());
-  } catch (const toml::parse_error& e) {
-    std::ostringstream ss;
-    ss << path.string();
-    if (e.source().begin.line > 0) ss << ':' << e.source().begin.line << ':' << e.source().begin.column;
-    ss << ": " << e.description();
-    return fail(ss.str());
-  } catch (const std::exception& e) {
-    return fail(path.string() + ": " + e.what());
-  }
-  const void* root = &doc->root;
-  return ConfigNode(std::move(doc), root, "");
+  // Read by the one file reader: a missing file or a directory is named as such, not parsed.
+  PALVOL_TRY(text, read_text_file(path));
+  return parse_string(text, path.string());
 }
 
 Result<ConfigNode> ConfigNode::parse_string(std::string_view text, std::string source_name) {
