@@ -107,6 +107,10 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME cli_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/cli_smoke.sh $<TARGET_FILE:palvol> ${PROJECT_SOURCE_DIR})
   add_test(NAME study_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/study_cli.sh $<TARGET_FILE:palvol> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_smoke study_cli PROPERTIES TIMEOUT 120 LABELS integration)
+  # The command line's contract (docs/cli.md): help, usage errors, --version, bad input, progress.
+  add_test(NAME cli_contract COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/cli_contract.sh $<TARGET_FILE:palvol>
+           $<TARGET_FILE:palvold> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  set_tests_properties(cli_contract PROPERTIES TIMEOUT 60 LABELS integration)
 
   # palvold: the real daemon on 127.0.0.1 with the simulated arch, driven by Debian's pymodbus,
   # mbpoll and socat (tests/integration/palvold_test.py).

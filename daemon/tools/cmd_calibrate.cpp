@@ -149,9 +149,8 @@ Result<> write_check_report(const std::filesystem::path& dir, const std::vector<
 
 // palvol calibrate relevel: the calibration's cameras re-levelled from their floor in CAPTURE.
 int cmd_relevel(const Args& a, const std::string& dir, const std::vector<calib::CameraView>& views) {
-  auto file = a.value("calibration");
-  if (!file) return a.usage_error("needs --calibration FILE, the calibration in force (docs/calibration.md)");
-  auto cal = calib::read_calibration(*file);
+  const std::string file = *a.value("calibration");  // required: checked before the capture is read
+  auto cal = calib::read_calibration(file);
   if (!cal) return a.bad(cal.error().message);
   calib::RelevelOptions o;
   if (auto arch_file = a.value("arch")) {
@@ -164,12 +163,12 @@ int cmd_relevel(const Args& a, const std::string& dir, const std::vector<calib::
     std::cerr << "palvol calibrate relevel: refused: " << r.error().message << "\n";
     return 3;
   }
-  std::printf("re-levelled from the floor, capture %s, calibration %s\n", dir.c_str(), file->c_str());
+  std::printf("re-levelled from the floor, capture %s, calibration %s\n", dir.c_str(), file.c_str());
   std::printf("  %-8s %8s %10s %10s %12s %11s\n", "camera", "floor", "tilt deg", "height mm", "before mm", "after mm");
   for (const auto& c : r->cameras)
     std::printf("  %-8s %8d %10.3f %10.1f %12.1f %11.1f\n", c.name.c_str(), c.floor_points, c.tilt_deg, c.height_mm, c.before_mm,
                 c.after_mm);
-  return write_out(a, r->calibration, {dir, *file}, " (a new calibration: palvold records its id with every result)");
+  return write_out(a, r->calibration, {dir, file}, " (a new calibration: palvold records its id with every result)");
 }
 
 int cmd_demo_calibration(const Args& a) {
@@ -247,6 +246,8 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
   }
   if (a.positional().size() != 1)
     return a.usage_error(a.positional().empty() ? "no CAPTURE" : "one CAPTURE, got " + std::to_string(a.positional().size()));
+  const char* required = sub == "extrinsics" ? "points" : sub == "auto" ? "target" : sub == "relevel" ? "calibration" : nullptr;
+  if (required && !a.value(required)) return a.usage_error(std::string("needs --") + required + " FILE (docs/calibration.md)");
   if (auto out = a.value("out")) {
     if (auto ok = check_output_file(*out, "out"); !ok) return a.bad(ok.error());
   }
@@ -297,15 +298,13 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
     if (!o) return a.bad(o.error().message);
     Result<calib::Calibration> cal = fail("");
     if (sub == "extrinsics") {
-      auto file = a.value("points");
-      if (!file) return a.usage_error("needs --points FILE (docs/calibration.md)");
-      auto kp = calib::read_keypoints(*file);
+      const std::string file = *a.value("points");  // required: checked before the capture is read
+      auto kp = calib::read_keypoints(file);
       if (!kp) return a.bad(kp.error().message);
       cal = calib::calibrate_extrinsics(views, *kp, *o);
     } else {
-      auto file = a.value("target");
-      if (!file) return a.usage_error("needs --target FILE (docs/calibration.md)");
-      auto t = calib::read_target(*file);
+      const std::string file = *a.value("target");  // required: checked before the capture is read
+      auto t = calib::read_target(file);
       if (!t) return a.bad(t.error().message);
       cal = calib::calibrate_auto(views, *t, *o);
     }
@@ -345,24 +344,37 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
   if (!bound) return a.bad(bound.error().message);
   const auto pairs = calib::overlap_residuals(views, poses);
   std::printf("overlap residuals (point to plane, 1 cm voxels), capture %s\n", dir.c_str());
-  std::printf("  %-16s %9s %10s %8s\n", "pair", "overlap", "median mm", "RMS mm");
-  bool drift = false;
+  std::printf("  %-16s %9s %10s %8s  %s\n", "pair", "overlap", "median mm", "RMS mm", "verdict");
+  int checked = 0, drifted = 0;
   for (const auto& p : pairs) {
-    const bool off = p.overlap_points > 0 && p.median_mm > *bound;
-    drift |= off;
     const std::string name =
         views[static_cast<std::size_t>(p.a)].model.name + "-" + views[static_cast<std::size_t>(p.b)].model.name;
-    std::printf("  %-16s %9d %10.2f %8.2f%s\n", name.c_str(), p.overlap_points, p.median_mm, p.rms_mm, off ? "  DRIFT" : "");
+    char verdict[96];
+    if (p.overlap_points == 0)
+      std::snprintf(verdict, sizeof verdict, "not checked (no overlap)");
+    else
+      std::snprintf(verdict, sizeof verdict, "median %.1f mm (threshold %.1f mm): %s", p.median_mm, *bound,
+                    p.median_mm > *bound ? "DRIFT" : "OK");
+    checked += p.overlap_points > 0;
+    drifted += p.overlap_points > 0 && p.median_mm > *bound;
+    std::printf("  %-16s %9d %10.2f %8.2f  %s\n", name.c_str(), p.overlap_points, p.median_mm, p.rms_mm, verdict);
   }
   if (auto r = a.value("report")) {
     if (auto w = write_check_report(*r, views, poses); !w) return a.failed(w.error().message);
     std::printf("  report written to %s (fused-top.png, fused-side.png)\n", r->c_str());
   }
-  if (drift) {
+  // PASS (exit 0) only when some pair overlaps and none is above the threshold.
+  if (checked == 0) {
+    std::printf("calibration check: FAIL (no two cameras overlap: nothing to compare)\n");
+    return 3;
+  }
+  if (drifted > 0) {
+    std::printf("calibration check: FAIL (%d of %d pairs above %.1f mm)\n", drifted, checked, *bound);
     std::cerr << "palvol calibrate check: the cameras disagree by more than " << *bound
               << " mm (median): a camera has moved; recalibrate\n";
     return 3;
   }
+  std::printf("calibration check: PASS (%d pairs within %.1f mm)\n", checked, *bound);
   return 0;
 }
 
