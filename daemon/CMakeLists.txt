@@ -16,7 +16,7 @@ add_library(palvold_core STATIC
 target_include_directories(palvold_core PUBLIC palvold)
 target_link_libraries(palvold_core
   PUBLIC palvol_sim palvol_pipeline palvol_platform palvol_usb palvol_gpiod palvol_v4l2 palvol_sync palvol_replay
-         palvol_arch PkgConfig::MODBUS
+         palvol_arch palvol_pictures PkgConfig::MODBUS
   PRIVATE palvol_warnings)
 if(TARGET palvol_openni2)
   target_link_libraries(palvold_core PUBLIC palvol_openni2)
@@ -25,8 +25,7 @@ endif()
 
 # palvold: the appliance (docs/config.md, docs/modbus.md).
 add_executable(palvold palvold/main.cpp)
-# No palvol_report: the box draws no pictures (its evidence is the frames; docs/config.md), so
-# palvold loads no OpenCV.
+# No palvol_report: palvold loads no OpenCV; its evidence pictures come from palvol_pictures.
 target_link_libraries(palvold PRIVATE palvold_core palvol_capture palvol_warnings)
 
 # The tools' libraries: the sensor study, the pictures (the only OpenCV user), commissioning in

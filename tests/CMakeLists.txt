@@ -41,6 +41,8 @@ if(TARGET opencv_imgcodecs)
   # The reports' cv::Mat adapter (daemon/report/src/png_mat.cpp), checked with OpenCV's reader.
   palvol_unit_test(test_png_mat SOURCES test_png_mat.cpp LIBS palvol_report opencv_core opencv_imgcodecs)
 endif()
+# The pictures of a result, read back from their PNG files; colours against OpenCV's colour map.
+palvol_unit_test(test_pictures SOURCES test_pictures.cpp LIBS palvol_pictures opencv_core opencv_imgproc)
 # Absurd sizes (a PNG header of 2^31 pixels, a million cameras) refused before allocating; no
 # OpenCV, so in every build.
 palvol_unit_test(test_capture_limits SOURCES test_capture_limits.cpp LIBS palvol_capture palvol_platform)

@@ -957,7 +957,7 @@ TEST(PngCodec, ReadsSixteenBitColourAsRgbWithNativeSamples) {
 }
 
 TEST(PngCodec, EncodedRgbaDecodesInOpenCvAsTheSamePixels) {
-  png::Image img{3, 2, 4, 8, {}};
+  png::Image img{3, 2, 4, 8, {}, {}};
   for (int i = 0; i < 6; ++i)
     img.data.insert(img.data.end(), {static_cast<std::uint8_t>(10 + i), static_cast<std::uint8_t>(100 + i),
                                      static_cast<std::uint8_t>(200 + i), static_cast<std::uint8_t>(i * 40)});
@@ -974,7 +974,7 @@ TEST(PngCodec, EncodedRgbaDecodesInOpenCvAsTheSamePixels) {
 }
 
 TEST(PngCodec, EncodeRejectsDataThatDoesNotMatchTheSize) {
-  png::Image img{3, 2, 1, 16, std::vector<std::uint8_t>(11)};
+  png::Image img{3, 2, 1, 16, std::vector<std::uint8_t>(11), {}};
   std::vector<unsigned char> buf;
   const auto r = png::encode(img, buf);
   ASSERT_FALSE(r.has_value());

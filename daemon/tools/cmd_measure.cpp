@@ -5,6 +5,8 @@
 #include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
+#include "palvol/platform/crc32.hpp"
+#include "palvol/platform/files.hpp"
 #include "palvol/report/measurement_report.hpp"
 
 #include <nlohmann/json.hpp>
@@ -215,10 +217,12 @@ int cmd_measure(const std::vector<std::string>& argv) {
   const std::string dir = args.positional()[0];
   auto capture = read_capture(dir);
   if (!capture) return args.bad(capture.error());
+  std::optional<std::uint32_t> calibration_id;  // as palvold records it: the file's CRC-32
   if (auto f = args.value("calibration")) {
     // The commissioning result overrides the poses and floor the capture carries (docs/calibration.md).
     auto cal = calib::read_calibration(*f);
     if (!cal) return args.bad(cal.error());
+    if (auto text = read_text_file(*f)) calibration_id = crc32(std::as_bytes(std::span(text->data(), text->size())));
     std::vector<CameraModel> models;
     for (const auto& c : capture->cameras) models.push_back(c.model);
     GroundPlane g;
@@ -230,8 +234,12 @@ int cmd_measure(const std::vector<std::string>& argv) {
   if (!geometry) return args.bad(geometry.error());
   auto pipeline = Pipeline::create(*geometry, pipeline_config_for(arch ? &*arch : nullptr));
   if (!pipeline) return args.bad(pipeline.error());
+  report::Stamp stamp;
   if (auto r = args.value("report")) {
     if (auto ok = prepare_output_dir(*r, "report"); !ok) return args.bad(ok.error());
+    auto s = report::capture_stamp(dir, *capture, calibration_id);
+    if (!s) return args.bad(s.error());
+    stamp = std::move(*s);
   }
   std::vector<FrameView> frames;
   for (const auto& cam : capture->cameras) frames.push_back(cam.view());
@@ -243,8 +251,11 @@ int cmd_measure(const std::vector<std::string>& argv) {
     print_text(dir, m, *capture, *pipeline);
   }
   if (auto r = args.value("report")) {
-    if (auto w = report::write_measurement_report(*r, *capture, *pipeline, m); !w) return args.failed(w.error().message);
-    if (!args.flag("json")) std::printf("  report written to %s\n", r->c_str());
+    if (auto w = report::write_measurement_report(*r, *capture, *pipeline, m, stamp); !w) return args.failed(w.error().message);
+    if (!args.flag("json"))
+      std::printf("  report written to %s, stamped %s\n", r->c_str(),
+                  stamp.sequence ? "with palvold's sequence, time and calibration"
+                                 : "with the capture's name: no sequence (not a palvold result)");
   }
   return m.valid() ? 0 : 3;
 }

@@ -10,7 +10,6 @@
 #include "palvol/hal/capture.hpp"
 #include "palvol/platform/clock.hpp"
 
-#include <cstdio>
 #include <iostream>
 #include <thread>
 
@@ -41,7 +40,7 @@ std::int64_t triggered(SoftwareTrigger& trigger) {
 
 const Command kRecord{"palvol record",
                       "usage: palvol record --config FILE --out DIR [--count N] [--interval-ms MS]\n"
-                      "  writes DIR/seq-0001 ... one capture per frame set, from the cameras FILE (palvold's) names\n"
+                      "  writes DIR/seq-00000001 ... one capture per frame set, from the cameras FILE (palvold's) names\n"
                       "  --count N         frame sets to take (1)\n"
                       "  --interval-ms MS  pause between sets (1000)\n",
                       {"config", "out", "count", "interval-ms"}};
@@ -83,8 +82,7 @@ int cmd_record(const std::vector<std::string>& argv) {
                 << "\n";
       return 1;
     }
-    char name[32];
-    std::snprintf(name, sizeof name, "seq-%04ld", k);
+    const std::string name = sequence_dir_name(static_cast<std::uint32_t>(k));
     Capture c = source.last_capture();
     c.timestamp_ns = at;
     c.truth.reset();  // a recording knows no truth (on the simulated arch, what was recorded is its frames)

@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <fstream>
@@ -484,14 +485,14 @@ Result<> write_png(const fs::path& path, const png::Image& image) {
 
 // check_buffers() has matched the buffer sizes to the intrinsics.
 Result<> write_gray16(const fs::path& path, const std::vector<std::uint16_t>& data, const Intrinsics& in) {
-  png::Image m{in.width, in.height, 1, 16, {}};
+  png::Image m{in.width, in.height, 1, 16, {}, {}};
   m.data.resize(data.size() * sizeof(std::uint16_t));
   std::memcpy(m.data.data(), data.data(), m.data.size());
   return write_png(path, m);
 }
 
 Result<> write_rgb(const fs::path& path, const std::vector<Rgb8>& data, const Intrinsics& in) {
-  png::Image m{in.width, in.height, 3, 8, {}};
+  png::Image m{in.width, in.height, 3, 8, {}, {}};
   m.data.reserve(data.size() * 3);
   for (const Rgb8& px : data) m.data.insert(m.data.end(), {px.r, px.g, px.b});
   return write_png(path, m);
@@ -584,6 +585,12 @@ Result<> write_capture(const Capture& capture, const std::filesystem::path& dir)
   } catch (...) {
     return fail(dir.string() + ": unexpected error while writing the capture");
   }
+}
+
+std::string sequence_dir_name(std::uint32_t sequence) {
+  char name[24];
+  std::snprintf(name, sizeof name, "seq-%08u", sequence);
+  return name;
 }
 
 }  // namespace palvol

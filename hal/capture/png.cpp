@@ -74,6 +74,10 @@ bool decode(std::FILE* file, std::uint64_t file_bytes, ReadTarget& target, png_b
   if (colour == PNG_COLOR_TYPE_GRAY && bits < 8) png_set_expand_gray_1_2_4_to_8(png);
   if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
   if (bits == 16 && kSwap16) png_set_swap(png);
+  png_textp text = nullptr;
+  int text_count = 0;
+  png_get_text(png, info, &text, &text_count);
+  for (int i = 0; i < text_count; ++i) target.image.text.emplace_back(text[i].key, text[i].text);
   png_read_update_info(png, info);
   bits = png_get_bit_depth(png, info);
   const int channels = png_get_channels(png, info);
@@ -85,7 +89,10 @@ bool decode(std::FILE* file, std::uint64_t file_bytes, ReadTarget& target, png_b
   image.data.resize(image.row_bytes() * h);
   for (png_uint_32 y = 0; y < h; ++y) rows[y] = image.data.data() + image.row_bytes() * y;
   png_read_image(png, rows);
-  png_read_end(png, nullptr);
+  const int before = text_count;
+  png_read_end(png, info);  // text after the pixels lands in info too, after the earlier chunks
+  png_get_text(png, info, &text, &text_count);
+  for (int i = before; i < text_count; ++i) target.image.text.emplace_back(text[i].key, text[i].text);
   png_destroy_read_struct(&png, &info, nullptr);
   return true;
 }
@@ -101,7 +108,7 @@ void on_write(png_structp png, png_bytep data, png_size_t n) {
 }
 void on_flush(png_structp) {}
 
-bool encode_rows(const Image& image, WriteTarget& target, png_bytep* rows) {
+bool encode_rows(const Image& image, WriteTarget& target, png_bytep* rows, png_textp text) {
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, target.error, on_error, on_warning);
   if (!png) return false;
   png_infop info = png_create_info_struct(png);
@@ -117,6 +124,7 @@ bool encode_rows(const Image& image, WriteTarget& target, png_bytep* rows) {
   png_set_compression_level(png, 1);
   png_set_IHDR(png, info, static_cast<png_uint_32>(image.width), static_cast<png_uint_32>(image.height), bits,
                kColour[image.channels], PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  if (!image.text.empty()) png_set_text(png, info, text, static_cast<int>(image.text.size()));
   png_write_info(png, info);
   if (bits == 16 && kSwap16) png_set_swap(png);
   // libpng takes non-const rows but only reads them when writing.
@@ -155,10 +163,20 @@ Result<> encode(const Image& image, std::vector<unsigned char>& out) {
     return fail("PNG encoding: a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " " +
                 std::to_string(image.depth) + "-bit image of " + std::to_string(image.channels) + " channels needs " +
                 std::to_string(expected) + " bytes, got " + std::to_string(image.data.size()));
+  std::vector<png_text> text(image.text.size());
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const auto& [key, value] = image.text[i];
+    if (key.empty() || key.size() > 79 || key.find('\0') != std::string::npos)
+      return fail("PNG encoding: a tEXt key must have 1 to 79 characters, got \"" + key + "\"");
+    text[i].compression = PNG_TEXT_COMPRESSION_NONE;
+    text[i].key = const_cast<png_charp>(key.c_str());  // libpng only reads them
+    text[i].text = const_cast<png_charp>(value.c_str());
+    text[i].text_length = value.size();
+  }
   out.clear();
   WriteTarget target{&out};
   std::vector<png_bytep> rows(static_cast<std::size_t>(image.height));
-  if (!encode_rows(image, target, rows.data())) return fail(std::string("PNG encoding failed: ") + target.error);
+  if (!encode_rows(image, target, rows.data(), text.data())) return fail(std::string("PNG encoding failed: ") + target.error);
   return {};
 }
 

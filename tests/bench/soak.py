@@ -96,7 +96,7 @@ def main():
     work = tempfile.mkdtemp(prefix="palvol-soak-")
     d = None
     try:
-        rec = os.path.join(work, "recorded", "seq-0001")
+        rec = os.path.join(work, "recorded", "seq-00000001")
         subprocess.run([os.path.join(build, "daemon", "palvol"), "simulate", "--scene", os.path.join(src, "etc", "scenes",
                         "case09.json"), "--seed", "5", "--out", rec], check=True, capture_output=True, timeout=120)
         d = Palvold(build, config(work, src, os.path.dirname(rec)), work)

@@ -774,7 +774,7 @@ def scenario_rtu():
 def scenario_replay():
     """A recorded arch played back through the real-camera path: three cameras streaming into their
     rings, a Modbus trigger takes the frame set nearest to it; memory locked."""
-    rec = os.path.join(WORK, "recorded", "seq-0001")
+    rec = os.path.join(WORK, "recorded", "seq-00000001")
     out = subprocess.run([PALVOL, "simulate", "--scene", os.path.join(SRC, "etc", "scenes", SCENE), "--seed", "5",
                           "--out", rec], capture_output=True, text=True, timeout=60)
     check(out.returncode == 0, "palvol simulate wrote a capture to replay")
@@ -849,14 +849,14 @@ port_file = "{os.path.join(WORK, 'port')}"
         outdir = os.path.join(WORK, "recorded-again")
         out = subprocess.run([PALVOL, "record", "--config", cfg, "--out", outdir, "--count", "2", "--interval-ms", "50"],
                              capture_output=True, text=True, timeout=60)
-        check(out.returncode == 0 and sorted(os.listdir(outdir)) == ["seq-0001", "seq-0002"],
+        check(out.returncode == 0 and sorted(os.listdir(outdir)) == ["seq-00000001", "seq-00000002"],
               "palvol record wrote 2 captures: %s" % out.stdout.split())
         def volume(capture):
             r = subprocess.run([PALVOL, "measure", "--json", "--method", "heightmap", capture], capture_output=True, text=True,
                                timeout=60)
             return json.loads(r.stdout)["methods"]["heightmap"]["volume_m3"]
         source_volume = volume(rec)
-        check(all(volume(os.path.join(outdir, k)) == source_volume for k in ("seq-0001", "seq-0002")),
+        check(all(volume(os.path.join(outdir, k)) == source_volume for k in ("seq-00000001", "seq-00000002")),
               "the recorded captures measure exactly as the source capture (%.6f m3)" % source_volume)
         out = subprocess.run([PALVOL, "record", "--config", cfg, "--out", outdir, "--count", "0"], capture_output=True,
                              text=True, timeout=60)

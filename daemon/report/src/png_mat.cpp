@@ -23,7 +23,7 @@ Result<png::Image> to_png_image(const cv::Mat& image) {
   if (image.empty() || (depth != CV_8U && depth != CV_16U) || image.channels() < 1 || image.channels() > 4 || image.dims != 2)
     return fail("PNG report image: expected an 8- or 16-bit image of 1 to 4 channels, got OpenCV type " +
                 cv::typeToString(image.type()) + (image.empty() ? " (empty)" : ""));
-  png::Image out{image.cols, image.rows, image.channels(), depth == CV_16U ? 16 : 8, {}};
+  png::Image out{image.cols, image.rows, image.channels(), depth == CV_16U ? 16 : 8, {}, {}};
   const std::size_t row_bytes = out.row_bytes();
   out.data.resize(row_bytes * static_cast<std::size_t>(out.height));
   for (int y = 0; y < image.rows; ++y) {

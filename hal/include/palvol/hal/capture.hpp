@@ -59,6 +59,10 @@ struct Capture {
   [[nodiscard]] Result<ArchGeometry> geometry() const;
 };
 
+// The directory name of frame set or result number `sequence` ("seq-00000042"): `palvol record`'s
+// captures and palvold's evidence. At least eight digits, so that name order is number order.
+[[nodiscard]] std::string sequence_dir_name(std::uint32_t sequence);
+
 // Reads and validates a capture directory. Never throws.
 [[nodiscard]] Result<Capture> read_capture(const std::filesystem::path& dir);
 

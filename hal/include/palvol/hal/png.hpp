@@ -11,6 +11,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <string>
+#include <utility>
 #include <vector>
 
 namespace palvol::png {
@@ -24,6 +26,9 @@ struct Image {
   // Row-major, channels interleaved, rows packed (no padding); 16-bit samples in native byte
   // order (PNG stores them big-endian; read/encode swap).
   std::vector<std::uint8_t> data;
+  // tEXt chunks (key, value), Latin-1, keys of 1 to 79 characters: written before the pixels,
+  // read from before and after them.
+  std::vector<std::pair<std::string, std::string>> text;
 
   [[nodiscard]] std::size_t bytes_per_pixel() const {
     return static_cast<std::size_t>(channels) * static_cast<std::size_t>(depth / 8);

@@ -6,14 +6,21 @@
 #include "palvol/base/result.hpp"
 #include "palvol/hal/capture.hpp"
 #include "palvol/pipeline/pipeline.hpp"
+#include "palvol/report/picture.hpp"
 
 #include <filesystem>
 
 namespace palvol::report {
 
-// <camera>.depth.png, <camera>.segmentation.png and top-view.png for the last measurement of
-// `pipeline` on `capture`.
+// <camera>.depth-view.png, <camera>.segmentation.png and top-view.png for the last measurement
+// of `pipeline` on `capture`, each stamped with `stamp`.
 [[nodiscard]] Result<> write_measurement_report(const std::filesystem::path& dir, const Capture& capture,
-                                                const Pipeline& pipeline, const Measurement& m);
+                                                const Pipeline& pipeline, const Measurement& m, const Stamp& stamp);
+
+// What `dir` (a capture) can be stamped with: palvold's evidence names its sequence, time and
+// calibration in result.json; any other capture only its name (`source`) and, when its
+// timestamp is Unix time, that time. `calibration_id`: the file given with --calibration.
+[[nodiscard]] Result<Stamp> capture_stamp(const std::filesystem::path& dir, const Capture& capture,
+                                          std::optional<std::uint32_t> calibration_id);
 
 }  // namespace palvol::report
