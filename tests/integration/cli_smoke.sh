@@ -23,8 +23,11 @@ assert abs(h["height_mm"] - t["height_mm"]) < 10, (h, t)
 print("measure --json: heightmap %.4f m3 vs truth %.4f m3" % (h["volume_m3"], t["volume_m3"]))
 PY
 
-"$palvol" measure "$work/c" --report "$work/r" > /dev/null
-for f in left.segmentation.png right.depth.png top-view.png; do test -s "$work/r/$f"; done
+"$palvol" measure "$work/c" --report "$work/r" > "$work/report.txt"
+for f in left.segmentation.png right.depth-view.png top-view.png; do test -s "$work/r/$f"; done
+# Not palvold's evidence: stamped with the capture's name (tEXt chunks are plain bytes), no sequence, and said so.
+grep -q "no sequence (not a palvold result)" "$work/report.txt"
+grep -aq "palvol:source.c" "$work/r/top-view.png" && ! grep -aq "palvol:sequence" "$work/r/top-view.png"
 
 # A broken manifest: exit code 2 and a message that names the file and the field.
 sed -i 's/"fx": [0-9.e+-]*/"fx": -3/' "$work/c/capture.json"
@@ -42,10 +45,14 @@ grep -q "pose error" "$work/demo.txt"
 grep -q "ground.json" "$work/cal.json"
 "$palvol" calibrate auto "$work/cal/auto/capture" --target "$work/cal/auto/target.toml" --out "$work/cal-auto.json" > /dev/null
 grep -q '"format": "palvol-calibration/1"' "$work/cal.json"
-"$palvol" calibrate check "$work/cal/manual/capture" --calibration "$work/cal.json" --report "$work/chk" > /dev/null
+"$palvol" calibrate check "$work/cal/manual/capture" --calibration "$work/cal.json" --report "$work/chk" > "$work/check.txt"
 test -s "$work/chk/fused-top.png" && test -s "$work/chk/fused-side.png"
+# Each pair's verdict against the threshold, and the check's.
+test "$(grep -c "(threshold 6.0 mm): OK$" "$work/check.txt")" -eq 3 || { cat "$work/check.txt"; exit 1; }
+grep -q "^calibration check: PASS" "$work/check.txt"
 # The capture's own (perturbed) poses disagree: exit 3, drift reported.
-if "$palvol" calibrate check "$work/cal/manual/capture" > /dev/null 2>&1; then echo "drift not caught"; exit 1; fi
+if "$palvol" calibrate check "$work/cal/manual/capture" --max-residual-mm 5 > "$work/check.txt" 2>&1; then echo "drift not caught"; exit 1; fi
+grep -q "(threshold 5.0 mm): DRIFT$" "$work/check.txt" && grep -q "^calibration check: FAIL" "$work/check.txt"
 "$palvol" simulate --scene "$src/etc/scenes/case01.json" --seed 2 --out "$work/c2" > /dev/null
 "$palvol" measure "$work/c2" --calibration "$work/cal-auto.json" > /dev/null || test $? -eq 3
 # Refusals: fewer than 3 keypoints; a calibration file with a broken field.

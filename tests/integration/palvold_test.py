@@ -13,6 +13,7 @@ import re
 import shutil
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import tempfile
@@ -32,6 +33,23 @@ PALVOL = os.path.join(BUILD, "daemon", "palvol")
 SCENE = "case09.json"
 WORK = tempfile.mkdtemp(prefix="palvold-test-")
 
+
+
+def png_header(path):
+    """(bit depth, colour type, tEXt chunks) of a PNG file, walked chunk by chunk."""
+    data = open(path, "rb").read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
+    at, text, ihdr = 8, {}, None
+    while at + 12 <= len(data):
+        n = struct.unpack(">I", data[at:at + 4])[0]
+        kind, body = data[at + 4:at + 8], data[at + 8:at + 8 + n]
+        if kind == b"IHDR":
+            ihdr = (body[8], body[9])
+        elif kind == b"tEXt":
+            key, _, value = body.partition(b"\0")
+            text[key.decode("latin-1")] = value.decode("latin-1")
+        at += 12 + n
+    return ihdr[0], ihdr[1], text
 
 
 def check(cond, what):
@@ -364,6 +382,20 @@ def scenario_tcp():
     kept = sorted(os.listdir(evidence))
     check(kept == ["seq-00000002", "seq-00000003"] and os.path.exists(os.path.join(evidence, kept[-1], "capture.json")),
           "evidence of the last 2 results kept: %s" % kept)
+    # Beside each raw 16-bit depth PNG a viewable 8-bit RGB one, and the top view, stamped with the
+    # result's sequence and calibration id (tEXt chunks, read from the file's bytes).
+    last = os.path.join(evidence, kept[-1])
+    for cam in json.load(open(os.path.join(last, "capture.json")))["cameras"]:
+        raw = png_header(os.path.join(last, cam["name"] + ".depth.png"))
+        view = png_header(os.path.join(last, cam["name"] + ".depth-view.png"))
+        check(raw[:2] == (16, 0) and view[:2] == (8, 2), "evidence %s: raw depth 16-bit grey, depth view 8-bit RGB" % cam["name"])
+        check(view[2].get("palvol:sequence") == "3" and view[2].get("palvol:picture") == "depth",
+              "evidence %s: depth view stamped with sequence 3" % cam["name"])
+    top = png_header(os.path.join(last, "top-view.png"))
+    result = json.load(open(os.path.join(last, "result.json")))
+    check(top[:2] == (8, 2) and top[2].get("palvol:calibration_id") == "%08x" % result["calibration_id"]
+          and top[2].get("palvol:time_utc") == result["time_utc"] and "palvol:scale_m_per_px" in top[2],
+          "evidence top view: 8-bit RGB, stamped with the result's calibration id and time, its scale")
     # The evidence is the frames: measured again on a workstation it gives the published result.
     published = json.load(open(os.path.join(evidence, kept[-1], "result.json")))
     out = subprocess.run([PALVOL, "measure", "--json", "--method", "heightmap", os.path.join(evidence, kept[-1])],
@@ -375,8 +407,9 @@ def scenario_tcp():
     report = os.path.join(WORK, "report")
     out = subprocess.run([PALVOL, "measure", "--report", report, os.path.join(evidence, kept[-1])], capture_output=True,
                          text=True, timeout=60)
-    check(out.returncode == 0 and os.path.getsize(os.path.join(report, "top-view.png")) > 0,
-          "its pictures drawn from the evidence with palvol measure --report")
+    check(out.returncode == 0 and "with palvold's sequence" in out.stdout
+          and png_header(os.path.join(report, "top-view.png"))[2].get("palvol:sequence") == "3",
+          "its pictures drawn from the evidence with palvol measure --report, stamped from its result.json")
     print("  " + d.wait_log(r"stopped: .*", 1).group(0))
 
 
