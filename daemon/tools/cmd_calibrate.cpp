@@ -6,6 +6,7 @@
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/platform/clock.hpp"
 #include "palvol/report/fused_views.hpp"
+#include "palvol/report/measurement_report.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -141,10 +142,10 @@ Result<calib::ExtrinsicsOptions> options(const Args& a, const std::vector<calib:
 
 // The fused cloud of the capture's cameras through `poses` (fused-top.png, fused-side.png).
 Result<> write_check_report(const std::filesystem::path& dir, const std::vector<calib::CameraView>& views,
-                            const std::vector<Pose>& poses) {
+                            const std::vector<Pose>& poses, const report::Stamp& stamp) {
   std::vector<report::CameraCloud> clouds;
   for (std::size_t c = 0; c < views.size(); ++c) clouds.push_back({views[c].model.name, poses[c], calib::deproject(views[c], 1)});
-  return report::write_fused_views(dir, clouds);
+  return report::write_fused_views(dir, clouds, stamp);
 }
 
 // palvol calibrate relevel: the calibration's cameras re-levelled from their floor in CAPTURE.
@@ -342,6 +343,8 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
   }
   auto bound = number(a, "max-residual-mm", 6.0);
   if (!bound) return a.bad(bound.error().message);
+  auto stamp = report::capture_stamp(dir, *capture, a.value("calibration"));
+  if (!stamp) return a.bad(stamp.error().message);
   const auto pairs = calib::overlap_residuals(views, poses);
   std::printf("overlap residuals (point to plane, 1 cm voxels), capture %s\n", dir.c_str());
   std::printf("  %-16s %9s %10s %8s  %s\n", "pair", "overlap", "median mm", "RMS mm", "verdict");
@@ -360,7 +363,7 @@ int cmd_calibrate(const std::vector<std::string>& argv) {
     std::printf("  %-16s %9d %10.2f %8.2f  %s\n", name.c_str(), p.overlap_points, p.median_mm, p.rms_mm, verdict);
   }
   if (auto r = a.value("report")) {
-    if (auto w = write_check_report(*r, views, poses); !w) return a.failed(w.error().message);
+    if (auto w = write_check_report(*r, views, poses, *stamp); !w) return a.failed(w.error().message);
     std::printf("  report written to %s (fused-top.png, fused-side.png)\n", r->c_str());
   }
   // PASS (exit 0) only when some pair overlaps and none is above the threshold.

@@ -5,8 +5,6 @@
 #include "palvol/hal/calibration_file.hpp"
 #include "palvol/hal/sim/renderer.hpp"
 #include "palvol/hal/sim/scene.hpp"
-#include "palvol/platform/crc32.hpp"
-#include "palvol/platform/files.hpp"
 #include "palvol/report/measurement_report.hpp"
 
 #include <nlohmann/json.hpp>
@@ -217,12 +215,10 @@ int cmd_measure(const std::vector<std::string>& argv) {
   const std::string dir = args.positional()[0];
   auto capture = read_capture(dir);
   if (!capture) return args.bad(capture.error());
-  std::optional<std::uint32_t> calibration_id;  // as palvold records it: the file's CRC-32
   if (auto f = args.value("calibration")) {
     // The commissioning result overrides the poses and floor the capture carries (docs/calibration.md).
     auto cal = calib::read_calibration(*f);
     if (!cal) return args.bad(cal.error());
-    if (auto text = read_text_file(*f)) calibration_id = crc32(std::as_bytes(std::span(text->data(), text->size())));
     std::vector<CameraModel> models;
     for (const auto& c : capture->cameras) models.push_back(c.model);
     GroundPlane g;
@@ -237,7 +233,7 @@ int cmd_measure(const std::vector<std::string>& argv) {
   report::Stamp stamp;
   if (auto r = args.value("report")) {
     if (auto ok = prepare_output_dir(*r, "report"); !ok) return args.bad(ok.error());
-    auto s = report::capture_stamp(dir, *capture, calibration_id);
+    auto s = report::capture_stamp(dir, *capture, args.value("calibration"));
     if (!s) return args.bad(s.error());
     stamp = std::move(*s);
   }

@@ -50,6 +50,9 @@ test -s "$work/chk/fused-top.png" && test -s "$work/chk/fused-side.png"
 # Each pair's verdict against the threshold, and the check's.
 test "$(grep -c "(threshold 6.0 mm): OK$" "$work/check.txt")" -eq 3 || { cat "$work/check.txt"; exit 1; }
 grep -q "^calibration check: PASS" "$work/check.txt"
+# Its pictures stamped with the calibration id palvold would record: the file's CRC-32 (Python's zlib).
+id=$(/usr/bin/python3 -c "import sys, zlib; print('%08x' % zlib.crc32(open(sys.argv[1], 'rb').read()))" "$work/cal.json")
+grep -aq "palvol:calibration_id.$id" "$work/chk/fused-top.png" || { echo "fused-top.png not stamped with $id"; exit 1; }
 # The capture's own (perturbed) poses disagree: exit 3, drift reported.
 if "$palvol" calibrate check "$work/cal/manual/capture" --max-residual-mm 5 > "$work/check.txt" 2>&1; then echo "drift not caught"; exit 1; fi
 grep -q "(threshold 5.0 mm): DRIFT$" "$work/check.txt" && grep -q "^calibration check: FAIL" "$work/check.txt"

@@ -8,13 +8,21 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <string_view>
 #include <system_error>
 
 namespace palvol::report {
 
 namespace {
 
-Result<> fused_views(const std::filesystem::path& dir, std::span<const CameraCloud> clouds) {
+Result<> write_stamped(const std::filesystem::path& file, const cv::Mat& view, std::string_view picture, std::string_view title,
+                       const Stamp& stamp) {
+  PALVOL_TRY(body, to_png_image(view));
+  PALVOL_TRY(img, stamped(body, picture, title, stamp));
+  return png::write(file, img);
+}
+
+Result<> fused_views(const std::filesystem::path& dir, std::span<const CameraCloud> clouds, const Stamp& stamp) {
   constexpr double kPx = 0.004, kX0 = -1.2, kY0 = -1.0, kW = 2.4, kH = 2.0;
   const int w = static_cast<int>(kW / kPx), h = static_cast<int>(kH / kPx);
   cv::Mat top(h, w, CV_8UC3, cv::Scalar(25, 25, 25)), side(h, w, CV_8UC3, cv::Scalar(25, 25, 25));
@@ -43,17 +51,17 @@ Result<> fused_views(const std::filesystem::path& dir, std::span<const CameraClo
       cv::putText(*m, clouds[c].name, {22, y}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {255, 255, 255}, 1, cv::LINE_AA);
     }
   }
-  PALVOL_CHECK(write_png(dir / "fused-top.png", top));
-  return write_png(dir / "fused-side.png", side);
+  PALVOL_CHECK(write_stamped(dir / "fused-top.png", top, "fused-top", "all cameras from above (x right, y up)", stamp));
+  return write_stamped(dir / "fused-side.png", side, "fused-side", "all cameras from the side (x right, z up)", stamp);
 }
 
 }  // namespace
 
-Result<> write_fused_views(const std::filesystem::path& dir, std::span<const CameraCloud> clouds) {
+Result<> write_fused_views(const std::filesystem::path& dir, std::span<const CameraCloud> clouds, const Stamp& stamp) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return fail(dir.string() + ": " + ec.message());
-  return drawn(dir, [&] { return fused_views(dir, clouds); });
+  return drawn(dir, [&] { return fused_views(dir, clouds, stamp); });
 }
 
 }  // namespace palvol::report

@@ -5,6 +5,7 @@
 #include "palvol/report/measurement_report.hpp"
 
 #include "palvol/platform/clock.hpp"
+#include "palvol/platform/crc32.hpp"
 #include "palvol/platform/files.hpp"
 #include "palvol/platform/json_reader.hpp"
 #include "palvol/report/png_mat.hpp"
@@ -17,6 +18,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -67,11 +69,14 @@ constexpr std::int64_t kUnixTimeFrom = 978'307'200'000'000'000;
 }  // namespace
 
 Result<Stamp> capture_stamp(const std::filesystem::path& dir, const Capture& capture,
-                            std::optional<std::uint32_t> calibration_id) {
+                            const std::optional<std::string>& calibration_file) {
   Stamp s;
   s.source = std::filesystem::absolute(dir).lexically_normal().filename().string();
   if (s.source.empty()) s.source = std::filesystem::absolute(dir).lexically_normal().parent_path().filename().string();
-  s.calibration_id = calibration_id;
+  if (calibration_file) {
+    PALVOL_TRY(text, read_text_file(*calibration_file));
+    s.calibration_id = crc32(std::as_bytes(std::span(text.data(), text.size())));
+  }
   if (capture.timestamp_ns >= kUnixTimeFrom) s.time_utc = utc_iso8601(capture.timestamp_ns);
   const std::filesystem::path result = dir / "result.json";
   if (!std::filesystem::exists(result)) return s;
@@ -81,7 +86,7 @@ Result<Stamp> capture_stamp(const std::filesystem::path& dir, const Capture& cap
   PALVOL_CHECK(r.require_object("palvold's result (an object)"));
   PALVOL_TRY(sequence, r.integer("sequence", 0, UINT32_MAX, "a result sequence number"));
   s.sequence = static_cast<std::uint32_t>(sequence);
-  if (!calibration_id) {
+  if (!calibration_file) {
     PALVOL_TRY(id, r.integer("calibration_id", 0, UINT32_MAX, "a CRC-32"));
     s.calibration_id = static_cast<std::uint32_t>(id);
   }

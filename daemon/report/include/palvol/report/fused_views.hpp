@@ -4,6 +4,7 @@
 
 #include "palvol/base/result.hpp"
 #include "palvol/pipeline/types.hpp"
+#include "palvol/report/picture.hpp"
 
 #include <Eigen/Core>
 
@@ -20,7 +21,8 @@ struct CameraCloud {
   std::vector<Eigen::Vector3f> points;  // camera frame, metres
 };
 
-// fused-top.png (x right, y up) and fused-side.png (x right, z up).
-[[nodiscard]] Result<> write_fused_views(const std::filesystem::path& dir, std::span<const CameraCloud> clouds);
+// fused-top.png (x right, y up) and fused-side.png (x right, z up), each stamped with `stamp`.
+[[nodiscard]] Result<> write_fused_views(const std::filesystem::path& dir, std::span<const CameraCloud> clouds,
+                                         const Stamp& stamp);
 
 }  // namespace palvol::report

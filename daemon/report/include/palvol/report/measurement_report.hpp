@@ -19,8 +19,9 @@ namespace palvol::report {
 
 // What `dir` (a capture) can be stamped with: palvold's evidence names its sequence, time and
 // calibration in result.json; any other capture only its name (`source`) and, when its
-// timestamp is Unix time, that time. `calibration_id`: the file given with --calibration.
+// timestamp is Unix time, that time. `calibration_file` (--calibration) gives the calibration id
+// as palvold computes it: the file's CRC-32.
 [[nodiscard]] Result<Stamp> capture_stamp(const std::filesystem::path& dir, const Capture& capture,
-                                          std::optional<std::uint32_t> calibration_id);
+                                          const std::optional<std::string>& calibration_file);
 
 }  // namespace palvol::report
