@@ -108,6 +108,18 @@ input_error "option --report: /proc/palvol-report" "$palvol" measure "$work/c" -
 [ ! -s "$work/out" ] || die "measure measured before refusing --report"
 input_error "option --out: /proc/palvol-capture" "$palvol" simulate --scene "$src/etc/scenes/case01.json" --out /proc/palvol-capture
 
+# The shipped examples (etc/examples/) are read as the docs use them.
+run 0 "$palvol" measure "$work/c" --calibration "$src/etc/examples/calibration.json" --method heightmap
+grep -q "heightmap" "$work/out" || die "measure with etc/examples/calibration.json"
+rc=0
+"$palvol" calibrate auto "$work/c" --target "$src/etc/examples/box.toml" > /dev/null 2> "$work/err" || rc=$?
+[ "$rc" -ne 2 ] || die "etc/examples/box.toml refused as a target"
+sed -e "s#^replay_dir = \"[^\"]*\"#replay_dir = \"$work/c\"#" -e "s#\"../arch/paper.toml\"#\"$src/etc/arch/paper.toml\"#" \
+  -e "s#^file = \"calibration.json\"#file = \"$src/etc/examples/calibration.json\"#" -e "s#^path = .*#path = \"$work/replay.bin\"#" \
+  "$src/etc/examples/palvold-replay.toml" > "$work/replay.toml"
+run 0 "$palvold" --check-config "$work/replay.toml"
+grep -q "configuration OK" "$work/out" || die "etc/examples/palvold-replay.toml on a capture does not check"
+
 # Progress: piped, lines on stderr after the first scene and at the end; on a terminal none.
 "$palvol" bench accuracy --random 3 --json 2> "$work/err" | cat > "$work/out"
 grep -q "^palvol bench accuracy: 1/3 scenes, .* left$" "$work/err" || die "bench --random 3 piped: no first progress line"
