@@ -342,6 +342,9 @@ Result<Capture> read_capture_impl(const fs::path& dir, bool images) {
   const fs::path manifest_path = dir / kManifestName;
   const std::string file = manifest_path.string();
   std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    return fail(dir.string() +
+                ": not a capture directory (a capture is a directory holding capture.json; docs/capture-format.md)");
   if (const auto size = fs::file_size(manifest_path, ec); !ec && size > kMaxManifestBytes)
     return fail(file + ": " + std::to_string(size) + " bytes is too large for a manifest");
   auto text = read_text_file(manifest_path);
