@@ -126,7 +126,7 @@ TEST(CaptureLimits, SixtyFiveCamerasAreRefusedAndSixtyFourRead) {
   TempDir tmp;
   std::string depth(4 * 3 * 2, '\0');  // a 4x3 16-bit image, through the codec's writer
   std::vector<unsigned char> encoded;
-  ASSERT_TRUE(palvol::png::encode({4, 3, 1, 16, std::vector<std::uint8_t>(depth.begin(), depth.end())}, encoded).has_value());
+  ASSERT_TRUE(palvol::png::encode({4, 3, 1, 16, std::vector<std::uint8_t>(depth.begin(), depth.end()), {}}, encoded).has_value());
   save(tmp.path() / "d.png", std::string(encoded.begin(), encoded.end()));
   std::string cams;
   for (int i = 0; i < 64; ++i) cams += (i == 0 ? "" : ",") + camera("c" + std::to_string(i));

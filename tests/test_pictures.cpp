@@ -186,5 +186,15 @@ TEST(Pictures, StampedKeepsTheBodyAndRefusesWhatIsNotRgb) {
   EXPECT_NE(refused.error().message.find("expected an 8-bit RGB image"), std::string::npos) << refused.error().message;
 }
 
+TEST(Pictures, TextKeysLibpngCannotWriteAreRefused) {
+  for (const char* key : {"", " leading", "trailing ", "double  space", "tab\there"}) {
+    png::Image img{1, 1, 1, 8, {0}, {{key, "v"}}};
+    std::vector<unsigned char> out;
+    auto r = png::encode(img, out);
+    ASSERT_FALSE(r.has_value()) << key;
+    EXPECT_NE(r.error().message.find("tEXt key"), std::string::npos) << r.error().message;
+  }
+}
+
 }  // namespace
 }  // namespace palvol

@@ -6,6 +6,7 @@
 #include <png.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <bit>
 #include <csetjmp>
 #include <cstdint>
@@ -13,6 +14,7 @@
 #include <cstring>
 #include <fstream>
 #include <string>
+#include <string_view>
 
 namespace palvol::png {
 
@@ -20,6 +22,17 @@ namespace {
 
 // PNG stores 16-bit samples big-endian; Image holds them in native order.
 constexpr bool kSwap16 = std::endian::native == std::endian::little;
+
+// A tEXt key libpng writes: 1 to 79 Latin-1 printable characters, no leading, trailing or
+// double space.
+bool valid_key(std::string_view key) {
+  if (key.empty() || key.size() > 79 || key.front() == ' ' || key.back() == ' ' || key.find("  ") != std::string_view::npos)
+    return false;
+  return std::all_of(key.begin(), key.end(), [](char c) {
+    const auto u = static_cast<unsigned char>(c);
+    return (u >= 32 && u <= 126) || u >= 161;
+  });
+}
 
 struct ReadTarget {
   Image image;
@@ -77,7 +90,8 @@ bool decode(std::FILE* file, std::uint64_t file_bytes, ReadTarget& target, png_b
   png_textp text = nullptr;
   int text_count = 0;
   png_get_text(png, info, &text, &text_count);
-  for (int i = 0; i < text_count; ++i) target.image.text.emplace_back(text[i].key, text[i].text);
+  for (int i = 0; i < text_count; ++i)
+    if (valid_key(text[i].key)) target.image.text.emplace_back(text[i].key, text[i].text);
   png_read_update_info(png, info);
   bits = png_get_bit_depth(png, info);
   const int channels = png_get_channels(png, info);
@@ -92,7 +106,8 @@ bool decode(std::FILE* file, std::uint64_t file_bytes, ReadTarget& target, png_b
   const int before = text_count;
   png_read_end(png, info);  // text after the pixels lands in info too, after the earlier chunks
   png_get_text(png, info, &text, &text_count);
-  for (int i = before; i < text_count; ++i) target.image.text.emplace_back(text[i].key, text[i].text);
+  for (int i = before; i < text_count; ++i)
+    if (valid_key(text[i].key)) target.image.text.emplace_back(text[i].key, text[i].text);
   png_destroy_read_struct(&png, &info, nullptr);
   return true;
 }
@@ -166,8 +181,11 @@ Result<> encode(const Image& image, std::vector<unsigned char>& out) {
   std::vector<png_text> text(image.text.size());
   for (std::size_t i = 0; i < text.size(); ++i) {
     const auto& [key, value] = image.text[i];
-    if (key.empty() || key.size() > 79 || key.find('\0') != std::string::npos)
-      return fail("PNG encoding: a tEXt key must have 1 to 79 characters, got \"" + key + "\"");
+    if (!valid_key(key))
+      return fail(
+          "PNG encoding: a tEXt key must be 1 to 79 printable Latin-1 characters without leading, trailing or "
+          "double spaces, got \"" +
+          key + "\"");
     text[i].compression = PNG_TEXT_COMPRESSION_NONE;
     text[i].key = const_cast<png_charp>(key.c_str());  // libpng only reads them
     text[i].text = const_cast<png_charp>(value.c_str());

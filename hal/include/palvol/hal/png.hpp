@@ -26,8 +26,8 @@ struct Image {
   // Row-major, channels interleaved, rows packed (no padding); 16-bit samples in native byte
   // order (PNG stores them big-endian; read/encode swap).
   std::vector<std::uint8_t> data;
-  // tEXt chunks (key, value), Latin-1, keys of 1 to 79 characters: written before the pixels,
-  // read from before and after them.
+  // tEXt chunks (key, value), Latin-1, keys of 1 to 79 printable characters: written before the
+  // pixels, read from before and after them (chunks with other keys are skipped).
   std::vector<std::pair<std::string, std::string>> text;
 
   [[nodiscard]] std::size_t bytes_per_pixel() const {
