@@ -25,12 +25,14 @@ install(FILES ${_src}/etc/palvold.service DESTINATION ${PALVOL_UNIT_DIR} COMPONE
 install(FILES ${_src}/etc/udev/70-palvol.rules DESTINATION ${PALVOL_UDEV_DIR} COMPONENT palvold)
 install(FILES ${_src}/etc/sysusers.d/palvol.conf DESTINATION lib/sysusers.d COMPONENT palvold)
 # /etc/palvol: the default configuration (the simulated arch, packaging/palvold.toml), the arch
-# and the scenes it names. All conffiles: an upgrade keeps a site's edits.
+# and the scenes it names, and the examples. All conffiles: an upgrade keeps a site's edits.
 install(FILES ${_src}/packaging/palvold.toml DESTINATION ${PALVOL_ETC_DIR} COMPONENT palvold)
 file(GLOB _palvol_arch RELATIVE ${_src}/etc CONFIGURE_DEPENDS ${_src}/etc/arch/*.toml)
 file(GLOB _palvol_scenes RELATIVE ${_src}/etc CONFIGURE_DEPENDS ${_src}/etc/scenes/*.json)
+# The small files the docs' commands use (a box, a calibration, a replay configuration: docs/cli.md).
+file(GLOB _palvol_examples RELATIVE ${_src}/etc CONFIGURE_DEPENDS ${_src}/etc/examples/*)
 set(_palvol_conffiles "${PALVOL_ETC_DIR}/palvold.toml\n")
-foreach(f IN LISTS _palvol_arch _palvol_scenes)
+foreach(f IN LISTS _palvol_arch _palvol_scenes _palvol_examples)
   get_filename_component(_dir "${f}" DIRECTORY)
   install(FILES ${_src}/etc/${f} DESTINATION ${PALVOL_ETC_DIR}/${_dir} COMPONENT palvold)
   string(APPEND _palvol_conffiles "${PALVOL_ETC_DIR}/${f}\n")

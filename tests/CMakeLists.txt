@@ -41,6 +41,8 @@ if(TARGET opencv_imgcodecs)
   # The reports' cv::Mat adapter (daemon/report/src/png_mat.cpp), checked with OpenCV's reader.
   palvol_unit_test(test_png_mat SOURCES test_png_mat.cpp LIBS palvol_report opencv_core opencv_imgcodecs)
 endif()
+# The pictures of a result, read back from their PNG files; colours against OpenCV's colour map.
+palvol_unit_test(test_pictures SOURCES test_pictures.cpp LIBS palvol_pictures opencv_core opencv_imgproc)
 # Absurd sizes (a PNG header of 2^31 pixels, a million cameras) refused before allocating; no
 # OpenCV, so in every build.
 palvol_unit_test(test_capture_limits SOURCES test_capture_limits.cpp LIBS palvol_capture palvol_platform)
@@ -112,6 +114,10 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME cli_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/cli_smoke.sh $<TARGET_FILE:palvol> ${PROJECT_SOURCE_DIR})
   add_test(NAME study_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/study_cli.sh $<TARGET_FILE:palvol> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli_smoke study_cli PROPERTIES TIMEOUT 120 LABELS integration)
+  # The command line's contract (docs/cli.md): help, usage errors, --version, bad input, progress.
+  add_test(NAME cli_contract COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/cli_contract.sh $<TARGET_FILE:palvol>
+           $<TARGET_FILE:palvold> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  set_tests_properties(cli_contract PROPERTIES TIMEOUT 60 LABELS integration)
 
   # palvold: the real daemon on 127.0.0.1 with the simulated arch, driven by Debian's pymodbus,
   # mbpoll and socat (tests/integration/palvold_test.py).

@@ -42,7 +42,7 @@ src=$(sed -n 's/^CMAKE_HOME_DIRECTORY:INTERNAL=//p' "$build/CMakeCache.txt")
 dpkg-deb -c "$daemon" | awk '{print $NF}' > "$work/daemon.contents"
 dpkg-deb -c "$tools" | awk '{print $NF}' > "$work/tools.contents"
 for f in ./usr/bin/palvold ./lib/systemd/system/palvold.service ./lib/udev/rules.d/70-palvol.rules \
-         ./usr/lib/sysusers.d/palvol.conf ./etc/palvol/palvold.toml ./etc/palvol/arch/paper.toml ./etc/palvol/scenes/case01.json \
+         ./usr/lib/sysusers.d/palvol.conf ./etc/palvol/palvold.toml ./etc/palvol/arch/paper.toml ./etc/palvol/scenes/case01.json ./etc/palvol/examples/box.toml \
          ./usr/share/man/man8/palvold.8.gz ./usr/share/doc/palvold/changelog.gz ./usr/share/doc/palvold/copyright \
          ./usr/share/doc/palvold/config.md ./usr/share/doc/palvold/examples/palvol-site.example.toml; do
   grep -qx "$f" "$work/daemon.contents" || fail "palvold lacks $f"
