@@ -62,6 +62,7 @@ std::string extension_columns(const daemon::JournalRecord& r) {
   out += std::string(",") + why;
   for (const std::uint16_t v : r.rounded_mm) out += "," + std::to_string(v);
   return out;
+}
 
 const Command kJournal{"palvol journal",
                        "usage: palvol journal show FILE\n"
