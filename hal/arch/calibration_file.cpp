@@ -60,11 +60,9 @@ std::unexpected<Error> not_a_calibration(const std::string& src, const std::stri
 }
 
 Result<> is_calibration(const Result<nlohmann::json>& doc, const std::string& src) {
-  if (!doc) {
-    std::string why = doc.error().message;
-    if (why.rfind(src + ": ", 0) == 0) why.erase(0, src.size() + 2);
-    return not_a_calibration(src, "not JSON: " + why);
-  }
+  // Not JSON: the reader's message (it names the file and the place), and what was expected,
+  // kept short: the daemon logs it in one line with what it does next.
+  if (!doc) return fail(doc.error().message + " (expected a calibration file: JSON, \"format\": \"" + kCalibrationFormat + "\")");
   if (!doc->is_object()) return not_a_calibration(src, "JSON, but not an object");
   const auto format = doc->find("format");
   if (format == doc->end() || !format->is_string()) return not_a_calibration(src, "it has no \"format\"");

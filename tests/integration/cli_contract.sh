@@ -92,7 +92,7 @@ input_error() {
 input_error "$work/none.bin: no such file" "$palvol" journal show "$work/none.bin"
 input_error "$work: not a file" "$palvol" journal show "$work"
 input_error "palvol-sim.toml: is not a palvol journal" "$palvol" journal export --csv "$src/etc/palvol-sim.toml"
-input_error 'palvol-sim.toml: not a calibration file (not JSON' "$palvol" measure "$work/c" --calibration "$src/etc/palvol-sim.toml"
+input_error 'palvol-sim.toml: invalid JSON (byte offset 0)' "$palvol" measure "$work/c" --calibration "$src/etc/palvol-sim.toml"
 input_error 'capture.json: not a calibration file (its format is "palvol-capture/1"' \
   "$palvol" measure "$work/c" --calibration "$work/c/capture.json"
 input_error 'palvol-calibration/1' "$palvol" calibrate check "$work/c" --calibration "$src/etc/palvol-sim.toml"
