@@ -427,6 +427,35 @@ TEST_F(CycleTest, RefusedTriggersAreCountedFlaggedAndJournaled) {
   EXPECT_EQ(events, expected);
 }
 
+// A trigger taken whose capture then fails: the pallet is not measured, so its refusal comes
+// with the fault, with that trigger's count and load ID; and a flood of refused triggers costs
+// at most kRefusalLines events (fsyncs) in the window, while every one is counted.
+TEST_F(CycleTest, ATakenPalletLostToAFaultIsRefusedAndAFloodIsJournaledOnlySoOften) {
+  make_cycle();
+  source->capture_result = FaultCode::CaptureIncomplete;
+  EXPECT_EQ(cycle->trigger(0, id_of("LOST-1")), TriggerRefusal::None);
+  int faults = 0;
+  for (int i = 0; i < 5 && cycle->state() != CycleState::Fault; ++i)
+    if (cycle->step(now) == CycleEvent::FaultRaised) ++faults;
+  ASSERT_EQ(cycle->state(), CycleState::Fault);
+  EXPECT_EQ(faults, 1);
+  EXPECT_EQ(cycle->refused(), TriggerRefusal::Fault);
+  for (int i = 0; i < 25; ++i) EXPECT_EQ(cycle->trigger(0, id_of("FLOOD")), TriggerRefusal::Fault);
+  EXPECT_EQ(cycle->triggers(), 26u);
+
+  auto scan = scan_journal(dir / "j.bin");
+  ASSERT_TRUE(scan);
+  std::vector<JournalRecord> events;
+  for (const auto& r : scan->records)
+    if (r.kind == RecordKind::Event) events.push_back(r);
+  ASSERT_EQ(events.size(), 10u);  // the lost pallet's, then 9 of the flood's 25
+  EXPECT_EQ(std::string(events[0].load_id.data()), "LOST-1");
+  EXPECT_EQ(events[0].trigger_count, 1u);
+  EXPECT_EQ(events[0].fault_code, static_cast<std::uint16_t>(FaultCode::CaptureIncomplete));
+  EXPECT_EQ(std::string(events[1].load_id.data()), "FLOOD");
+  EXPECT_EQ(events[1].trigger_count, 2u);
+}
+
 // Map v2's registers from the published result and the device's settings: the load ID as
 // characters, the placement in mm and 0.1 degree, ms time, the legal-for-trade block.
 TEST_F(CycleTest, RegistersCarryTheLoadIdPlacementAndLegalBlock) {

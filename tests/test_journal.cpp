@@ -2,6 +2,7 @@
 // skipped, replay gives back the unacknowledged results, rotation keeps them in the new file and
 // loses nothing when it fails, and a file that is not a journal is refused.
 #include "journal.hpp"
+#include "journal_support.hpp"
 
 #include "palvol/platform/crc32.hpp"
 #include "palvol/platform/files.hpp"
@@ -61,14 +62,6 @@ JournalRecord ack(std::uint32_t seq) {
   r.kind = RecordKind::Ack;
   r.sequence = seq;
   return r;
-}
-
-Journal open_journal(const std::filesystem::path& p, std::int64_t max_bytes = 1 << 20) {
-  auto scan = scan_journal(p);
-  EXPECT_TRUE(scan.has_value());
-  auto j = Journal::open(p, max_bytes, 2, *scan);
-  EXPECT_TRUE(j.has_value()) << j.error().message;
-  return std::move(*j);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 // extension costing only itself, the trigger events, rotation carrying the extensions, and a
 // journal written before any of this still read.
 #include "journal.hpp"
+#include "journal_support.hpp"
 
 #include "palvol/platform/crc32.hpp"
 
@@ -53,14 +54,6 @@ JournalRecord extended(std::uint32_t seq, const char* load_id) {
   r.rounded_mm[0] = 1200, r.rounded_mm[1] = 800, r.rounded_mm[2] = 1500;
   r.trigger_count = 40 + seq;
   return r;
-}
-
-Journal open_journal(const std::filesystem::path& p, std::int64_t max_bytes = 1 << 20) {
-  auto scan = scan_journal(p);
-  EXPECT_TRUE(scan.has_value());
-  auto j = Journal::open(p, max_bytes, 2, *scan);
-  EXPECT_TRUE(j.has_value()) << j.error().message;
-  return std::move(*j);
 }
 
 void write_two(const std::filesystem::path& p) {

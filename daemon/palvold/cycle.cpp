@@ -81,10 +81,11 @@ bool Cycle::busy() const {
 
 TriggerRefusal Cycle::trigger(std::int64_t timestamp_ns, const LoadId& load_id) {
   ++triggers_;
-  if (state_ == CycleState::Fault) return refuse(TriggerRefusal::Fault, load_id);
+  if (state_ == CycleState::Fault) return refuse(TriggerRefusal::Fault, load_id, triggers_);
   if (trigger_pending_ || (state_ != CycleState::Idle && state_ != CycleState::WaitingAck))
-    return refuse(TriggerRefusal::Measuring, load_id);
-  if (queue_.size() >= static_cast<std::size_t>(options_.queue_depth)) return refuse(TriggerRefusal::QueueFull, load_id);
+    return refuse(TriggerRefusal::Measuring, load_id, triggers_);
+  if (queue_.size() >= static_cast<std::size_t>(options_.queue_depth))
+    return refuse(TriggerRefusal::QueueFull, load_id, triggers_);
   trigger_pending_ = true;
   trigger_ns_ = timestamp_ns;
   pallet_trigger_ = triggers_;
@@ -93,46 +94,51 @@ TriggerRefusal Cycle::trigger(std::int64_t timestamp_ns, const LoadId& load_id) 
   return TriggerRefusal::None;
 }
 
-TriggerRefusal Cycle::refuse(TriggerRefusal why, const LoadId& load_id) {
+void Cycle::close_refusal_window(Clock::time_point now) {
+  if (now - refusal_window_ < kRefusalWindow) return;
+  if (refusals_unlogged_ > 0)
+    log(LogCategory::Cycle, LogLevel::Warning, "%u more refused triggers neither logged nor journaled in %lld s",
+        refusals_unlogged_,
+        static_cast<long long>(std::chrono::duration_cast<std::chrono::seconds>(now - refusal_window_).count()));
+  refusal_window_ = now;
+  refusal_lines_ = 0;
+  refusals_unlogged_ = 0;
+}
+
+TriggerRefusal Cycle::refuse(TriggerRefusal why, const LoadId& load_id, std::uint32_t trigger) {
   refused_ = why;
   if (why == TriggerRefusal::QueueFull) {
     // The pallet passes unmeasured: the PLC has not taken the queued results.
     overrun_ = true;
     ++overruns_;
   }
-  const auto now = Clock::now();
-  if (now - refusal_window_ >= kRefusalWindow) {
-    if (refusals_unlogged_ > 0)
-      log(LogCategory::Cycle, LogLevel::Warning, "%u more refused triggers not logged in %lld s", refusals_unlogged_,
-          static_cast<long long>(std::chrono::duration_cast<std::chrono::seconds>(now - refusal_window_).count()));
-    refusal_window_ = now;
-    refusal_lines_ = 0;
-    refusals_unlogged_ = 0;
-  }
-  if (refusal_lines_ < kRefusalLines) {
-    ++refusal_lines_;
-    char id[kLoadIdChars + 1];
-    load_id_text(load_id, id);
-    if (why == TriggerRefusal::QueueFull)
-      log(LogCategory::Cycle, LogLevel::Warning,
-          "overrun %u: trigger %u refused (queue-full), load ID \"%s\": a pallet passed unmeasured, %zu results wait for "
-          "the PLC's acknowledgement",
-          overruns_, triggers_, id, queue_.size());
-    else if (why == TriggerRefusal::Fault)
-      log(LogCategory::Cycle, LogLevel::Warning,
-          "trigger %u refused (fault), load ID \"%s\": fault %u (%s); the pallet is not measured", triggers_, id,
-          static_cast<unsigned>(fault_), fault_name(fault_));
-    else
-      log(LogCategory::Cycle, LogLevel::Warning, "trigger %u refused (%s), load ID \"%s\": %s%s", triggers_, refusal_name(why),
-          id, trigger_pending_ ? "a trigger waits to be taken" : "the cycle is in ", trigger_pending_ ? "" : state_name(state_));
-  } else {
+  close_refusal_window(Clock::now());
+  // A flood (a client repeating the trigger command during a fault) costs one line and one
+  // fsync'ed event each for the first kRefusalLines of a window, then a count.
+  if (refusal_lines_ >= kRefusalLines) {
     ++refusals_unlogged_;
+    return why;
   }
+  ++refusal_lines_;
+  char id[kLoadIdChars + 1];
+  load_id_text(load_id, id);
+  if (why == TriggerRefusal::QueueFull)
+    log(LogCategory::Cycle, LogLevel::Warning,
+        "overrun %u: trigger %u refused (queue-full), load ID \"%s\": a pallet passed unmeasured, %zu results wait for "
+        "the PLC's acknowledgement",
+        overruns_, trigger, id, queue_.size());
+  else if (why == TriggerRefusal::Fault)
+    log(LogCategory::Cycle, LogLevel::Warning,
+        "trigger %u refused (fault), load ID \"%s\": fault %u (%s); the pallet is not measured", trigger, id,
+        static_cast<unsigned>(fault_), fault_name(fault_));
+  else
+    log(LogCategory::Cycle, LogLevel::Warning, "trigger %u refused (%s), load ID \"%s\": %s%s", trigger, refusal_name(why), id,
+        trigger_pending_ ? "a trigger waits to be taken" : "the cycle is in ", trigger_pending_ ? "" : state_name(state_));
   JournalRecord e;
   e.kind = RecordKind::Event;
   e.sequence = last_sequence_;
   e.time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
-  e.trigger_count = triggers_;
+  e.trigger_count = trigger;
   e.refusal = why;
   e.fault_code = static_cast<std::uint16_t>(fault_);
   e.load_id = load_id;
@@ -141,6 +147,11 @@ TriggerRefusal Cycle::refuse(TriggerRefusal why, const LoadId& load_id) {
   // (the journal logs its failure).
   (void)journal_.append(e, queue_, last_sequence_, last_acked_);
   return why;
+}
+
+void Cycle::fault_pallet(FaultCode f, Clock::time_point now) {
+  enter_fault(f, now);
+  (void)refuse(TriggerRefusal::Fault, pallet_load_id_, pallet_trigger_);
 }
 
 void Cycle::enter_fault(FaultCode f, Clock::time_point now) {
@@ -152,6 +163,7 @@ void Cycle::enter_fault(FaultCode f, Clock::time_point now) {
 }
 
 CycleEvent Cycle::monitor(Clock::time_point now) {
+  close_refusal_window(now);
   if (state_ != CycleState::Idle && state_ != CycleState::WaitingAck) return CycleEvent::None;
   const FaultCode f = source_.check();
   calibration_ok_ = f != FaultCode::CalibrationMissing;
@@ -257,13 +269,13 @@ CycleEvent Cycle::step(Clock::time_point now) {
           trigger_ns_ != 0 ? trigger_ns_ : std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
       // Checked when the trigger came; again here since a SIGHUP may have made the queue shorter.
       if (queue_.size() >= static_cast<std::size_t>(options_.queue_depth)) {
-        (void)refuse(TriggerRefusal::QueueFull, pallet_load_id_);
+        (void)refuse(TriggerRefusal::QueueFull, pallet_load_id_, pallet_trigger_);
         return CycleEvent::None;
       }
       const FaultCode f = source_.check();
       calibration_ok_ = f != FaultCode::CalibrationMissing;
       if (f != FaultCode::None) {
-        enter_fault(f, now);
+        fault_pallet(f, now);
         return CycleEvent::FaultRaised;
       }
       state_ = CycleState::PalletPresent;
@@ -278,7 +290,7 @@ CycleEvent Cycle::step(Clock::time_point now) {
     case CycleState::Capture: {
       const FaultCode f = source_.capture(frames_, capture_ns_);
       if (f != FaultCode::None) {
-        enter_fault(f, now);
+        fault_pallet(f, now);
         return CycleEvent::FaultRaised;
       }
       pending_ = JournalRecord{};
@@ -295,7 +307,11 @@ CycleEvent Cycle::step(Clock::time_point now) {
       pending_.kind = RecordKind::Result;
       pending_.sequence = last_sequence_ + 1;
       pending_.volume_cm3 = static_cast<std::uint32_t>(std::clamp(std::lround(r.volume_m3 * 1e6), 0L, 4'000'000'000L));
-      const auto mm = [](float m) { return static_cast<std::uint16_t>(std::clamp(std::lround(m * 1000.0f), 0L, 65535L)); };
+      // To the millimetre as the legal-for-trade block rounds to its interval, so that with d = 1
+      // both give the same number.
+      const auto mm = [](float m) {
+        return static_cast<std::uint16_t>(std::clamp(round_to_interval(static_cast<double>(m) * 1000.0, 1), 0.0, 65535.0));
+      };
       pending_.length_mm = mm(r.dims.length_m);
       pending_.width_mm = mm(r.dims.width_m);
       pending_.height_mm = mm(r.dims.height_m);

@@ -99,9 +99,11 @@ class Cycle {
   // A pallet is there (light barrier, Modbus command, automatic pass). `timestamp_ns`: when it was
   // seen, CLOCK_MONOTONIC; 0 = now (when step() takes the trigger). `load_id`: the PLC's, latched
   // for this pallet. Counted, then taken, or refused: during a fault, while a pallet is measured
-  // (or a trigger waits), or with the queue full (an overrun). A refusal is logged (at most
-  // kRefusalLines a kRefusalWindow), journaled as an event and flagged until the next trigger
-  // taken or clear_fault(). Never blocks but for the event's write, never allocates.
+  // (or a trigger waits), or with the queue full (an overrun); a trigger taken whose capture then
+  // faults is refused after the fact (fault). A refusal is flagged until the next trigger taken
+  // or clear_fault(), and logged and journaled as an event, at most kRefusalLines a
+  // kRefusalWindow (the rest counted in one line). Never blocks but for the event's write, never
+  // allocates.
   TriggerRefusal trigger(std::int64_t timestamp_ns = 0, const LoadId& load_id = {});
   // Leaves a fault at once if its cause is gone; clears the overrun flag. A calibration-drift
   // fault goes only with a new calibration in force, or with this (a person has looked).
@@ -149,7 +151,12 @@ class Cycle {
   static constexpr auto kRefusalWindow = std::chrono::seconds(10);
 
   void enter_fault(FaultCode f, Clock::time_point now);
-  TriggerRefusal refuse(TriggerRefusal why, const LoadId& load_id);
+  // `trigger`: the count of the trigger refused (the latest, or the pallet's taken earlier).
+  TriggerRefusal refuse(TriggerRefusal why, const LoadId& load_id, std::uint32_t trigger);
+  // The window's count of refusals neither logged nor journaled, said once the window is over.
+  void close_refusal_window(Clock::time_point now);
+  // A fault that ends a pallet taken but not measured: the fault, and the pallet's refusal.
+  void fault_pallet(FaultCode f, Clock::time_point now);
   void fill_extension();
   void after_result();
   // One more flagged result or check (`flagged`), or a result without (a reset); true when that

@@ -49,10 +49,6 @@ constexpr const char* kUsage =
     "exit status: 0 stopped by SIGTERM or SIGINT (or FILE valid), 1 failed to start or run, 2 bad usage or\n"
     "configuration (the message names the file, line and field); docs/config.md, docs/cli.md\n";
 
-// "palvold 0.2.0 (commit 5be3a2e, RelWithDebInfo, x86_64)": --version and the start line.
-std::string version_line() {
-  return std::string("palvold ") + kVersion + " (commit " + kBuildCommit + ", " + kBuildType + ", " + kTargetArch + ")";
-}
 
 std::chrono::nanoseconds seconds(double s) { return std::chrono::nanoseconds(static_cast<std::int64_t>(s * 1e9)); }
 
@@ -445,7 +441,7 @@ int run(const std::filesystem::path& config_path, std::optional<LogLevel> level)
     return 2;
   }
   set_log_level(level.value_or(config->log.level));
-  log(LogCategory::Daemon, LogLevel::Info, "%s, configuration %s", version_line().c_str(), config_path.c_str());
+  log(LogCategory::Daemon, LogLevel::Info, "%s, configuration %s", version_line("palvold").c_str(), config_path.c_str());
   // Before anything reads the journal: a second palvold on the same journal stops here.
   auto lock = lock_journal(config->journal.path);
   if (!lock) {
@@ -528,7 +524,7 @@ std::variant<Options, int> parse_options(int argc, char** argv) {
       return 0;
     }
     if (a == "--version") {
-      std::printf("%s\n", version_line().c_str());
+      std::printf("%s\n", version_line("palvold").c_str());
       return 0;
     }
     if (a != "--config" && a != "--check-config" && a != "--log-level") return usage_error("unknown argument \"" + a + "\"");

@@ -163,9 +163,9 @@ CycleRegisters::CycleRegisters(Cycle& cycle, SoftwareTrigger& software, Register
   }
   d[reg::kChecksumHi] = hi(software_checksum);
   d[reg::kChecksumLo] = lo(software_checksum);
-  unsigned v[3]{};
-  (void)std::sscanf(kVersion, "%u.%u.%u", &v[0], &v[1], &v[2]);  // the project's version, "0.2.0"
-  for (int i = 0; i < 3; ++i) d[reg::kSoftwareVersion + i] = static_cast<std::uint16_t>(v[i]);
+  d[reg::kSoftwareVersion] = static_cast<std::uint16_t>(kVersionMajor);
+  d[reg::kSoftwareVersion + 1] = static_cast<std::uint16_t>(kVersionMinor);
+  d[reg::kSoftwareVersion + 2] = static_cast<std::uint16_t>(kVersionPatch);
   d[reg::kMapVersion] = reg::kMapRevision;
 }
 

@@ -39,8 +39,7 @@ int main(int argc, char** argv) {
   using namespace palvol::cli;
   const std::vector<std::string> all(argv + 1, argv + argc);
   if (all.size() == 1 && all[0] == "--version") {
-    std::printf("palvol %s (commit %s, %s, %s)\n", palvol::kVersion, palvol::kBuildCommit, palvol::kBuildType,
-                palvol::kTargetArch);
+    std::printf("%s\n", palvol::version_line("palvol").c_str());
     return 0;
   }
   if (auto code = no_subcommand(kPalvol, all,

@@ -137,7 +137,7 @@ class Plc:
             raise AssertionError("cannot connect to palvold on port %d" % port)
 
     def read(self):
-        """The 23 input registers, or None when the request failed (the daemon is gone)."""
+        """The input registers (N_INPUT of them), or None when the request failed (the daemon is gone)."""
         try:
             r = self.c.read_input_registers(0, N_INPUT, slave=1)
         except Exception:  # pymodbus raises ConnectionException and others once the peer is gone
