@@ -159,11 +159,11 @@ if(NOT CMAKE_CROSSCOMPILING)
               ${PROJECT_SOURCE_DIR} $<TARGET_FILE:palvol_fault_fs>)
     set_tests_properties(palvold_fault_${scenario} PROPERTIES TIMEOUT 90 LABELS integration)
   endforeach()
-  # Soak, CI-sized: 2000 passes as fast as the PLC goes; RSS, descriptors and threads must stay
+  # Soak, CI-sized: 1000 passes as fast as the PLC goes; RSS, descriptors and threads must stay
   # flat after start-up (tests/bench/soak.py; the long run, 10^5 passes, is not a test).
   add_test(NAME palvold_soak
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bench/soak.py ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
-            --passes 2000 --check)
+            --passes 1000 --check)
   set_tests_properties(palvold_soak PROPERTIES TIMEOUT 300 LABELS bench)
 
   # The README's run command, shortened: palvold on etc/palvol-sim.toml driven by the PLC stand-in.

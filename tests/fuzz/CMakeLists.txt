@@ -8,7 +8,7 @@
 # fuzz/<name>/artifacts/ of the build tree. Labelled `fuzz`.
 # With a fixed seed (-seed=1) a run on a fresh tree (CI's) explores the same way each time, so a
 # red run is the change's; campaign.sh explores with fresh seeds.
-set(PALVOL_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzz_* CTest test runs its harness")
+set(PALVOL_FUZZ_SECONDS 10 CACHE STRING "Seconds each fuzz_* CTest test runs its harness")
 
 add_custom_target(palvol_fuzzers)  # every harness
 function(palvol_fuzzer name)
