@@ -110,6 +110,13 @@ Bytes mbap(const Bytes& pdu, std::uint8_t unit = 1) {
   return b;
 }
 
+// One request over TCP, served, and its reply.
+Bytes request(ModbusServer& s, const UniqueFd& c, const Bytes& pdu) {
+  send(c, mbap(pdu));
+  s.serve_once(std::chrono::milliseconds(50));
+  return reply(c);
+}
+
 }  // namespace
 
 TEST(ModbusFrame, CrcOfTheSpecificationsExample) {
@@ -254,11 +261,7 @@ TEST(ModbusServer, ReadDeviceIdentification) {
   auto s = ModbusServer::open(tcp_settings(), regs);
   ASSERT_TRUE(s);
   UniqueFd c = connect(*s);
-  const auto ask = [&](const Bytes& pdu) {
-    send(c, mbap(pdu));
-    s->serve_once(std::chrono::milliseconds(50));
-    return reply(c);
-  };
+  const auto ask = [&](const Bytes& pdu) { return request(*s, c, pdu); };
   // Code 1 (basic): objects 0-2; conformity 0x83, no more, 3 objects.
   EXPECT_EQ(ask({0x2B, 0x0E, 1, 0}),
             (Bytes{0, 7, 0, 0, 0, 19, 1, 0x2B, 0x0E, 1, 0x83, 0, 0, 3, 0, 1, 'V', 1, 1, 'P', 2, 3, '1', '.', '0'}));
@@ -334,11 +337,7 @@ TEST(RegisterBoard, LoadIdWrittenReadBackAndTaken) {
   auto s = ModbusServer::open(tcp_settings(), board);
   ASSERT_TRUE(s);
   UniqueFd c = connect(*s);
-  const auto ask = [&](const Bytes& pdu) {
-    send(c, mbap(pdu));
-    s->serve_once(std::chrono::milliseconds(50));
-    return reply(c);
-  };
+  const auto ask = [&](const Bytes& pdu) { return request(*s, c, pdu); };
   EXPECT_EQ(ask({0x10, 0, 3, 0, 2, 4, 'A', 'B', 'C', 'D'}), (Bytes{0, 7, 0, 0, 0, 6, 1, 0x10, 0, 3, 0, 2}));
   Bytes read = ask({0x03, 0, 3, 0, 3});
   EXPECT_EQ(read, (Bytes{0, 7, 0, 0, 0, 9, 1, 0x03, 6, 'A', 'B', 'C', 'D', 0, 0}));
