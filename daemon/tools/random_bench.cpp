@@ -53,6 +53,34 @@ std::string arch_toml(const Arch& a) {
   return s;
 }
 
+// The pallet the pipeline found against the scene's: its type's size (either way round), then its
+// centre within 5 cm and its sides within 3 degrees.
+enum class PalletFit : std::uint8_t { Right, Misplaced, WrongSize, NotFound };
+constexpr int kPalletFitCount = 4;
+const char* pallet_fit_name(PalletFit f) {
+  switch (f) {
+    case PalletFit::Right: return "right";
+    case PalletFit::Misplaced: return "misplaced";
+    case PalletFit::WrongSize: return "wrong size";
+    case PalletFit::NotFound: return "not found";
+  }
+  return "?";
+}
+
+PalletFit pallet_fit(const Measurement& m, const PipelineConfig& cfg, const sim::PalletOutline& truth) {
+  if (m.pallet_type < 0) return PalletFit::NotFound;
+  const PalletType& t = cfg.pallet_types[static_cast<std::size_t>(m.pallet_type)];
+  const double l = t.length_m, w = t.width_m;
+  const bool same = std::abs(l - truth.length_m) < 0.02 && std::abs(w - truth.width_m) < 0.02;
+  const bool turned = std::abs(w - truth.length_m) < 0.02 && std::abs(l - truth.width_m) < 0.02;
+  if (!same && !turned) return PalletFit::WrongSize;
+  // The sides' directions agree modulo a quarter turn (a square or turned type) or a half turn.
+  const double period = same && turned ? std::numbers::pi / 2 : std::numbers::pi;
+  double dyaw = std::remainder(m.pallet_yaw_rad - truth.yaw_rad - (same ? 0.0 : std::numbers::pi / 2), period);
+  const double off = (m.pallet_centre.cast<double>() - truth.center).norm();
+  return off <= 0.05 && std::abs(dyaw) <= 3.0 * std::numbers::pi / 180 ? PalletFit::Right : PalletFit::Misplaced;
+}
+
 // One random scene measured with all three methods.
 struct SceneResult {
   std::uint64_t seed = 0;
@@ -75,6 +103,10 @@ struct SceneResult {
   TruthError unknocked[kMethodCount];
   double render_ms = 0, measure_ms = 0;
   std::string error;  // the pipeline could not be made for this arch
+  // Where the error comes from: the pallet found against the scene's, and the deck's height.
+  PalletFit pallet = PalletFit::NotFound;
+  double deck_err_mm = kNaN;
+  std::string pallet_type;  // the type found ("-": none)
 };
 
 // The scene's capture, rendered by `arch` (the knocked one, for a knock).
@@ -144,6 +176,9 @@ SceneResult run_one(std::uint64_t seed, bool effects_none, bool knock) {
   }
   r.valid = m.valid();
   r.reasons = m.reasons;
+  if (rs.scene.pallet) r.pallet = pallet_fit(m, pipeline->config(), *rs.scene.pallet);
+  r.deck_err_mm = 1000.0 * (m.deck_height_m - rs.scene.deck_height_m);
+  r.pallet_type = m.pallet_type < 0 ? "-" : pipeline->config().pallet_types[static_cast<std::size_t>(m.pallet_type)].name;
   r.best = m.best;
   for (int k = 0; k < kMethodCount; ++k) {
     r.computed[k] = m.methods[static_cast<std::size_t>(k)].computed;
@@ -356,6 +391,59 @@ void print_table(const char* title, std::span<const SceneResult* const> rs) {
   }
 }
 
+// Where the reported method's error comes from: the scenes valid in truth by how well the pallet
+// and its deck were found (within 10 mm, 10-50 mm, over 50 mm off), with their share of the
+// summed |volume error|.
+constexpr const char* kDeckOff[] = {"within 10 mm", "10-50 mm off", "over 50 mm off"};
+struct SourceCell {
+  int n = 0;
+  double sum = 0, worst = 0;
+};
+struct Sources {
+  SourceCell cells[kPalletFitCount][3];
+  double total = 0;
+};
+Sources error_sources(std::span<const SceneResult* const> rs, int rk) {
+  Sources s;
+  for (const SceneResult* r : rs) {
+    if (!r->expect_valid || !r->error.empty()) continue;
+    const double d = std::abs(r->deck_err_mm);
+    SourceCell& c = s.cells[static_cast<int>(r->pallet)][!(d > 10.0) ? 0 : d <= 50.0 ? 1 : 2];
+    const double e = std::abs(r->err[rk].volume_pct);
+    ++c.n, c.sum += e, c.worst = std::max(c.worst, e), s.total += e;
+  }
+  return s;
+}
+
+void print_sources(const Sources& s, int rk) {
+  std::printf("\nWhere the error comes from (%s; scenes valid in truth; the pallet and deck found against the scene's):\n",
+              method_name(static_cast<VolumeMethod>(rk)));
+  std::printf("  %-11s %-15s %6s %10s %10s %10s\n", "pallet", "deck", "scenes", "mean|e|%", "max|e|%", "share %");
+  for (int f = 0; f < kPalletFitCount; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const SourceCell& c = s.cells[f][k];
+      if (c.n == 0) continue;
+      std::printf("  %-11s %-15s %6d %10.2f %10.2f %10.1f\n", pallet_fit_name(static_cast<PalletFit>(f)), kDeckOff[k], c.n,
+                  c.sum / c.n, c.worst, s.total > 0 ? 100.0 * c.sum / s.total : 0.0);
+    }
+}
+
+nlohmann::ordered_json sources_json(const Sources& s) {
+  nlohmann::ordered_json j = nlohmann::ordered_json::array();
+  for (int f = 0; f < kPalletFitCount; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const SourceCell& c = s.cells[f][k];
+      if (c.n == 0) continue;
+      j.push_back({{"pallet", pallet_fit_name(static_cast<PalletFit>(f))},
+                   {"deck", kDeckOff[k]},
+                   {"scenes", c.n},
+                   {"volume_abs_pct_mean", round_to(c.sum / c.n, 2)},
+                   {"volume_abs_pct_max", round_to(c.worst, 2)},
+                   {"share_pct", round_to(s.total > 0 ? 100.0 * c.sum / s.total : 0.0, 1)}});
+    }
+  return j;
+}
+
 }  // namespace
 
 int simulate_random(const Args& args) {
@@ -462,6 +550,10 @@ int bench_random(const Args& args) {
                             {"valid", r->valid},
                             {"reasons", reason_names(r->reasons)},
                             {"arch_class", sim::arch_class_name(r->arch_class)},
+                            {"pallet_found", pallet_fit_name(r->pallet)},
+                            {"pallet_type", r->pallet_type},
+                            {"deck_error_mm", std::isfinite(r->deck_err_mm) ? nlohmann::ordered_json(round_to(r->deck_err_mm, 1))
+                                                                            : nlohmann::ordered_json(nullptr)},
                             {"description", r->description}});
     nlohmann::ordered_json fi = nlohmann::ordered_json::array(), mi = nlohmann::ordered_json::array();
     for (const SceneResult* r : all) {
@@ -469,6 +561,7 @@ int bench_random(const Args& args) {
       if (!r->expect_valid && r->valid) mi.push_back({{"seed", r->seed}, {"expect_reasons", r->expect_reasons}});
     }
     j["false_invalid"] = fi;
+    j["error_sources"] = sources_json(error_sources(all, rk));
     j["missed_invalid"] = mi;
     j["valid_in_truth"] = std::count_if(all.begin(), all.end(), [](const SceneResult* r) { return r->expect_valid; });
     j["elapsed_s"] = round_to(elapsed, 1);
@@ -479,21 +572,24 @@ int bench_random(const Args& args) {
   std::printf(
       "palvol bench accuracy --random: %zu random scenes and arches, seeds %ld to %ld, effects %s (docs/simulator.md)\n\n", count,
       *first, *first + *n - 1, *off ? "none" : "all");
-  std::printf("%-7s %-10s %-15s %8s | %8s %8s %8s | %7s %7s %7s | %-9s %s\n", "seed", "arch", "pallet", "true dm3", "voxel %",
-              "planes %", "hmap %", "dL mm", "dW mm", "dH mm", "expected", "pipeline says");
+  std::printf("%-7s %-10s %-15s %8s | %8s %8s %8s | %7s %7s %7s | %-10s %-15s %7s | %-9s %s\n", "seed", "arch", "pallet",
+              "true dm3", "voxel %", "planes %", "hmap %", "dL mm", "dW mm", "dH mm", "found", "as", "deck mm", "expected",
+              "pipeline says");
   for (const SceneResult* r : all) {
     char reasons[256];
     const std::string pallet =
         r->description.substr(r->description.find("]; ") + 3, r->description.find(" pallet") - r->description.find("]; ") - 3);
     auto pct = [&](int k) { return r->computed[k] ? format_number(r->err[k].volume_pct, 2) : std::string("-"); };
-    std::printf("%-7llu %-10s %-15s %8.1f | %8s %8s %8s | %+7.0f %+7.0f %+7.0f | %-9s %s%s%s\n",
+    std::printf("%-7llu %-10s %-15s %8.1f | %8s %8s %8s | %+7.0f %+7.0f %+7.0f | %-10s %-15s %+7.0f | %-9s %s%s%s\n",
                 static_cast<unsigned long long>(r->seed), sim::arch_class_name(r->arch_class), pallet.c_str(),
                 r->true_volume_m3 * 1000.0, pct(0).c_str(), pct(1).c_str(), pct(2).c_str(), r->err[rk].length_mm,
-                r->err[rk].width_mm, r->err[rk].height_mm, r->expect_valid ? "valid" : "NOT VALID",
-                r->valid ? "valid" : "NOT VALID", r->reasons ? ": " : "", quality_text(r->reasons, reasons));
+                r->err[rk].width_mm, r->err[rk].height_mm, pallet_fit_name(r->pallet), r->pallet_type.c_str(), r->deck_err_mm,
+                r->expect_valid ? "valid" : "NOT VALID", r->valid ? "valid" : "NOT VALID", r->reasons ? ": " : "",
+                quality_text(r->reasons, reasons));
   }
   print_table("All scenes", all);
   for (const auto& [cls, rs] : by_arch) print_table((std::string("Arch ") + sim::arch_class_name(cls)).c_str(), rs);
+  print_sources(error_sources(all, rk), rk);
   std::printf(
       "\n  (|e| over the scenes valid in truth; f.inv: valid in truth but flagged not valid; m.inv: must be\n"
       "   flagged but said valid; n.c.: planes left out where no camera looks down; a method not\n"

@@ -83,6 +83,15 @@ for m in ("heightmap", "voxel", "planes"):
         assert set(j["methods"][m][k]) == {"mean", "p95", "max"}, (m, k)
     assert "false_invalid" in j["methods"][m] and "missed_invalid" in j["methods"][m]
 assert j["reported_method"] in ("heightmap", "voxel", "planes") and "by_arch" in j and "worst" in j
+# Where the error comes from: every scene valid in truth in one cell, the shares summing to 100 %.
+src = j["error_sources"]
+assert sum(c["scenes"] for c in src) == j["valid_in_truth"], src
+assert abs(sum(c["share_pct"] for c in src) - 100.0) < 0.5 or all(c["volume_abs_pct_max"] == 0 for c in src), src
+fits = ("right", "misplaced", "wrong size", "not found")
+for c in src:
+    assert c["pallet"] in fits and c["deck"] in ("within 10 mm", "10-50 mm off", "over 50 mm off"), c
+for w in j["worst"]:
+    assert w["pallet_found"] in fits and isinstance(w["deck_error_mm"], (int, float)), w
 print("bench accuracy --random: ok")
 PY
 if "$palvol" simulate --random 5 --scene "$src/etc/scenes/case01.json" --out "$work/x" 2> /dev/null; then exit 1; fi
