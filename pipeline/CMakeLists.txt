@@ -7,6 +7,7 @@ add_library(palvol_pipeline
   src/deproject.cpp
   src/locate.cpp
   src/deck.cpp
+  src/underside.cpp
   src/pallet.cpp
   src/reflection.cpp
   src/cluster.cpp
@@ -26,6 +27,6 @@ add_subdirectory(calibration)  # the PCL part only in host builds (docs/building
 # trivially cheap loops). The pipeline reads no errno and traps no floating-point exception, so
 # the compiler may assume neither (it then if-converts float code inside loops). Every file of
 # the steps, so a hot loop moved from one to another keeps its code.
-set_source_files_properties(src/pipeline.cpp src/deproject.cpp src/locate.cpp src/deck.cpp src/pallet.cpp src/reflection.cpp
+set_source_files_properties(src/pipeline.cpp src/deproject.cpp src/locate.cpp src/deck.cpp src/underside.cpp src/pallet.cpp src/reflection.cpp
   src/cluster.cpp src/voxel_method.cpp src/planes_method.cpp src/heightmap_method.cpp src/shadows.cpp src/faces.cpp
   src/placement.cpp src/pose_check.cpp src/imgproc.cpp PROPERTIES COMPILE_OPTIONS "-O3;-fno-math-errno;-fno-trapping-math")

@@ -107,6 +107,7 @@ struct SceneResult {
   PalletFit pallet = PalletFit::NotFound;
   double deck_err_mm = kNaN;
   std::string pallet_type;  // the type found ("-": none)
+  DeckSource deck_source = DeckSource::Assumed;
 };
 
 // The scene's capture, rendered by `arch` (the knocked one, for a knock).
@@ -178,6 +179,7 @@ SceneResult run_one(std::uint64_t seed, bool effects_none, bool knock) {
   r.reasons = m.reasons;
   if (rs.scene.pallet) r.pallet = pallet_fit(m, pipeline->config(), *rs.scene.pallet);
   r.deck_err_mm = 1000.0 * (m.deck_height_m - rs.scene.deck_height_m);
+  r.deck_source = m.deck_source;
   r.pallet_type = m.pallet_type < 0 ? "-" : pipeline->config().pallet_types[static_cast<std::size_t>(m.pallet_type)].name;
   r.best = m.best;
   for (int k = 0; k < kMethodCount; ++k) {
@@ -572,20 +574,20 @@ int bench_random(const Args& args) {
   std::printf(
       "palvol bench accuracy --random: %zu random scenes and arches, seeds %ld to %ld, effects %s (docs/simulator.md)\n\n", count,
       *first, *first + *n - 1, *off ? "none" : "all");
-  std::printf("%-7s %-10s %-15s %8s | %8s %8s %8s | %7s %7s %7s | %-10s %-15s %7s | %-9s %s\n", "seed", "arch", "pallet",
-              "true dm3", "voxel %", "planes %", "hmap %", "dL mm", "dW mm", "dH mm", "found", "as", "deck mm", "expected",
-              "pipeline says");
+  std::printf("%-7s %-10s %-15s %8s | %8s %8s %8s | %7s %7s %7s | %-10s %-15s %7s %-10s | %-9s %s\n", "seed", "arch", "pallet",
+              "true dm3", "voxel %", "planes %", "hmap %", "dL mm", "dW mm", "dH mm", "found", "as", "deck mm", "deck from",
+              "expected", "pipeline says");
   for (const SceneResult* r : all) {
     char reasons[256];
     const std::string pallet =
         r->description.substr(r->description.find("]; ") + 3, r->description.find(" pallet") - r->description.find("]; ") - 3);
     auto pct = [&](int k) { return r->computed[k] ? format_number(r->err[k].volume_pct, 2) : std::string("-"); };
-    std::printf("%-7llu %-10s %-15s %8.1f | %8s %8s %8s | %+7.0f %+7.0f %+7.0f | %-10s %-15s %+7.0f | %-9s %s%s%s\n",
+    std::printf("%-7llu %-10s %-15s %8.1f | %8s %8s %8s | %+7.0f %+7.0f %+7.0f | %-10s %-15s %+7.0f %-10s | %-9s %s%s%s\n",
                 static_cast<unsigned long long>(r->seed), sim::arch_class_name(r->arch_class), pallet.c_str(),
                 r->true_volume_m3 * 1000.0, pct(0).c_str(), pct(1).c_str(), pct(2).c_str(), r->err[rk].length_mm,
                 r->err[rk].width_mm, r->err[rk].height_mm, pallet_fit_name(r->pallet), r->pallet_type.c_str(), r->deck_err_mm,
-                r->expect_valid ? "valid" : "NOT VALID", r->valid ? "valid" : "NOT VALID", r->reasons ? ": " : "",
-                quality_text(r->reasons, reasons));
+                deck_source_name(r->deck_source), r->expect_valid ? "valid" : "NOT VALID", r->valid ? "valid" : "NOT VALID",
+                r->reasons ? ": " : "", quality_text(r->reasons, reasons));
   }
   print_table("All scenes", all);
   for (const auto& [cls, rs] : by_arch) print_table((std::string("Arch ") + sim::arch_class_name(cls)).c_str(), rs);

@@ -31,6 +31,12 @@ inline constexpr float kOccupancyCell = 0.02f;  // the cells of the occupancy it
 enum class EdgesWhere : std::uint8_t { Anywhere, OnOutline, InsideOutline };
 [[nodiscard]] std::size_t collect_edges(const ArchGeometry& g, Pipeline::Workspace& ws, EdgesWhere where);
 [[nodiscard]] bool edge_mode(const PipelineConfig& cfg, const Pipeline::Workspace& ws, std::size_t n, bool lowest, float& centre);
+// What stands on the floor under the goods, from the side and end cameras' view of the outline's
+// sides in bands above `lift` (underside.cpp): a pallet's blocks with openings between them, one
+// face down to the floor (goods on a slip sheet, or on a pallet that returns no depth), or not
+// told.
+enum class Underside : std::uint8_t { Unknown, Blocks, Flat };
+[[nodiscard]] Underside underside(const ArchGeometry& g, Pipeline::Workspace& ws, float lift);
 
 // The deck height (deck.cpp, ours): the pallet's lift from its bottom edge in a side or end
 // camera plus its type's height (the face's blocks tell a pallet from a slip sheet), or the deck

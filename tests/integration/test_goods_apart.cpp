@@ -77,6 +77,20 @@ Arch sides_only_arch() {
   return a;
 }
 
+// The paper's side cameras as wide time-of-flight cameras (320 x 240 pixels, 70° x 55°), as the
+// random arches draw them: a 2 cm bin of a side holds a handful of points.
+Arch low_resolution_sides_arch() {
+  Arch a = sides_only_arch();
+  for (ArchCamera& c : a.cameras) {
+    c.model.technology = Technology::TimeOfFlight;
+    c.model.intrinsics = intrinsics_from_fov(320, 240, 70.0, 55.0);
+    c.model.has_color = false;
+    c.model.has_intensity = true;
+    c.min_range_m = 0.1, c.max_range_m = 5.0;
+  }
+  return a;
+}
+
 // The paper's arch with its camera looking down raised to `height_m` (the random arches reach
 // 3.5 m).
 Arch paper_arch_top_at(double height_m) {
@@ -333,6 +347,54 @@ TEST(DeckFromAnyCamera, APalletOnTheFloorIsNotASlipSheet) {
                                   paper_arch());
   EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.01) << reasons(r.m);
   EXPECT_EQ(r.m.deck_source, DeckSource::SideFaces);
+}
+
+// Goods on a slip sheet seen only from the sides, in two stacks whose faces stand 7 cm apart in
+// depth: each bin of a side is judged against the face above it, so the deeper stack's bottom is
+// no opening between blocks.
+TEST(DeckFromAnyCamera, StacksOnASlipSheetSeenFromTheSidesStandOnTheFloor) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "none", "lift_m": 0.0},
+      "boxes": [{"at": [-0.3, 0, 0], "size": [0.58, 0.76, 0.7]},
+                {"at": [0.3, 0.0, 0], "size": [0.58, 0.62, 0.9]}])",
+                                  low_resolution_sides_arch());
+  EXPECT_LT(r.m.deck_height_m, 0.02) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+  EXPECT_NEAR(r.m.result(VolumeMethod::HeightMap).dims.height_m * 1e3, r.truth.height_mm, 15.0);
+}
+
+// One box on a slip sheet under the same cameras: the old test's 15 mm band of the top board
+// held one or two points per bin, too few to see a face in.
+TEST(DeckFromAnyCamera, ASlipSheetUnderLowResolutionCamerasHasItsDeckOnTheFloor) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "none", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
+                                  low_resolution_sides_arch());
+  EXPECT_LT(r.m.deck_height_m, 0.02) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+}
+
+// The same box on an EUR pallet resting on the floor: blocks, not a sheet.
+TEST(DeckFromAnyCamera, APalletUnderLowResolutionCamerasIsNotASlipSheet) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
+                                  low_resolution_sides_arch());
+  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.012) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+}
+
+// Goods overhanging an EUR pallet by 3 cm on every side, seen only from the sides: the faces
+// above stand nearer than the blocks, and the openings between the blocks still say pallet.
+TEST(DeckFromAnyCamera, GoodsOverhangingAPalletDoNotMakeItASlipSheet) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.0},
+      "boxes": [{"at": [0, 0, 0], "size": [1.26, 0.86, 0.7]}])",
+                                  low_resolution_sides_arch());
+  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.012) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+}
+
+// A pallet a truck lifts 2.5 cm, whose bottom edge reads as resting on the floor: seen from above
+// through an opening, its bottom board's top stands 47 mm up, below the band that looks for
+// blocks, so the openings stay open and it is not taken for goods on a slip sheet (144 mm low).
+TEST(DeckFromAnyCamera, APalletLiftedALittleIsNotASlipSheet) {
+  const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.025},
+      "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
+                                  low_resolution_sides_arch());
+  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.03) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
 }
 
 // Seen only from the sides, the goods on an EUR pallet (near its whole deck, taller than the

@@ -82,8 +82,8 @@ TEST(RandomAccuracy, FortyScenesHoldTodaysLevel) {
   const double median = median_of(volume);
   RecordProperty("mean_volume_abs_pct", std::to_string(mean));
   RecordProperty("median_volume_abs_pct", std::to_string(median));
-  // 12.2 % (median 4.2 %) on x86-64, 10.5 % (3.1 %) on aarch64: a few scenes' decisions (which cluster,
-  // which deck) turn on the last bits of a float.
+  // 11.2 % (median 4.2 %) on x86-64; 10.5 % (3.1 %) on aarch64 when x86-64 measured 12.2 %: a few
+  // scenes' decisions (which cluster, which deck) turn on the last bits of a float.
   EXPECT_LE(mean, 15.0);
   EXPECT_LE(median, 6.0);
   EXPECT_LE(median_of(length), 25.0);
