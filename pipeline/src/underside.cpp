@@ -14,8 +14,11 @@ namespace palvol {
 
 namespace {
 
-constexpr int kBins = 128;                       // 2 cm bins along a side: up to 2.56 m
-constexpr float kBin = 0.02f, kDepthMax = 0.3f;  // bins; points deeper than this behind the outline are inside it
+constexpr int kBins = 128;  // 2 cm bins along a side: up to 2.56 m
+// Points from 3 cm before the side to 30 cm behind it count: further out stand legs, wheels and
+// cartons before the face (taking goods overhanging up to the 6 cm allowance lost more on the
+// random scenes than it won), further in the pallet's inside.
+constexpr float kBin = 0.02f, kDepthMin = -0.03f, kDepthMax = 0.3f;
 // Bands above the lift (EN 13698: boards 22 mm, blocks 78 mm, the deck at 144 mm). The blocks'
 // band starts 33 mm above the bottom board so that, seen from above through an opening, the
 // board's top stays below it also with a lift of 2-3 cm that the bottom edge reads as 0. The foot
@@ -27,7 +30,8 @@ constexpr float kFaceLow = 0.122f, kFaceHigh = 0.24f;
 enum Band : int { kNone = 0, kBlocks = 1, kFace = 2, kFoot = 3 };
 // A face band point counts within kOnFace of the band's nearest point in its bin. A bin is open
 // when its blocks' band holds under a quarter of the points per metre of height that its face
-// band holds on the face.
+// band would hold were the face as tall as the band: with the goods set back only the top
+// board's 22 mm are on the face, and the test is five times looser (it leans to blocks).
 constexpr float kOnFace = 0.02f;
 constexpr float kOpen = 0.25f * (kBlocksHigh - kBlocksLow) / (kFaceHigh - kFaceLow);
 // A blocks' or foot band point shuts its bin within kOnFace of the face above it, or within
@@ -92,7 +96,7 @@ std::size_t band_points(const Cloud& cl, const CameraWork& cw, const FacingSide&
     float depth = 0;
     int b = 0;
     side.place(cl.x[i], cl.y[i], depth, b);
-    if (depth < -0.03f || depth > kDepthMax || b < 0 || b >= side.bins) continue;
+    if (depth < kDepthMin || depth > kDepthMax || b < 0 || b >= side.bins) continue;
     if (band != kFoot) {
       float& least = (band == kFace ? sb.face : sb.nearest)[static_cast<std::size_t>(b)];
       least = std::min(least, depth);

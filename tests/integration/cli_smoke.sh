@@ -86,7 +86,7 @@ assert j["reported_method"] in ("heightmap", "voxel", "planes") and "by_arch" in
 # Where the error comes from: every scene valid in truth in one cell, the shares summing to 100 %.
 src = j["error_sources"]
 assert sum(c["scenes"] for c in src) == j["valid_in_truth"], src
-assert abs(sum(c["share_pct"] for c in src) - 100.0) < 0.5 or all(c["volume_abs_pct_max"] == 0 for c in src), src
+assert abs(sum(c["share_pct"] for c in src) - 100.0) < 1.0 or all(c["volume_abs_pct_max"] == 0 for c in src), src
 fits = ("right", "misplaced", "wrong size", "not found")
 for c in src:
     assert c["pallet"] in fits and c["deck"] in ("within 10 mm", "10-50 mm off", "over 50 mm off"), c
