@@ -112,6 +112,11 @@ std::string reasons(const Measurement& m) {
   return quality_text(m.reasons, buf);
 }
 
+// The deck measured within `tol_m` of `deck_m`, with how it was found when it is not.
+void expect_deck(const Outcome& r, double deck_m, double tol_m) {
+  EXPECT_NEAR(r.m.deck_height_m, deck_m, tol_m) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+}
+
 // A stack of boxes on an EUR pallet at the origin: 1.1 x 0.7 x 0.8 m in two columns with their
 // faces 5 cm inside the pallet's ends.
 constexpr const char* kLoad = R"("boxes": [{"at": [-0.275, 0, 0], "size": [0.55, 0.7, 0.8]},
@@ -367,7 +372,7 @@ TEST(DeckFromAnyCamera, ASlipSheetUnderLowResolutionCamerasHasItsDeckOnTheFloor)
   const Outcome r = measure_scene(R"("pallet": {"type": "none", "lift_m": 0.0},
       "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
                                   low_resolution_sides_arch());
-  EXPECT_LT(r.m.deck_height_m, 0.02) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+  expect_deck(r, 0.0, 0.02);
 }
 
 // The same box on an EUR pallet resting on the floor: blocks, not a sheet.
@@ -375,7 +380,7 @@ TEST(DeckFromAnyCamera, APalletUnderLowResolutionCamerasIsNotASlipSheet) {
   const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.0},
       "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
                                   low_resolution_sides_arch());
-  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.012) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+  expect_deck(r, r.deck_true, 0.012);
 }
 
 // Goods overhanging an EUR pallet by 3 cm on every side, seen only from the sides: the faces
@@ -384,7 +389,7 @@ TEST(DeckFromAnyCamera, GoodsOverhangingAPalletDoNotMakeItASlipSheet) {
   const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.0},
       "boxes": [{"at": [0, 0, 0], "size": [1.26, 0.86, 0.7]}])",
                                   low_resolution_sides_arch());
-  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.012) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+  expect_deck(r, r.deck_true, 0.012);
 }
 
 // A pallet a truck lifts 2.5 cm, whose bottom edge reads as resting on the floor: seen from above
@@ -394,7 +399,7 @@ TEST(DeckFromAnyCamera, APalletLiftedALittleIsNotASlipSheet) {
   const Outcome r = measure_scene(R"("pallet": {"type": "eur", "lift_m": 0.025},
       "boxes": [{"at": [0, 0, 0], "size": [1.1, 0.75, 0.6]}])",
                                   low_resolution_sides_arch());
-  EXPECT_NEAR(r.m.deck_height_m, r.deck_true, 0.03) << reasons(r.m) << " deck from " << deck_source_name(r.m.deck_source);
+  expect_deck(r, r.deck_true, 0.03);
 }
 
 // Seen only from the sides, the goods on an EUR pallet (near its whole deck, taller than the
