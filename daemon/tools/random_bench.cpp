@@ -563,8 +563,8 @@ int bench_random(const Args& args) {
       if (!r->expect_valid && r->valid) mi.push_back({{"seed", r->seed}, {"expect_reasons", r->expect_reasons}});
     }
     j["false_invalid"] = fi;
-    j["error_sources"] = sources_json(error_sources(all, rk));
     j["missed_invalid"] = mi;
+    j["error_sources"] = sources_json(error_sources(all, rk));
     j["valid_in_truth"] = std::count_if(all.begin(), all.end(), [](const SceneResult* r) { return r->expect_valid; });
     j["elapsed_s"] = round_to(elapsed, 1);
     std::cout << j.dump(2) << "\n";

@@ -64,6 +64,10 @@ class Books:
         return True
 
     def check_journal(self, palvol, journal):
+        if not os.path.exists(journal):
+            # Cut during the first start-up, before palvold created its journal: nothing can have been published.
+            check(not self.seen and not self.acked, "results were seen on Modbus but there is no journal")
+            return 0
         files = journal_files(journal, KEEP)
         firsts, values_of = [], {}
         for path in files:
