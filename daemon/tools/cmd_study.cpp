@@ -14,30 +14,35 @@ namespace palvol::cli {
 
 namespace {
 
+// Each command's synopsis, shown in its own usage and in the group's.
+const std::string kPrecisionSynopsis =
+    "palvol study precision CAPTURES... [--camera NAME] [--target-distance M | --target-plane a,b,c,d]\n"
+    "                              [--target-tolerance PCT] [--report OUTDIR]\n";
+const std::string kInterferenceSynopsis =
+    "palvol study interference --alone CAPTURES... --together CAPTURES... [--camera NAME]\n"
+    "                              [--target-distance M | --target-plane a,b,c,d] [--report OUTDIR]\n";
+const std::string kSweepSynopsis = "palvol study sweep [--frames N] [--distances M,M,...] [--plot FILE.svg]\n";
+
 const Command kStudy{"palvol study",
                      "usage: palvol study precision|interference|sweep ...   (the paper's §2; docs/sensors.md)\n"
-                     "       palvol study precision CAPTURES... [--camera NAME] [--target-distance M | --target-plane a,b,c,d]\n"
-                     "                              [--target-tolerance PCT] [--report OUTDIR]\n"
-                     "       palvol study interference --alone CAPTURES... --together CAPTURES... [--camera NAME]\n"
-                     "                              [--target-distance M | --target-plane a,b,c,d] [--report OUTDIR]\n"
-                     "       palvol study sweep [--frames N] [--distances M,M,...] [--plot FILE.svg]\n"};
+                     "       " +
+                         kPrecisionSynopsis + "       " + kInterferenceSynopsis + "       " + kSweepSynopsis};
 const Command kPrecision{
     "palvol study precision",
-    "usage: palvol study precision CAPTURES... [--camera NAME] [--target-distance M | --target-plane a,b,c,d]\n"
-    "                              [--target-tolerance PCT] [--report OUTDIR]\n"
-    "  one camera's per-pixel σ of depth over 2 or more captures of a static scene, its dropout and, with a\n"
-    "  flat target at a known distance or plane, its error (the paper's Figs. 4-7)\n",
+    "usage: " + kPrecisionSynopsis +
+        "  one camera's per-pixel σ of depth over 2 or more captures of a static scene, its dropout and, with a\n"
+        "  flat target at a known distance or plane, its error (the paper's Figs. 4-7)\n",
     {"camera", "target-distance", "target-plane", "target-tolerance", "report"}};
-const Command kInterference{"palvol study interference",
-                            "usage: palvol study interference --alone CAPTURES... --together CAPTURES... [--camera NAME]\n"
-                            "                              [--target-distance M | --target-plane a,b,c,d] [--report OUTDIR]\n"
-                            "  the same camera alone and with a second device running: σ, dropout and depth change, and where\n"
-                            "  in the image it is affected (the paper's Figs. 8-11)\n",
-                            {"camera", "target-distance", "target-plane", "target-tolerance", "report"}};
+const Command kInterference{
+    "palvol study interference",
+    "usage: " + kInterferenceSynopsis +
+        "  the same camera alone and with a second device running: σ, dropout and depth change, and where\n"
+        "  in the image it is affected (the paper's Figs. 8-11)\n",
+    {"camera", "target-distance", "target-plane", "target-tolerance", "report"}};
 const Command kSweep{"palvol study sweep",
-                     "usage: palvol study sweep [--frames N] [--distances M,M,...] [--plot FILE.svg]\n"
-                     "  a flat target facing one simulated camera of each technology, four materials, at each\n"
-                     "  distance (0.8 ... 4 m): σ and error against the sensor model (the paper's Figs. 4 and 6)\n",
+                     "usage: " + kSweepSynopsis +
+                         "  a flat target facing one simulated camera of each technology, four materials, at each\n"
+                         "  distance (0.8 ... 4 m): σ and error against the sensor model (the paper's Figs. 4 and 6)\n",
                      {"frames", "distances", "plot"}};
 
 const char* tech_name(Technology t) { return t == Technology::StructuredLight ? "structured light" : "ToF"; }

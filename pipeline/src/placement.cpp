@@ -39,12 +39,11 @@ struct Extent {
 Measurement::Placement place_load(const Dimensions& load, imgproc::ConstMask footprint, Eigen::Vector2f origin, float cell,
                                   Eigen::Vector2f pallet_centre, float pallet_yaw_rad, float pallet_length_m,
                                   float pallet_width_m) {
-  const Eigen::Vector2f axis(std::cos(pallet_yaw_rad), std::sin(pallet_yaw_rad));
-  // (along the pallet's length, across it) of a floor point, from the pallet's centre.
-  auto local = [&](Eigen::Vector2f q) {
-    const Eigen::Vector2f d = q - pallet_centre;
-    return Eigen::Vector2f(d.x() * axis.x() + d.y() * axis.y(), -d.x() * axis.y() + d.y() * axis.x());
-  };
+  PalletPose pallet;
+  pallet.centre = pallet_centre;
+  pallet.axis = Eigen::Vector2f(std::cos(pallet_yaw_rad), std::sin(pallet_yaw_rad));
+  pallet.half_l = 0.5f * pallet_length_m, pallet.half_w = 0.5f * pallet_width_m;
+  auto local = [&](Eigen::Vector2f q) { return pallet.local(q.x(), q.y()); };
   Measurement::Placement p;
   p.known = true;
   p.offset_m = local(load.center);
@@ -70,7 +69,7 @@ Measurement::Placement place_load(const Dimensions& load, imgproc::ConstMask foo
     cells.add(local({origin.x() + (static_cast<float>(last) + 0.5f) * cell, cy}));
   }
   const Extent e = cells.empty() ? rect : rect.tighter(cells);
-  const float hl = 0.5f * pallet_length_m, hw = 0.5f * pallet_width_m;
+  const float hl = pallet.half_l, hw = pallet.half_w;
   p.overhang_m = {std::max(0.0f, e.hi_x - hl), std::max(0.0f, -e.lo_x - hl), std::max(0.0f, e.hi_y - hw),
                   std::max(0.0f, -e.lo_y - hw)};
   return p;
